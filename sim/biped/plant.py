@@ -181,6 +181,11 @@ class BipedPlant:
         return math.acos(max(-1.0, min(1.0, float(self._data.xmat[self._trunk_id, 8]))))
 
     @property
+    def com_m(self) -> np.ndarray:
+        """(3,) world position of the whole robot's centre of mass."""
+        return self._data.subtree_com[self._pelvis_id].copy()
+
+    @property
     def trunk_force_n(self) -> np.ndarray:
         return self._data.xfrc_applied[self._trunk_id, :3].copy()
 
