@@ -11,6 +11,7 @@ import sys
 
 # Subcommand modules, in the order ``hil --help`` lists them.
 COMMANDS: list[str] = [
+    "hil.cli.foot",
 ]
 
 

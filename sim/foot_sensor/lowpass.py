@@ -1,0 +1,58 @@
+"""Low-pass filtering of the noisy strain-gauge signals (paper §4: "high demands on signal conditioning
+such as low pass filtering").
+
+A Butterworth IIR filter in second-order sections (scipy.signal.butter / sosfilt), causal like the
+filter an MCU would run; the state starts at the steady state of the first sample so a constant input
+passes with no start-up transient.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import signal
+
+from ._validate import require_positive
+
+
+@dataclass(frozen=True)
+class LowPassParams:
+    cutoff_hz: float = 20.0
+    sample_rate_hz: float = 1000.0
+    order: int = 2
+
+    def __post_init__(self) -> None:
+        require_positive("cutoff_hz", self.cutoff_hz)
+        require_positive("sample_rate_hz", self.sample_rate_hz)
+        if self.cutoff_hz >= self.sample_rate_hz / 2:
+            raise ValueError(
+                f"cutoff_hz must be below the Nyquist frequency {self.sample_rate_hz / 2:g} Hz, got {self.cutoff_hz!r}"
+            )
+        if not isinstance(self.order, (int, np.integer)) or not 1 <= self.order <= 8:
+            raise ValueError(f"order must be an integer in 1..8, got {self.order!r}")
+
+    @property
+    def sos(self) -> np.ndarray:
+        return signal.butter(int(self.order), self.cutoff_hz, btype="low", fs=self.sample_rate_hz, output="sos")
+
+
+def lowpass(x, params: LowPassParams, axis: int = 0, initial=None) -> np.ndarray:
+    """Causal Butterworth low-pass of ``x`` along ``axis``.
+
+    The filter starts in the steady state of ``initial`` (broadcast to one slice of ``x`` across
+    ``axis``; default: the first sample), so a constant input passes with no start-up transient.
+    """
+    x = np.asarray(x, dtype=float)
+    if x.shape[axis] == 0:
+        return x.copy()
+    sos = params.sos
+    zi_unit = signal.sosfilt_zi(sos)  # (n_sections, 2)
+    first = np.take(x, [0], axis=axis)  # keeps dims
+    if initial is not None:
+        first = np.broadcast_to(np.expand_dims(np.asarray(initial, dtype=float), axis) if np.ndim(initial) == x.ndim - 1 else np.asarray(initial, dtype=float), first.shape)
+    # zi must have shape (n_sections, ..., 2, ...) with the 2 at position axis+1.
+    moved_first = np.moveaxis(first, axis, -1)  # (..., 1)
+    zi = zi_unit.reshape((zi_unit.shape[0],) + (1,) * (moved_first.ndim - 1) + (2,)) * moved_first[None]
+    zi = np.moveaxis(zi, -1, axis + 1)
+    y, _ = signal.sosfilt(sos, x, axis=axis, zi=zi)
+    return y
