@@ -70,13 +70,13 @@
           <joint name="l_hip_roll" axis="1 0 0" range="-0.5 0.5" armature="1.150"/>
           <geom class="link" mass="0.3"/>
           <body name="l_thigh">
-            <joint name="l_hip_pitch" axis="0 1 0" range="-1.6 0.5" armature="1.657"/>
+            <joint name="l_hip_pitch" axis="0 1 0" range="-1.6 0.5" armature="1.656"/>
             <geom name="l_thigh" type="capsule" fromto="0 0 -0.03 0 0 -0.27" size="0.04" mass="2.5"/>
             <body name="l_shank" pos="0 0 -0.30">
               <joint name="l_knee" axis="0 1 0" range="0 2.2" armature="0.828"/>
               <geom name="l_shank" type="capsule" fromto="0 0 -0.03 0 0 -0.27" size="0.035" mass="1.8"/>
               <body name="l_ankle_link" pos="0 0 -0.30">
-                <joint name="l_ankle_pitch" axis="0 1 0" range="-0.7 0.7" armature="1.657"/>
+                <joint name="l_ankle_pitch" axis="0 1 0" range="-0.7 0.7" armature="1.656"/>
                 <geom class="link" size="0.02" mass="0.1"/>
                 <body name="l_foot">
                   <joint name="l_ankle_roll" axis="1 0 0" range="-0.4 0.4" armature="0.736"/>
@@ -104,13 +104,13 @@
           <joint name="r_hip_roll" axis="1 0 0" range="-0.5 0.5" armature="1.150"/>
           <geom class="link" mass="0.3"/>
           <body name="r_thigh">
-            <joint name="r_hip_pitch" axis="0 1 0" range="-1.6 0.5" armature="1.657"/>
+            <joint name="r_hip_pitch" axis="0 1 0" range="-1.6 0.5" armature="1.656"/>
             <geom name="r_thigh" type="capsule" fromto="0 0 -0.03 0 0 -0.27" size="0.04" mass="2.5"/>
             <body name="r_shank" pos="0 0 -0.30">
               <joint name="r_knee" axis="0 1 0" range="0 2.2" armature="0.828"/>
               <geom name="r_shank" type="capsule" fromto="0 0 -0.03 0 0 -0.27" size="0.035" mass="1.8"/>
               <body name="r_ankle_link" pos="0 0 -0.30">
-                <joint name="r_ankle_pitch" axis="0 1 0" range="-0.7 0.7" armature="1.657"/>
+                <joint name="r_ankle_pitch" axis="0 1 0" range="-0.7 0.7" armature="1.656"/>
                 <geom class="link" size="0.02" mass="0.1"/>
                 <body name="r_foot">
                   <joint name="r_ankle_roll" axis="1 0 0" range="-0.4 0.4" armature="0.736"/>
