@@ -1,0 +1,1 @@
+"""The Brain: neural posture controllers, their genomes, the GA that evolves them, evaluation."""

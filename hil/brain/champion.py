@@ -1,0 +1,135 @@
+"""Controller files: an evolved champion as versioned JSON, and loading it back as a controller.
+
+Schema ``hil.controller`` version 1 (every key always present)::
+
+    schema          "hil.controller"
+    schema_version  1
+    arch            "ffnn" | "ctrnn" | "ctrnn-var"
+    sizes           ffnn: {"n_inputs": 4, "n_hidden": H, "n_outputs": 2}
+                    ctrnn: {"n_neurons": N (active), "n_neurons_max": N_max, "n_inputs": 4,
+                            "n_outputs": 2, "input_neurons": [0,1,2,3], "output_neurons": [4,5],
+                            "active": [bool] * N_max}
+    weights         ffnn: {"hidden": H x 4, "out": 2 x (H or 4)}; ctrnn: {"w": N_max x N_max, w[i][j]
+                    from neuron j to neuron i, zero to and from inactive neurons}
+    parameters      ffnn: {"hidden_bias", "out_bias", "torque_scale_nm", "force_ref_n", "input_scaling"}
+                    ctrnn: {"bias", "tau_s", "gain", "torque_scale_nm", "force_ref_n",
+                            "integrator", "input_scaling"}
+    genome          the GA genome (floats), with ``arch_spec`` to decode it again
+    arch_spec       {"arch": ..., "n_hidden" | "n_neurons": ...}
+    seed            the GA seed
+    fitness         {"train": f, "heldout": {...} | null}
+    ga, episode     the GA and episode settings
+    command         the exact command that made it (null when made through the Python API)
+
+Loading reads ``weights`` and ``parameters`` (not the genome), so a hand-edited file is honoured.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from hil.brain.controllers import (
+    DT_OVER_TAU_MAX, INPUT_NEURONS, N_INPUTS, N_OUTPUTS, OUTPUT_NEURONS, Ctrnn, CtrnnParams, Ffnn,
+    FfnnParams)
+from hil.brain.genome import CtrnnArch, FfnnArch
+
+CONTROLLER_SCHEMA = "hil.controller"
+CONTROLLER_VERSION = 1
+INPUT_SCALING = "u_k = F_k / force_ref_n - 1 (force_ref_n = static load of one corner)"
+INTEGRATOR = f"exponential Euler, dt <= {DT_OVER_TAU_MAX} * min(tau_s)"
+
+
+def champion_document(arch, genome: np.ndarray, *, seed: int, fitness: dict, ga: dict,
+                      episode: dict, command: str | None) -> dict:
+    """The JSON document of one genome (see the module doc for the schema)."""
+    genome = np.asarray(genome, dtype=float).reshape(1, -1)
+    if isinstance(arch, FfnnArch):
+        p = arch.decode(genome)
+        sizes = {"n_inputs": N_INPUTS, "n_hidden": arch.n_hidden, "n_outputs": N_OUTPUTS}
+        weights = {"hidden": p.w_hidden[0].tolist(), "out": p.w_out[0].tolist()}
+        parameters = {"hidden_bias": p.b_hidden[0].tolist(), "out_bias": p.b_out[0].tolist(),
+                      "torque_scale_nm": p.torque_scale_nm, "force_ref_n": p.force_ref_n,
+                      "input_scaling": INPUT_SCALING}
+    else:
+        p = arch.decode(genome)
+        active = p.active[0]
+        sizes = {"n_neurons": int(active.sum()), "n_neurons_max": arch.n_neurons, "n_inputs": N_INPUTS,
+                 "n_outputs": N_OUTPUTS, "input_neurons": list(INPUT_NEURONS),
+                 "output_neurons": list(OUTPUT_NEURONS), "active": active.tolist()}
+        weights = {"w": p.masked_weights[0].tolist()}
+        parameters = {"bias": p.biases[0].tolist(), "tau_s": p.taus_s[0].tolist(), "gain": float(p.gains[0]),
+                      "torque_scale_nm": p.torque_scale_nm, "force_ref_n": p.force_ref_n,
+                      "integrator": INTEGRATOR, "input_scaling": INPUT_SCALING}
+    return {
+        "schema": CONTROLLER_SCHEMA,
+        "schema_version": CONTROLLER_VERSION,
+        "arch": arch.name,
+        "sizes": sizes,
+        "weights": weights,
+        "parameters": parameters,
+        "genome": genome[0].tolist(),
+        "arch_spec": arch.spec(),
+        "seed": seed,
+        "fitness": fitness,
+        "ga": ga,
+        "episode": episode,
+        "command": command,
+    }
+
+
+def dumps_champion(doc: dict) -> str:
+    return json.dumps(doc, indent=1, sort_keys=True) + "\n"
+
+
+def read_controller_file(path: str | Path) -> dict:
+    """The checked document of a controller file; a one-line ``ValueError`` on any problem."""
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ValueError(f"controller: no such file {path}") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise ValueError(f"controller: {path} is not a JSON controller file ({exc})") from None
+    if not isinstance(doc, dict) or doc.get("schema") != CONTROLLER_SCHEMA:
+        got = doc.get("schema") if isinstance(doc, dict) else type(doc).__name__
+        raise ValueError(f"controller: {path} has schema {got!r}, expected {CONTROLLER_SCHEMA!r}")
+    if doc.get("schema_version") != CONTROLLER_VERSION:
+        raise ValueError(f"controller: {path} has schema version {doc.get('schema_version')!r}, "
+                         f"this program reads version {CONTROLLER_VERSION}")
+    return doc
+
+
+def controller_from_document(doc: dict) -> Ffnn | Ctrnn:
+    """A one-network controller (``reset(1)`` for one robot) from a checked document."""
+    arch = doc.get("arch")
+    try:
+        w, p = doc["weights"], doc["parameters"]
+        scales = {"torque_scale_nm": float(p["torque_scale_nm"]), "force_ref_n": float(p["force_ref_n"])}
+        if arch == "ffnn":
+            return Ffnn(FfnnParams(
+                w_hidden=np.array(w["hidden"], dtype=float).reshape(1, -1, N_INPUTS),
+                b_hidden=np.array(p["hidden_bias"], dtype=float).reshape(1, -1),
+                w_out=np.array(w["out"], dtype=float)[None],
+                b_out=np.array(p["out_bias"], dtype=float)[None], **scales))
+        if arch in ("ctrnn", "ctrnn-var"):
+            return Ctrnn(CtrnnParams(
+                weights=np.array(w["w"], dtype=float)[None],
+                biases=np.array(p["bias"], dtype=float)[None],
+                taus_s=np.array(p["tau_s"], dtype=float)[None],
+                gains=np.array([p["gain"]], dtype=float),
+                active=np.array(doc["sizes"]["active"], dtype=bool)[None], **scales))
+    except (KeyError, TypeError, IndexError) as exc:
+        raise ValueError(f"controller: malformed {arch} controller file: missing or bad field {exc}") from None
+    raise ValueError(f"controller: unknown arch {arch!r}")
+
+
+def load_controller(path: str | Path) -> tuple[Ffnn | Ctrnn, dict]:
+    """``(controller, document)`` from a controller file; one-line ``ValueError`` on bad files."""
+    doc = read_controller_file(path)
+    try:
+        return controller_from_document(doc), doc
+    except ValueError as exc:
+        msg = str(exc)
+        raise ValueError(msg if msg.startswith("controller:") else f"controller: {path}: {msg}") from None

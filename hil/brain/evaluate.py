@@ -1,0 +1,139 @@
+"""Scoring a population: batched episodes on the posture plant, behind an Executor seam.
+
+Robot ``r = i * K + k`` is individual ``i`` on perturbation set ``k`` (K sets per individual), all
+starting at rest in the 10 degree posture. Each simulated step: the controller reads the corner
+forces, the plant (``sim.posture``, 1 ms semi-implicit Euler) advances with the controller's
+torques plus the perturbation, and the fitness integrand (``hil.brain.fitness``) is added for
+every robot still up. A robot that falls leaves the batch; the episode ends when all have fallen.
+
+Two engines compute the same thing (agreement ~1e-12, tested):
+- ``numpy``: the controller objects of ``hil.brain.controllers`` and ``sim.posture.dynamics.step_numpy``
+  on arrays of the robots still up (compacted whenever some fall);
+- ``fused``: one numba-compiled loop per architecture that steps the controller and calls the
+  plant's ``sim.posture.kernel.posture_step_inplace`` in the same compiled code.
+
+``evaluate_population(executor, ...)`` cuts the population into fixed chunks of
+``EpisodeConfig.chunk_size`` individuals, submits ``evaluate_chunk`` for each to a
+``concurrent.futures.Executor`` (``InlineExecutor`` in-process by default, a process pool, or a
+Dask client's executor) and joins the results in order. Chunking never depends on the executor,
+so every executor gives the same numbers bit for bit.
+"""
+from __future__ import annotations
+
+from concurrent.futures import Executor, Future
+from dataclasses import dataclass
+
+import numpy as np
+
+from hil.brain.fitness import EpisodeConfig, deviation_rad
+from hil.brain.genome import CtrnnArch, FfnnArch, arch_from_spec
+from sim.posture import PostureParams
+from sim.posture import dynamics
+
+
+@dataclass
+class EpisodeResult:
+    """Per individual and perturbation set: ``score`` (P, K) in [0, 1], ``fall_time_s`` (P, K)
+    (``inf`` if it never fell), and ``robot_steps`` simulated."""
+
+    score: np.ndarray
+    fall_time_s: np.ndarray
+    robot_steps: int
+
+    @property
+    def fitness(self) -> np.ndarray:
+        """Mean score over the perturbation sets, (P,)."""
+        return self.score.mean(axis=1)
+
+    @property
+    def survived(self) -> np.ndarray:
+        return np.isinf(self.fall_time_s)
+
+
+def initial_state(n: int, params: PostureParams) -> np.ndarray:
+    target = np.broadcast_to(np.asarray(params.target_leg_angles_rad, dtype=float), (n, 2))
+    return np.ascontiguousarray(dynamics.static_state(target, params))
+
+
+def run_episodes_numpy(controller, perturbations: np.ndarray, params: PostureParams,
+                       episode: EpisodeConfig) -> tuple[np.ndarray, np.ndarray, int]:
+    """Plain numpy episodes for ``controller`` with one network per robot (``n = len(perturbations)``).
+
+    Returns ``(score (n,), fall_time_s (n,), robot_steps)``.
+    """
+    n = perturbations.shape[0]
+    kp = params.kernel_params
+    dt = params.dt_s
+    d_ref = np.radians(episode.deviation_ref_deg)
+    target = params.target_leg_angles_rad
+    controller.reset(n)
+    state = initial_state(n, params)
+    pert = np.ascontiguousarray(perturbations, dtype=float)
+    forces = dynamics.corner_forces(state, kp)
+    ids = np.arange(n)
+    score = np.zeros(n)
+    fall_time = np.full(n, np.inf)
+    robot_steps = 0
+    for s in range(episode.steps(params)):
+        torques = controller.step(forces, dt)
+        fallen = np.zeros(ids.size, dtype=bool)
+        dynamics.step_numpy(state, torques, pert, kp, s * dt, fallen, forces)
+        robot_steps += ids.size
+        up = ~fallen
+        score[ids[up]] += dt * d_ref / (d_ref + deviation_rad(state[up, 3:5], target))
+        if fallen.any():
+            fall_time[ids[fallen]] = (s + 1) * dt
+            ids, state, pert, forces = ids[up], state[up], pert[up], forces[up]
+            if ids.size == 0:
+                break
+            controller = controller.select(np.flatnonzero(up))
+    return score / episode.episode_s, fall_time, robot_steps
+
+
+def evaluate_chunk(task: tuple) -> EpisodeResult:
+    """Score one chunk: ``task = (arch_spec, genomes (p, L), perturbations (K, 8), episode dict,
+    PostureParams)``. A module-level function so process pools and Dask can ship it."""
+    arch_spec, genomes, perturbations, episode_dict, params = task
+    arch = arch_from_spec(arch_spec)
+    episode = EpisodeConfig(**episode_dict)
+    genomes = np.asarray(genomes, dtype=float)
+    p, k = genomes.shape[0], perturbations.shape[0]
+    pert = np.tile(perturbations, (p, 1))  # robot i*K + k gets set k
+    if episode.engine == "numpy":
+        controller = arch.controller(np.repeat(genomes, k, axis=0))
+        score, fall, steps = run_episodes_numpy(controller, pert, params, episode)
+    else:
+        from hil.brain import fused
+        score, fall, steps = fused.run_episodes(arch, genomes, k, pert, params, episode)
+    return EpisodeResult(score.reshape(p, k), fall.reshape(p, k), steps)
+
+
+class InlineExecutor(Executor):
+    """The default executor: runs each task at once in the calling thread."""
+
+    def submit(self, fn, /, *args, **kwargs) -> Future:
+        future: Future = Future()
+        try:
+            future.set_result(fn(*args, **kwargs))
+        except BaseException as exc:  # handed to the caller through the future, as executors do
+            future.set_exception(exc)
+        return future
+
+
+def evaluate_population(executor: Executor, arch: FfnnArch | CtrnnArch, genomes: np.ndarray,
+                        perturbations: np.ndarray, episode: EpisodeConfig,
+                        params: PostureParams | None = None) -> EpisodeResult:
+    """Score every genome on every perturbation set through ``executor`` (see the module doc)."""
+    params = PostureParams() if params is None else params
+    pop = arch.validate(genomes)
+    perturbations = np.asarray(perturbations, dtype=float)
+    if perturbations.ndim != 2 or perturbations.shape[1] != dynamics.PERTURBATION_SIZE:
+        raise ValueError(f"perturbations: expected shape (K, 8), got {perturbations.shape}")
+    size = episode.chunk_size
+    tasks = [(arch.spec(), pop[i:i + size], perturbations, episode.to_dict(), params)
+             for i in range(0, pop.shape[0], size)]
+    futures = [executor.submit(evaluate_chunk, task) for task in tasks]
+    parts = [f.result() for f in futures]
+    return EpisodeResult(np.concatenate([r.score for r in parts]),
+                         np.concatenate([r.fall_time_s for r in parts]),
+                         sum(r.robot_steps for r in parts))

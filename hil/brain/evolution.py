@@ -1,0 +1,171 @@
+"""One evolution run: seeded GA over the posture plant, a checkpoint per generation, a champion.
+
+Randomness: one ``numpy.random.Generator`` seeded with ``seed`` makes the initial population and
+drives the GA; the run's training perturbation sets come from ``default_rng([seed, 1])`` (fixed for
+the whole run, so fitness values are comparable across generations) and the held-out sets that
+re-test the champion from ``default_rng([seed, 2])``. Nothing reads the wall clock, so a run is a
+pure function of its settings, and a run resumed from any checkpoint ends bit-identical to an
+uninterrupted one.
+
+The champion is the best individual ever evaluated (highest training fitness; the earliest one on
+ties), re-tested at the end on ``n_heldout_sets`` perturbation sets it never saw.
+"""
+from __future__ import annotations
+
+from concurrent.futures import Executor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from hil.brain.champion import champion_document
+from hil.brain.checkpoint import EvolutionState, save_checkpoint
+from hil.brain.evaluate import InlineExecutor, evaluate_population
+from hil.brain.fitness import EpisodeConfig, draw_perturbations
+from hil.brain.ga import GaConfig, next_generation
+from hil.brain.genome import arch_from_spec
+from sim.posture import PostureParams
+
+TRAIN_STREAM = 1
+HELDOUT_STREAM = 2
+
+
+@dataclass(frozen=True)
+class RunSettings:
+    """What defines a run (and must match on resume)."""
+
+    arch_spec: dict
+    ga: GaConfig
+    episode: EpisodeConfig
+    seed: int
+    command: str | None = None
+
+    def to_json(self) -> dict:
+        return {"arch_spec": dict(self.arch_spec), "ga": self.ga.to_dict(),
+                "episode": self.episode.to_dict(), "seed": self.seed, "command": self.command}
+
+    @classmethod
+    def from_json(cls, doc: dict) -> "RunSettings":
+        return cls(arch_spec=dict(doc["arch_spec"]), ga=GaConfig(**doc["ga"]),
+                   episode=EpisodeConfig(**doc["episode"]), seed=int(doc["seed"]),
+                   command=doc.get("command"))
+
+
+@dataclass
+class GenerationReport:
+    """Handed to the progress callback after every generation."""
+
+    generation: int        # 1-based count of finished generations
+    generations: int
+    best: float
+    mean: float
+    best_ever: float
+    robot_steps: int
+    evaluations: int
+
+
+@dataclass
+class EvolutionResult:
+    state: EvolutionState
+    champion: dict | None         # the champion document (None while the run is unfinished)
+    finished: bool
+
+
+def training_perturbations(settings: RunSettings, params: PostureParams) -> np.ndarray:
+    rng = np.random.default_rng([settings.seed, TRAIN_STREAM])
+    return draw_perturbations(rng, settings.episode.n_train_sets, params)
+
+
+def heldout_perturbations(settings: RunSettings, params: PostureParams) -> np.ndarray:
+    rng = np.random.default_rng([settings.seed, HELDOUT_STREAM])
+    return draw_perturbations(rng, settings.episode.n_heldout_sets, params)
+
+
+def initial_state(settings: RunSettings) -> EvolutionState:
+    arch = arch_from_spec(settings.arch_spec)
+    rng = np.random.default_rng(settings.seed)
+    population = arch.random(rng, settings.ga.population)
+    return EvolutionState(run=settings.to_json(), generation=0, population=population,
+                          rng_state=rng.bit_generator.state)
+
+
+def run_evolution(settings: RunSettings, *, executor: Executor | None = None,
+                  state: EvolutionState | None = None, checkpoint_dir: Path | None = None,
+                  on_generation: Callable[[GenerationReport], None] | None = None,
+                  stop_after: int | None = None,
+                  params: PostureParams | None = None) -> EvolutionResult:
+    """Run (or continue ``state``) to ``settings.ga.generations`` generations.
+
+    ``stop_after``: stop once this many generations are finished (the checkpoint is written, no
+    champion yet), as an interrupted run would.
+    """
+    params = PostureParams() if params is None else params
+    executor = InlineExecutor() if executor is None else executor
+    arch = arch_from_spec(settings.arch_spec)
+    if state is None:
+        state = initial_state(settings)
+    elif RunSettings.from_json(state.run) != settings:
+        raise ValueError("resume: the checkpoint was made with different run settings")
+    rng = np.random.default_rng()
+    rng.bit_generator.state = state.rng_state
+    train = training_perturbations(settings, params)
+    total = settings.ga.generations
+    while state.generation < total:
+        if stop_after is not None and state.generation >= stop_after:
+            return EvolutionResult(state, None, False)
+        result = evaluate_population(executor, arch, state.population, train, settings.episode, params)
+        fitness = result.fitness
+        best_i = int(np.argmax(fitness))
+        if fitness[best_i] > state.best_fitness:
+            state.best_fitness = float(fitness[best_i])
+            state.best_genome = state.population[best_i].copy()
+            state.best_generation = state.generation
+        state.history.append(_history_row(state.generation, fitness, result, arch, state.population))
+        state.generation += 1
+        if state.generation < total:
+            state.population = next_generation(state.population, fitness, rng, settings.ga, arch)
+        state.rng_state = rng.bit_generator.state
+        if checkpoint_dir is not None:
+            save_checkpoint(checkpoint_dir, state)
+        if on_generation is not None:
+            on_generation(GenerationReport(state.generation, total, float(fitness[best_i]),
+                                           float(fitness.mean()), state.best_fitness,
+                                           result.robot_steps, fitness.size * train.shape[0]))
+    return EvolutionResult(state, make_champion(settings, state, executor, params), True)
+
+
+def _history_row(generation: int, fitness: np.ndarray, result, arch, population) -> dict:
+    row = {"generation": generation, "best": float(fitness.max()), "mean": float(fitness.mean()),
+           "median": float(np.median(fitness)), "survived_all": int(result.survived.all(axis=1).sum()),
+           "robot_steps": int(result.robot_steps)}
+    if arch.name == "ctrnn-var":
+        sizes = arch.n_neurons_active(population)
+        row["neurons_mean"] = float(sizes.mean())
+        row["neurons_best"] = int(sizes[int(np.argmax(fitness))])
+    return row
+
+
+def heldout_test(settings: RunSettings, genome: np.ndarray, executor: Executor,
+                 params: PostureParams) -> dict:
+    """The champion on the held-out perturbation sets: mean score, success rate (no fall over the
+    whole episode), earliest fall."""
+    arch = arch_from_spec(settings.arch_spec)
+    sets = heldout_perturbations(settings, params)
+    result = evaluate_population(executor, arch, genome[None, :], sets, settings.episode, params)
+    falls = result.fall_time_s[0]
+    return {"n_sets": int(sets.shape[0]), "mean_score": float(result.score[0].mean()),
+            "success_rate": float(result.survived[0].mean()),
+            "earliest_fall_s": None if np.isinf(falls).all() else float(falls.min()),
+            "episode_s": settings.episode.episode_s}
+
+
+def make_champion(settings: RunSettings, state: EvolutionState, executor: Executor,
+                  params: PostureParams) -> dict:
+    arch = arch_from_spec(settings.arch_spec)
+    heldout = heldout_test(settings, state.best_genome, executor, params)
+    fitness = {"train": state.best_fitness, "train_generation": state.best_generation,
+               "heldout": heldout}
+    return champion_document(arch, state.best_genome, seed=settings.seed, fitness=fitness,
+                             ga=settings.ga.to_dict(), episode=settings.episode.to_dict(),
+                             command=settings.command)

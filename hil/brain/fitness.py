@@ -1,0 +1,75 @@
+"""Fitness of the seed paper (§3.1) and the perturbation sets it is averaged over.
+
+"The fitness measure was taken essentially as the integrated inverse of the deviation from the
+desired posture, ... a 10 degree rotation around the y-axis." We integrate, until the leg falls,
+
+    f = (1 / T) * integral_0^{min(T, t_fall)} d_ref / (d_ref + d(t)) dt,
+    d(t) = sqrt(a(t)^2 + (b(t) - 10 deg)^2)   (leg angles about x and y from the vertical)
+
+so the integrand is the inverse deviation, regularised by ``d_ref`` (1 degree) to stay finite at
+``d = 0`` and scaled to 1 there: a perfect hold for the whole episode scores 1, a fall at time t
+scores at most t / T, and holding the posture within 1 degree scores at least 0.5.
+
+A perturbation set is the 8 constants of eq. 4-5, (alpha, beta, gamma, delta) for x then y, drawn
+per set as alpha, gamma ~ U[-A, A], beta, delta ~ U[w_min, w_max] from ``PostureParams``
+(A = 1 Nm: the paper's "torques of order 1 Nm").
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from sim.posture import PostureParams
+
+DEFAULT_DEVIATION_REF_DEG = 1.0
+DEFAULT_EPISODE_S = 20.0
+DEFAULT_TRAIN_SETS = 4
+DEFAULT_HELDOUT_SETS = 20
+ENGINES = ("fused", "numpy")
+
+
+@dataclass(frozen=True)
+class EpisodeConfig:
+    """How one individual is scored: ``n_train_sets`` episodes of ``episode_s`` simulated seconds."""
+
+    episode_s: float = DEFAULT_EPISODE_S
+    n_train_sets: int = DEFAULT_TRAIN_SETS
+    n_heldout_sets: int = DEFAULT_HELDOUT_SETS
+    deviation_ref_deg: float = DEFAULT_DEVIATION_REF_DEG
+    engine: str = "fused"
+    chunk_size: int = 25   # individuals per executor task (fixed, so results never depend on workers)
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.episode_s) and self.episode_s > 0):
+            raise ValueError(f"episode_s: must be a positive number of seconds, got {self.episode_s!r}")
+        for name in ("n_train_sets", "n_heldout_sets", "chunk_size"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name}: must be a positive integer, got {value!r}")
+        if not (math.isfinite(self.deviation_ref_deg) and self.deviation_ref_deg > 0):
+            raise ValueError(f"deviation_ref_deg: must be positive, got {self.deviation_ref_deg!r}")
+        if self.engine not in ENGINES:
+            raise ValueError(f"engine: expected one of {', '.join(ENGINES)}, got {self.engine!r}")
+
+    def steps(self, params: PostureParams) -> int:
+        return int(round(self.episode_s / params.dt_s))
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def draw_perturbations(rng: np.random.Generator, count: int, params: PostureParams) -> np.ndarray:
+    """``count`` perturbation sets (count, 8) of eq. 4-5 (layout: see the module doc)."""
+    amp = params.perturbation_amplitude_max_nm
+    w_lo, w_hi = params.perturbation_frequency_min_rad_s, params.perturbation_frequency_max_rad_s
+    sets = np.empty((count, 8))
+    sets[:, 0::2] = rng.uniform(-amp, amp, (count, 4))     # alpha_x, gamma_x, alpha_y, gamma_y
+    sets[:, 1::2] = rng.uniform(w_lo, w_hi, (count, 4))    # beta_x, delta_x, beta_y, delta_y
+    return sets
+
+
+def deviation_rad(leg_angles_rad: np.ndarray, target_rad: tuple[float, float]) -> np.ndarray:
+    """Angular distance (n,) of the leg from the target posture."""
+    return np.hypot(leg_angles_rad[:, 0] - target_rad[0], leg_angles_rad[:, 1] - target_rad[1])

@@ -1,0 +1,182 @@
+"""Fused numba episodes: controller step + the plant's njit step in one compiled loop.
+
+The same computation as ``hil.brain.evaluate.run_episodes_numpy`` (controller equations of
+``hil.brain.controllers``, plant ``sim.posture.kernel.posture_step_inplace``, fitness integrand of
+``hil.brain.fitness``), written as loops so numba compiles it whole. Robots that fall are
+compacted out of the working arrays at the end of the step in which they fall. The kernels
+hard-code the neuron roles of ``hil.brain.controllers`` (inputs 0-3, outputs 4-5).
+"""
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from hil.brain.evaluate import initial_state
+from hil.brain.fitness import EpisodeConfig
+from hil.brain.genome import CtrnnArch, FfnnArch
+from sim.posture import PostureParams, dynamics
+from sim.posture.kernel import posture_step_inplace
+from sim.posture.params import KP_DT
+
+
+@numba.njit(cache=True, inline="always")
+def _score_and_compact(m, s, dt, ids, state, pert, forces, fallen, x, target_a, target_b, d_ref,
+                       score, fall_time):
+    """Add the fitness integrand for the robots still up, record falls, move survivors to the
+    front of every working array; returns the new number of robots in the batch."""
+    kept = 0
+    for r in range(m):
+        if fallen[r]:
+            fall_time[ids[r]] = (s + 1) * dt
+            continue
+        da = state[r, 3] - target_a
+        db = state[r, 4] - target_b
+        score[ids[r]] += dt * d_ref / (d_ref + math.sqrt(da * da + db * db))
+        if kept != r:
+            ids[kept] = ids[r]
+            for j in range(state.shape[1]):
+                state[kept, j] = state[r, j]
+            for j in range(pert.shape[1]):
+                pert[kept, j] = pert[r, j]
+            for j in range(4):
+                forces[kept, j] = forces[r, j]
+            for j in range(x.shape[1]):
+                x[kept, j] = x[r, j]
+        kept += 1
+    for r in range(kept):
+        fallen[r] = False
+    return kept
+
+
+@numba.njit(cache=True)
+def ctrnn_episodes(w, bias, alpha, gains, torque_scale, force_ref, robots_per_net, pert, state,
+                   forces, kp, steps, target_a, target_b, d_ref, score, fall_time):
+    """CTRNN (eq. 7-8, exponential Euler with per-neuron step fractions ``alpha``) episodes.
+
+    ``w`` (m, N, N) masked weights, ``bias`` (m, N), ``alpha`` (m, N) = 1 - exp(-dt/tau) (0 for
+    inactive neurons), ``gains`` (m,); robot r is driven by network r // robots_per_net.
+    ``pert``, ``state``, ``forces`` are working copies (modified). Returns robot-steps simulated.
+    """
+    n = state.shape[0]
+    nn = w.shape[1]
+    dt = kp[KP_DT]
+    ids = np.arange(n)
+    x = np.zeros((n, nn))
+    xn = np.empty(nn)
+    torques = np.zeros((n, 2))
+    fallen = np.zeros(n, dtype=np.bool_)
+    m = n
+    robot_steps = 0
+    for s in range(steps):
+        for r in range(m):
+            q = ids[r] // robots_per_net
+            for i in range(nn):
+                acc = 0.0
+                for j in range(nn):
+                    acc += x[r, j] * w[q, i, j]
+                z = acc + bias[q, i]
+                if i < 4:
+                    z += forces[r, i] / force_ref - 1.0
+                xn[i] = x[r, i] + alpha[q, i] * (math.tanh(gains[q] * z) - x[r, i])
+            for i in range(nn):
+                x[r, i] = xn[i]
+            torques[r, 0] = torque_scale * x[r, 4]
+            torques[r, 1] = torque_scale * x[r, 5]
+        posture_step_inplace(state[:m], torques[:m], pert[:m], kp, s * dt, fallen[:m], forces[:m])
+        robot_steps += m
+        m = _score_and_compact(m, s, dt, ids, state, pert, forces, fallen, x, target_a, target_b,
+                               d_ref, score, fall_time)
+        if m == 0:
+            break
+    return robot_steps
+
+
+@numba.njit(cache=True)
+def ffnn_episodes(w_hidden, b_hidden, w_out, b_out, torque_scale, force_ref, robots_per_net, pert,
+                  state, forces, kp, steps, target_a, target_b, d_ref, score, fall_time):
+    """Feed-forward net episodes (hidden layer skipped when ``w_hidden`` has 0 rows)."""
+    n = state.shape[0]
+    nh = w_hidden.shape[1]
+    dt = kp[KP_DT]
+    ids = np.arange(n)
+    no_state = np.zeros((n, 0))
+    u = np.empty(4)
+    h = np.empty(max(nh, 4))
+    torques = np.zeros((n, 2))
+    fallen = np.zeros(n, dtype=np.bool_)
+    m = n
+    robot_steps = 0
+    for s in range(steps):
+        for r in range(m):
+            q = ids[r] // robots_per_net
+            for j in range(4):
+                u[j] = forces[r, j] / force_ref - 1.0
+            if nh > 0:
+                for i in range(nh):
+                    acc = 0.0
+                    for j in range(4):
+                        acc += u[j] * w_hidden[q, i, j]
+                    h[i] = math.tanh(acc + b_hidden[q, i])
+                fan_in = nh
+            else:
+                for j in range(4):
+                    h[j] = u[j]
+                fan_in = 4
+            for o in range(2):
+                acc = 0.0
+                for j in range(fan_in):
+                    acc += h[j] * w_out[q, o, j]
+                torques[r, o] = torque_scale * math.tanh(acc + b_out[q, o])
+        posture_step_inplace(state[:m], torques[:m], pert[:m], kp, s * dt, fallen[:m], forces[:m])
+        robot_steps += m
+        m = _score_and_compact(m, s, dt, ids, state, pert, forces, fallen, no_state, target_a,
+                               target_b, d_ref, score, fall_time)
+        if m == 0:
+            break
+    return robot_steps
+
+
+def run_episodes(arch: FfnnArch | CtrnnArch, genomes: np.ndarray, robots_per_net: int,
+                 perturbations: np.ndarray, params: PostureParams,
+                 episode: EpisodeConfig) -> tuple[np.ndarray, np.ndarray, int]:
+    """Fused episodes of ``genomes`` (p, L), each on ``robots_per_net`` consecutive robots with
+    the perturbations (p * robots_per_net, 8). Returns ``(score, fall_time_s, robot_steps)``."""
+    n = perturbations.shape[0]
+    if n != genomes.shape[0] * robots_per_net:
+        raise ValueError(f"perturbations: expected {genomes.shape[0] * robots_per_net} rows, got {n}")
+    kp = params.kernel_params
+    state = initial_state(n, params)
+    forces = np.ascontiguousarray(dynamics.corner_forces(state, kp))
+    pert = np.array(perturbations, dtype=float, order="C")
+    score = np.zeros(n)
+    fall_time = np.full(n, np.inf)
+    target_a, target_b = (float(v) for v in params.target_leg_angles_rad)
+    d_ref = math.radians(episode.deviation_ref_deg)
+    steps = episode.steps(params)
+    if isinstance(arch, CtrnnArch):
+        p = arch.decode(genomes)
+        ctl_alpha = -np.expm1(-params.dt_s / p.taus_s) * p.active
+        _check_bound(p.tau_min_s, params.dt_s)
+        robot_steps = ctrnn_episodes(
+            np.ascontiguousarray(p.masked_weights), np.ascontiguousarray(p.biases),
+            np.ascontiguousarray(ctl_alpha), np.ascontiguousarray(p.gains), p.torque_scale_nm,
+            p.force_ref_n, robots_per_net, pert, state, forces, kp, steps, target_a, target_b, d_ref,
+            score, fall_time)
+    else:
+        p = arch.decode(genomes)
+        robot_steps = ffnn_episodes(
+            np.ascontiguousarray(p.w_hidden), np.ascontiguousarray(p.b_hidden),
+            np.ascontiguousarray(p.w_out), np.ascontiguousarray(p.b_out), p.torque_scale_nm,
+            p.force_ref_n, robots_per_net, pert, state, forces, kp, steps, target_a, target_b, d_ref,
+            score, fall_time)
+    return score / episode.episode_s, fall_time, int(robot_steps)
+
+
+def _check_bound(tau_min_s: float, dt_s: float) -> None:
+    from hil.brain.controllers import DT_OVER_TAU_MAX
+    if dt_s > DT_OVER_TAU_MAX * tau_min_s * (1.0 + 1e-12):
+        raise ValueError(f"dt_s: {dt_s} s exceeds the exponential-Euler bound {DT_OVER_TAU_MAX} * "
+                         f"tau_min = {DT_OVER_TAU_MAX * tau_min_s} s")
+

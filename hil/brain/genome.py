@@ -1,0 +1,225 @@
+"""Genomes of the three controller architectures and their decoding into controller parameters.
+
+A population is a float array ``(P, L)``. The first ``n_param_genes`` genes of a genome are real
+numbers in [-1, 1] that the GA mutates and crosses; a variable-size CTRNN appends ``n_max``
+structural genes (1.0 = neuron present, 0.0 = absent) that only the structural mutation changes.
+
+Decoding (the same for every architecture that has the quantity):
+- weight or bias ``= WEIGHT_MAX * g``                       (|w|, |theta| <= 8, Beer-style range)
+- time constant ``= TAU_MIN_S * (TAU_MAX_S / TAU_MIN_S) ** ((g + 1) / 2)``   (log-uniform, 5 ms .. 1 s)
+- gain b of eq. 8 ``= GAIN_MIN * (GAIN_MAX / GAIN_MIN) ** ((g + 1) / 2)``     (log-uniform, 0.2 .. 5)
+TAU_MIN_S = 5 ms keeps dt/tau <= 0.2 (``controllers.DT_OVER_TAU_MAX``) at the plant's 1 ms step.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hil.brain.controllers import (
+    MIN_NEURONS, N_INPUTS, N_OUTPUTS, Ctrnn, CtrnnParams, Ffnn, FfnnParams)
+
+WEIGHT_MAX = 8.0
+TAU_MIN_S = 0.005
+TAU_MAX_S = 1.0
+GAIN_MIN = 0.2
+GAIN_MAX = 5.0
+# Genes of a neuron created by structural mutation start small, so adding it barely changes the net.
+NEW_NEURON_GENE_SPREAD = 0.1
+
+ARCH_NAMES = ("ffnn", "ctrnn", "ctrnn-var")
+
+
+def _log_range(g: np.ndarray, low: float, high: float) -> np.ndarray:
+    return low * (high / low) ** ((np.clip(g, -1.0, 1.0) + 1.0) / 2.0)
+
+
+def _check_population(genomes: np.ndarray, length: int) -> np.ndarray:
+    pop = np.asarray(genomes, dtype=float)
+    if pop.ndim == 1:
+        pop = pop[None, :]
+    if pop.ndim != 2 or pop.shape[1] != length:
+        raise ValueError(f"genomes: expected shape (P, {length}), got {np.shape(genomes)}")
+    if not np.all(np.isfinite(pop)):
+        raise ValueError("genomes: non-finite gene")
+    return pop
+
+
+@dataclass(frozen=True)
+class FfnnArch:
+    """Feed-forward net 4 -> ``n_hidden`` (0 = none) -> 2."""
+
+    n_hidden: int = 0
+    name = "ffnn"
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.n_hidden, int) or self.n_hidden < 0:
+            raise ValueError(f"n_hidden: must be a non-negative integer, got {self.n_hidden!r}")
+
+    @property
+    def _fan_in(self) -> int:
+        return self.n_hidden or N_INPUTS
+
+    @property
+    def n_param_genes(self) -> int:
+        h = self.n_hidden
+        return h * N_INPUTS + h + N_OUTPUTS * self._fan_in + N_OUTPUTS
+
+    @property
+    def genome_length(self) -> int:
+        return self.n_param_genes
+
+    def spec(self) -> dict:
+        return {"arch": self.name, "n_hidden": self.n_hidden}
+
+    def random(self, rng: np.random.Generator, size: int) -> np.ndarray:
+        return rng.uniform(-1.0, 1.0, (size, self.genome_length))
+
+    def validate(self, genomes: np.ndarray) -> np.ndarray:
+        pop = _check_population(genomes, self.genome_length)
+        if np.any(np.abs(pop) > 1.0):
+            raise ValueError("genomes: gene outside [-1, 1]")
+        return pop
+
+    def structural_mutation(self, genomes, rng, p_add, p_remove) -> np.ndarray:
+        return genomes
+
+    def decode(self, genomes: np.ndarray) -> FfnnParams:
+        pop = _check_population(genomes, self.genome_length)
+        m, h, f = pop.shape[0], self.n_hidden, self._fan_in
+        cuts = np.cumsum([h * N_INPUTS, h, N_OUTPUTS * f])
+        w_h, b_h, w_o, b_o = np.split(WEIGHT_MAX * pop, cuts, axis=1)
+        return FfnnParams(w_hidden=w_h.reshape(m, h, N_INPUTS), b_hidden=b_h,
+                          w_out=w_o.reshape(m, N_OUTPUTS, f), b_out=b_o)
+
+    def controller(self, genomes: np.ndarray) -> Ffnn:
+        return Ffnn(self.decode(genomes))
+
+
+@dataclass(frozen=True)
+class CtrnnArch:
+    """CTRNN of eq. 7-8; ``variable=True`` adds the neuron mask (size between 6 and ``n_neurons``)."""
+
+    n_neurons: int = 8
+    variable: bool = False
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.n_neurons, int) or self.n_neurons < MIN_NEURONS:
+            raise ValueError(f"n_neurons: must be an integer >= {MIN_NEURONS}, got {self.n_neurons!r}")
+
+    @property
+    def name(self) -> str:
+        return "ctrnn-var" if self.variable else "ctrnn"
+
+    @property
+    def n_param_genes(self) -> int:
+        n = self.n_neurons
+        return n * n + 2 * n + 1
+
+    @property
+    def genome_length(self) -> int:
+        return self.n_param_genes + (self.n_neurons if self.variable else 0)
+
+    def spec(self) -> dict:
+        return {"arch": self.name, "n_neurons": self.n_neurons}
+
+    def random(self, rng: np.random.Generator, size: int) -> np.ndarray:
+        genes = rng.uniform(-1.0, 1.0, (size, self.n_param_genes))
+        if not self.variable:
+            return genes
+        n_max = self.n_neurons
+        mask = np.zeros((size, n_max))
+        mask[:, :MIN_NEURONS] = 1.0
+        n_hidden = rng.integers(0, n_max - MIN_NEURONS + 1, size)
+        for i in range(size):
+            hidden = rng.permutation(np.arange(MIN_NEURONS, n_max))[:n_hidden[i]]
+            mask[i, hidden] = 1.0
+        return np.concatenate([genes, mask], axis=1)
+
+    def active_mask(self, genomes: np.ndarray) -> np.ndarray:
+        pop = _check_population(genomes, self.genome_length)
+        if not self.variable:
+            return np.ones((pop.shape[0], self.n_neurons), dtype=bool)
+        return pop[:, self.n_param_genes:] > 0.5
+
+    def n_neurons_active(self, genomes: np.ndarray) -> np.ndarray:
+        return self.active_mask(genomes).sum(axis=1)
+
+    def validate(self, genomes: np.ndarray) -> np.ndarray:
+        pop = _check_population(genomes, self.genome_length)
+        if np.any(np.abs(pop[:, :self.n_param_genes]) > 1.0):
+            raise ValueError("genomes: gene outside [-1, 1]")
+        if self.variable:
+            mask = pop[:, self.n_param_genes:]
+            if not np.all((mask == 0.0) | (mask == 1.0)):
+                raise ValueError("genomes: structural gene not 0 or 1")
+            if not np.all(mask[:, :MIN_NEURONS] == 1.0):
+                raise ValueError("genomes: an input or output neuron is switched off")
+        return pop
+
+    def structural_mutation(self, genomes: np.ndarray, rng: np.random.Generator,
+                            p_add: float, p_remove: float) -> np.ndarray:
+        """Per individual: with ``p_add`` switch on one absent hidden neuron (fresh small genes),
+        then with ``p_remove`` switch off one present hidden neuron. Fixed-size nets: unchanged."""
+        if not self.variable:
+            return genomes
+        pop = np.array(genomes, dtype=float)
+        n, base = self.n_neurons, self.n_param_genes
+        draws = rng.random((pop.shape[0], 2))
+        for i in range(pop.shape[0]):
+            mask = pop[i, base:]
+            if draws[i, 0] < p_add:
+                absent = np.flatnonzero(mask[MIN_NEURONS:] == 0.0) + MIN_NEURONS
+                if absent.size:
+                    j = int(absent[rng.integers(absent.size)])
+                    mask[j] = 1.0
+                    self._fresh_neuron(pop[i], j, rng)
+            if draws[i, 1] < p_remove:
+                present = np.flatnonzero(mask[MIN_NEURONS:] == 1.0) + MIN_NEURONS
+                if present.size:
+                    mask[int(present[rng.integers(present.size)])] = 0.0
+        return pop
+
+    def _fresh_neuron(self, genome: np.ndarray, j: int, rng: np.random.Generator) -> None:
+        n = self.n_neurons
+        w = genome[:n * n].reshape(n, n)  # a view: writes go into the genome
+        s = NEW_NEURON_GENE_SPREAD
+        w[j, :] = rng.uniform(-s, s, n)
+        w[:, j] = rng.uniform(-s, s, n)
+        genome[n * n + j] = rng.uniform(-s, s)           # bias
+        genome[n * n + n + j] = rng.uniform(-1.0, 1.0)   # time constant
+
+    def decode(self, genomes: np.ndarray) -> CtrnnParams:
+        pop = _check_population(genomes, self.genome_length)
+        m, n = pop.shape[0], self.n_neurons
+        w = WEIGHT_MAX * pop[:, :n * n].reshape(m, n, n)
+        biases = WEIGHT_MAX * pop[:, n * n:n * n + n]
+        taus = _log_range(pop[:, n * n + n:n * n + 2 * n], TAU_MIN_S, TAU_MAX_S)
+        gains = _log_range(pop[:, n * n + 2 * n], GAIN_MIN, GAIN_MAX)
+        return CtrnnParams(weights=w, biases=biases, taus_s=taus, gains=gains,
+                           active=self.active_mask(pop))
+
+    def controller(self, genomes: np.ndarray) -> Ctrnn:
+        return Ctrnn(self.decode(genomes))
+
+
+def arch_from_spec(spec: dict) -> FfnnArch | CtrnnArch:
+    """The architecture named by ``spec`` (``{"arch": ..., "n_hidden"|"n_neurons": ...}``)."""
+    name = spec.get("arch")
+    if name == "ffnn":
+        return FfnnArch(n_hidden=int(spec.get("n_hidden", 0)))
+    if name in ("ctrnn", "ctrnn-var"):
+        return CtrnnArch(n_neurons=int(spec.get("n_neurons", 8)), variable=name == "ctrnn-var")
+    raise ValueError(f"arch: unknown architecture {name!r} (expected one of {', '.join(ARCH_NAMES)})")
+
+
+def make_arch(name: str, n_hidden: int = 0, n_neurons: int | None = None) -> FfnnArch | CtrnnArch:
+    """Default architectures of ``hil evolve``: ffnn (no hidden layer, as in the paper), ctrnn with
+    8 neurons, ctrnn-var with up to 12."""
+    if name == "ffnn":
+        return FfnnArch(n_hidden=n_hidden)
+    if name == "ctrnn":
+        return CtrnnArch(n_neurons=8 if n_neurons is None else n_neurons)
+    if name == "ctrnn-var":
+        return CtrnnArch(n_neurons=12 if n_neurons is None else n_neurons, variable=True)
+    raise ValueError(f"arch: unknown architecture {name!r} (expected one of {', '.join(ARCH_NAMES)})")
