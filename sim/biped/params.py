@@ -25,9 +25,10 @@ N_JOINTS = len(JOINT_NAMES)
 #: Foot order (axis 0 of ``corner_forces_n``).
 FOOT_NAMES: tuple[str, str] = ("l", "r")
 
-#: Corner order (axis 1 of ``corner_forces_n``), in the foot's own frame (x forward, y left):
-#: front-left, front-right, rear-left, rear-right.
-CORNER_NAMES: tuple[str, ...] = ("fl", "fr", "rl", "rr")
+#: Corner order (axis 1 of ``corner_forces_n``), in the foot's own frame (x forward, y left),
+#: counter-clockwise from (+x, +y) as in ``sim.posture`` and ``sim.foot_sensor``:
+#: front-left, rear-left, rear-right, front-right.
+CORNER_NAMES: tuple[str, ...] = ("fl", "rl", "rr", "fr")
 
 DEFAULT_MODEL_PATH = str(Path(__file__).resolve().parents[1] / "models" / "biped15.xml")
 

@@ -158,7 +158,7 @@ class BipedPlant:
 
     @property
     def corner_forces_n(self) -> np.ndarray:
-        """(2, 4) normal force at each foot corner: feet (left, right) x corners (fl, fr, rl, rr)."""
+        """(2, 4) normal force at each foot corner: feet (left, right) x corners (fl, rl, rr, fr)."""
         return self._data.sensordata[self._sensor_adr].reshape(len(FOOT_NAMES), len(CORNER_NAMES))
 
     @property

@@ -42,3 +42,26 @@ def test_push_rejects_bad_arguments():
         push_test(-1.0)
     with pytest.raises(ValueError, match="push_duration_s"):
         push_test(10.0, push_duration_s=math.inf)
+
+
+def test_corner_order_agrees_with_the_foot_sensor_centre_of_pressure():
+    """Seam with sim.foot_sensor: same corner order (counter-clockwise from front-left)."""
+    import numpy as np
+
+    from sim.biped import BipedPlant, JointPDGains, pd_torques, standing_pose_rad
+    from sim.foot_sensor import FootGeometryParams, centre_of_pressure
+
+    plant, gains, target = BipedPlant(), JointPDGains(), standing_pose_rad()
+    plant.set_trunk_force_n(np.array([6.0, 8.0, 0.0]))  # steady lean: unequal corners
+    for _ in range(1500):
+        plant.step(pd_torques(plant.joint_angles_rad, plant.joint_velocities_rad_s, target, gains))
+    forces, corners = plant.corner_forces_n, plant.corner_positions_m
+    assert not plant.fallen and np.ptp(forces[0]) > 1.0
+    geometry = FootGeometryParams(length_m=0.28, width_m=0.08, centre_x_m=0.04)
+    cop_foot, total = centre_of_pressure(forces, geometry)
+    for foot in (0, 1):
+        ankle_xy = corners[foot, :, :2].mean(axis=0) - np.array([0.04, 0.0])
+        cop_world = (forces[foot, :, None] * corners[foot, :, :2]).sum(axis=0) / forces[foot].sum()
+        # feet stay nearly flat and aligned with the world axes, so the frames differ by a shift
+        assert cop_foot[foot] == pytest.approx(cop_world - ankle_xy, abs=1e-3)
+        assert total[foot] == pytest.approx(forces[foot].sum())
