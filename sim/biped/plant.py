@@ -71,7 +71,7 @@ class BipedPlant:
             raise ValueError("model_path: the model must have bodies pelvis, trunk and the foot pads and sites")
 
     # ------------------------------------------------------------------ life cycle
-    def reset(self, seed: int | None = None, joint_angles_rad: np.ndarray | None = None) -> None:
+    def reset(self, seed: int | None = None, *, joint_angles_rad: np.ndarray | None = None) -> None:
         """Stand the robot on the floor at rest, feet flat, pads just touching; time back to 0.
 
         ``joint_angles_rad`` (15,) defaults to the standing pose of ``params.stance_knee_rad``;
