@@ -12,6 +12,8 @@ import sys
 # Subcommand modules, in the order ``hil --help`` lists them.
 COMMANDS: list[str] = [
     "hil.cli.foot",
+    "hil.cli.bus_load",
+    "hil.cli.evolve",
 ]
 
 

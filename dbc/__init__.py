@@ -1,0 +1,21 @@
+"""The robot's CAN protocol: ``robot.dbc`` and the pure helpers around it.
+
+- ``load(path=None, strict=True)`` -> ``cantools.database.can.Database`` (``robot.dbc`` by default);
+  a file that does not load raises ``ValueError`` with one line naming the file (and the line when
+  the parser reports one).
+- ``worst_case_frame_bits(n_bytes, extended=False)``: Davis et al. 2007 worst-case frame length.
+- ``bus_load(db, bitrate=..., cycle_times_ms=None, only=None)``: each periodic message's share.
+- ``PROFILES`` / ``profile(name)``: named traffic sets (message -> cycle time in ms).
+
+Pure: cantools only; no python-can, no clock.
+"""
+from __future__ import annotations
+
+from dbc.load import DEFAULT_DBC_PATH, load
+from dbc.busload import BusLoad, MessageLoad, bus_load, unstuffed_frame_bits, worst_case_frame_bits
+from dbc.profiles import PROFILES, profile
+
+__all__ = [
+    "DEFAULT_DBC_PATH", "load", "BusLoad", "MessageLoad", "bus_load", "unstuffed_frame_bits",
+    "worst_case_frame_bits", "PROFILES", "profile",
+]

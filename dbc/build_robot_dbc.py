@@ -1,0 +1,283 @@
+"""Writes ``dbc/robot.dbc`` from the compact protocol description below.
+
+``robot.dbc`` is the source of truth that everything loads; this script only saves typing the
+repetitive per-node, per-pair messages. A test checks that the committed file equals this output,
+so edit here and regenerate with ``python -m dbc.build_robot_dbc``.
+
+Identifier plan (11-bit standard IDs, lower ID = higher priority on the bus):
+
+    0x000            EStop                  BRAIN -> all        event
+    0x001            Nmt                    BRAIN -> all        event
+    0x010            Sync                   BRAIN -> all        cyclic (the Brain loop)
+    0x020 + 8(n-1)+p <Node>_Setpoint<p>     BRAIN -> MCU n      cyclic
+    0x040 + n        <Foot>_Corners         MCU n -> BRAIN      cyclic (leg MCUs)
+    0x048 + n        <Foot>_Wrench          MCU n -> BRAIN      cyclic (leg MCUs)
+    0x100 + 16n + p  <Node>_JointState<p>   MCU n -> BRAIN      cyclic
+    0x500 + n        <Node>_Status          MCU n -> BRAIN      cyclic (heartbeat)
+    0x510 + n        <Node>_Counters        MCU n -> BRAIN      cyclic
+    0x580 + n        <Node>_ConfigResponse  MCU n -> BRAIN      event
+    0x600 + n        <Node>_ConfigRequest   BRAIN -> MCU n      event
+
+n is the node id (1 left leg, 2 right leg, 3 spine), p the joint pair (0..7: a firmware with up
+to 16 channels has up to 8 pairs; this robot uses 3 per leg and 2 on the spine). Joints travel in
+pairs because the ankle and hip pitch/roll actuators are differential pairs: one frame carries
+both joints of a pair, and a pair has one control mode.
+"""
+from __future__ import annotations
+
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+BRAIN = "BRAIN"
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    dbc_name: str
+    short: str  # message-name prefix
+    node_id: int
+    pairs: tuple[tuple[str, ...], ...]  # joint names per pair (1 or 2 joints)
+    foot: str | None  # foot sensor read by this MCU
+
+
+LEG_PAIRS = (("AnklePitch", "AnkleRoll"), ("HipPitch", "HipRoll"), ("HipYaw", "Knee"))
+NODES = (
+    NodeSpec("MCU_LEFT_LEG", "LeftLeg", 1, LEG_PAIRS, "LeftFoot"),
+    NodeSpec("MCU_RIGHT_LEG", "RightLeg", 2, LEG_PAIRS, "RightFoot"),
+    NodeSpec("MCU_SPINE", "Spine", 3, (("SpinePitch", "SpineRoll"), ("SpineYaw",)), None),
+)
+MCUS = tuple(n.dbc_name for n in NODES)
+
+# Cycle times in ms for the full robot with the Brain loop at 200 Hz.
+CYCLE_MS = {
+    "Sync": 5, "Setpoint": 5, "Corners": 5, "Wrench": 10, "JointState": 5,
+    "Status": 100, "Counters": 500,
+}
+
+MODE_VALUES = {0: "OFF", 1: "DUTY", 2: "POSITION", 3: "TORQUE"}
+STATE_VALUES = {0: "BOOT", 1: "PRE_OPERATIONAL", 2: "OPERATIONAL", 3: "FAULT"}
+NMT_COMMANDS = {1: "START", 2: "STOP", 128: "ENTER_PRE_OPERATIONAL", 129: "RESET_NODE",
+                130: "CLEAR_FAULT"}
+CONFIG_COMMANDS = {0: "READ", 1: "WRITE", 2: "SAVE", 3: "RESTORE_DEFAULTS"}
+CONFIG_RESULTS = {0: "OK", 1: "UNKNOWN_PARAMETER", 2: "BAD_CHANNEL", 3: "OUT_OF_RANGE",
+                  4: "NOT_A_NUMBER", 5: "INCONSISTENT", 6: "BAD_COMMAND", 7: "WRONG_STATE",
+                  8: "EEPROM_ERROR"}
+CONFIG_PARAMETERS = {
+    0: "POSITION_KP", 1: "POSITION_KI", 2: "POSITION_KD", 3: "INTEGRAL_LIMIT_PCT",
+    4: "DUTY_LIMIT_PCT", 5: "POSITION_MIN_DEG", 6: "POSITION_MAX_DEG", 7: "CURRENT_LIMIT_A",
+    8: "CURRENT_KP", 9: "CURRENT_KI", 10: "TORQUE_LIMIT_NM", 11: "POT_ZERO_COUNTS",
+    12: "POT_DEG_PER_COUNT", 32: "WATCHDOG_MS",
+}
+# Status bits 8..22: latched faults (cause FAULT), live warnings, events since the last Status.
+STATUS_BITS = (
+    ("Fault_Watchdog", "no SYNC or setpoint within the watchdog time"),
+    ("Fault_EStop", "emergency stop received"),
+    ("Fault_Overcurrent", "current above the limit for longer than the overcurrent time"),
+    ("Fault_Thermal", "LMD18200 thermal flag held longer than the thermal time"),
+    ("Fault_PotRail", "potentiometer reading at a supply rail"),
+    ("Fault_PotStuck", "potentiometer frozen while the drive pushes hard"),
+    ("Warn_Derating", "duty reduced (thermal flag or current limit)"),
+    ("Warn_ThermalFlag", "an LMD18200 thermal flag (145 degC) is active"),
+    ("Warn_SoftLimit", "a joint is at or beyond a soft limit"),
+    ("Warn_CanErrorPassive", "TEC or REC at or above 128"),
+    ("Event_SetpointClamped", "a setpoint was clamped since the last Status"),
+    ("Event_MalformedFrame", "a malformed frame was dropped since the last Status"),
+    ("Event_ConfigRejected", "a configuration request was rejected since the last Status"),
+    ("Event_EepromError", "EEPROM image missing/corrupt at boot (defaults used) or write failed"),
+    ("Event_TxOverflow", "the transmit queue overflowed since the last Status"),
+)
+
+
+def _sig(name, start, length, signed, scale, offset, lo, hi, unit, receivers, mux="", is_float=False):
+    kind = "-" if signed else "+"
+    mux_part = f" {mux}" if mux else ""
+    rx = ",".join(receivers)
+    return (f' SG_ {name}{mux_part} : {start}|{length}@1{kind} ({scale:g},{offset:g}) '
+            f'[{lo:g}|{hi:g}] "{unit}" {rx}'), (name, is_float)
+
+
+class _Writer:
+    def __init__(self):
+        self.messages: list[str] = []
+        self.comments: list[str] = []
+        self.attributes: list[str] = []
+        self.values: list[str] = []
+        self.valtypes: list[str] = []
+
+    def message(self, frame_id, name, length, sender, signals, comment, cycle_ms=None):
+        lines = [f"BO_ {frame_id} {name}: {length} {sender}"]
+        for text, (sig_name, is_float) in signals:
+            lines.append(text)
+            if is_float:
+                self.valtypes.append(f"SIG_VALTYPE_ {frame_id} {sig_name} : 1;")
+        self.messages.append("\n".join(lines))
+        self.comments.append(f'CM_ BO_ {frame_id} "{comment}";')
+        if cycle_ms is None:
+            self.attributes.append(f'BA_ "GenMsgSendType" BO_ {frame_id} 1;')
+        else:
+            self.attributes.append(f'BA_ "GenMsgCycleTime" BO_ {frame_id} {cycle_ms};')
+
+    def value_table(self, frame_id, signal, table):
+        pairs = " ".join(f'{k} "{v}"' for k, v in table.items())
+        self.values.append(f"VAL_ {frame_id} {signal} {pairs} ;")
+
+    def signal_comment(self, frame_id, signal, text):
+        self.comments.append(f'CM_ SG_ {frame_id} {signal} "{text}";')
+
+
+def _broadcast(w: _Writer):
+    w.message(0x000, "EStop", 1, BRAIN,
+              [_sig("Engage", 0, 1, False, 1, 0, 0, 1, "", MCUS)],
+              "Emergency stop: every MCU brakes its bridges and enters FAULT (Fault_EStop); "
+              "only NMT CLEAR_FAULT or RESET_NODE leaves it.")
+    w.value_table(0x000, "Engage", {0: "RELEASE", 1: "STOP"})
+    w.message(0x001, "Nmt", 2, BRAIN,
+              [_sig("Command", 0, 8, False, 1, 0, 0, 255, "", MCUS),
+               _sig("NodeId", 8, 8, False, 1, 0, 0, 127, "", MCUS)],
+              "Node management (CANopen-like): START, STOP, ENTER_PRE_OPERATIONAL, RESET_NODE, "
+              "CLEAR_FAULT (FAULT -> PRE_OPERATIONAL). NodeId 0 addresses every MCU.")
+    w.value_table(0x001, "Command", NMT_COMMANDS)
+    w.value_table(0x001, "NodeId", {0: "ALL", **{n.node_id: n.dbc_name for n in NODES}})
+    w.message(0x010, "Sync", 1, BRAIN,
+              [_sig("Counter", 0, 8, False, 1, 0, 0, 255, "", MCUS)],
+              "Brain loop tick; feeds every MCU watchdog. Counter wraps at 256.",
+              CYCLE_MS["Sync"])
+
+
+def _node(w: _Writer, node: NodeSpec):
+    n, mcu = node.node_id, node.dbc_name
+    for p, joints in enumerate(node.pairs):
+        fid = 0x020 + 8 * (n - 1) + p
+        sigs = [_sig("Mode", 0, 4, False, 1, 0, 0, 3, "", [mcu], mux="M")]
+        for k, joint in enumerate(joints):
+            start = 8 + 16 * k
+            sigs.append(_sig(f"{joint}_Duty", start, 16, True, 0.01, 0, -100, 100, "%", [mcu], mux="m1"))
+            sigs.append(_sig(f"{joint}_Position", start, 16, True, 0.01, 0, -180, 180, "deg", [mcu], mux="m2"))
+            sigs.append(_sig(f"{joint}_Torque", start, 16, True, 0.002, 0, -60, 60, "Nm", [mcu], mux="m3"))
+        w.message(fid, f"{node.short}_Setpoint{p}", 1 + 2 * len(joints), BRAIN, sigs,
+                  f"Joint-space setpoints of pair {p} ({', '.join(joints)}); Mode selects the "
+                  f"meaning. DUTY drives the actuators directly (bench work); POSITION and TORQUE "
+                  f"are joint angles/torques mapped to the actuators by the firmware.",
+                  CYCLE_MS["Setpoint"])
+        w.value_table(fid, "Mode", MODE_VALUES)
+
+    if node.foot:
+        fid = 0x040 + n
+        corners = ("FrontLeft", "FrontRight", "RearLeft", "RearRight")
+        sigs = [_sig(f"Force_{c}", 16 * i, 16, True, 0.02, 0, -655.36, 655.34, "N", [BRAIN])
+                for i, c in enumerate(corners)]
+        w.message(fid, f"{node.foot}_Corners", 8, mcu, sigs,
+                  f"{node.foot} strain-gauge corner forces (calibrated by {mcu}); positive = "
+                  f"ground pushes up. x forward, y left.", CYCLE_MS["Corners"])
+        fid = 0x048 + n
+        sigs = [_sig("Fz", 0, 16, True, 0.05, 0, -1638.4, 1638.35, "N", [BRAIN]),
+                _sig("Mx", 16, 16, True, 0.002, 0, -65.536, 65.534, "Nm", [BRAIN]),
+                _sig("My", 32, 16, True, 0.002, 0, -65.536, 65.534, "Nm", [BRAIN])]
+        w.message(fid, f"{node.foot}_Wrench", 6, mcu, sigs,
+                  f"{node.foot} total vertical force and moments about the foot centre: "
+                  f"Fz = sum F, Mx = sum y F, My = -sum x F.", CYCLE_MS["Wrench"])
+
+    for p, joints in enumerate(node.pairs):
+        fid = 0x100 + 16 * n + p
+        sigs = []
+        for k, joint in enumerate(joints):
+            b = 32 * k
+            sigs.append(_sig(f"{joint}_Position", b, 13, True, 0.05, 0, -204.8, 204.75, "deg", [BRAIN]))
+            sigs.append(_sig(f"{joint}_Velocity", b + 13, 11, True, 0.5, 0, -512, 511.5, "deg/s", [BRAIN]))
+            sigs.append(_sig(f"{joint}_Current", b + 24, 8, True, 0.05, 0, -6.4, 6.35, "A", [BRAIN]))
+        w.message(fid, f"{node.short}_JointState{p}", 4 * len(joints), mcu, sigs,
+                  f"Measured state of pair {p} ({', '.join(joints)}): joint angle and velocity "
+                  f"from the potentiometers, signed motor current of the slot's actuator.",
+                  CYCLE_MS["JointState"])
+
+    fid = 0x500 + n
+    sigs = [_sig("State", 0, 4, False, 1, 0, 0, 3, "", [BRAIN]),
+            _sig("HeartbeatCounter", 4, 4, False, 1, 0, 0, 15, "", [BRAIN])]
+    for i, (name, _) in enumerate(STATUS_BITS):
+        sigs.append(_sig(name, 8 + i, 1, False, 1, 0, 0, 1, "", [BRAIN]))
+    sigs += [_sig("Temperature", 24, 8, True, 1, 0, -128, 127, "degC", [BRAIN]),
+             _sig("CanTec", 32, 8, False, 1, 0, 0, 255, "", [BRAIN]),
+             _sig("CanRec", 40, 8, False, 1, 0, 0, 255, "", [BRAIN]),
+             _sig("FaultedChannels", 48, 16, False, 1, 0, 0, 65535, "", [BRAIN])]
+    w.message(fid, f"{node.short}_Status", 8, mcu, sigs,
+              "Heartbeat: state machine state, fault/warning/event bits, board temperature, CAN "
+              "error counters, bit mask of channels with a latched fault. Also sent at once on a "
+              "state change.", CYCLE_MS["Status"])
+    w.value_table(fid, "State", STATE_VALUES)
+    for i, (name, text) in enumerate(STATUS_BITS):
+        w.value_table(fid, name, {0: "CLEAR", 1: "ACTIVE"})
+        w.signal_comment(fid, name, text)
+
+    fid = 0x510 + n
+    sigs = [_sig("MalformedFrames", 0, 16, False, 1, 0, 0, 65535, "", [BRAIN]),
+            _sig("ClampedSetpoints", 16, 16, False, 1, 0, 0, 65535, "", [BRAIN]),
+            _sig("RejectedConfig", 32, 16, False, 1, 0, 0, 65535, "", [BRAIN]),
+            _sig("WatchdogTrips", 48, 8, False, 1, 0, 0, 255, "", [BRAIN]),
+            _sig("LastConfigResult", 56, 8, False, 1, 0, 0, 255, "", [BRAIN])]
+    w.message(fid, f"{node.short}_Counters", 8, mcu, sigs,
+              "Saturating counters since boot of every rejection the firmware made.",
+              CYCLE_MS["Counters"])
+    w.value_table(fid, "LastConfigResult", CONFIG_RESULTS)
+
+    for fid, name, sender, rx, length in (
+            (0x580 + n, f"{node.short}_ConfigResponse", mcu, [BRAIN], 8),
+            (0x600 + n, f"{node.short}_ConfigRequest", BRAIN, [mcu], 7)):
+        sigs = [_sig("Command", 0, 4, False, 1, 0, 0, 15, "", rx),
+                _sig("Channel", 4, 4, False, 1, 0, 0, 15, "", rx),
+                _sig("Parameter", 8, 8, False, 1, 0, 0, 255, "", rx),
+                _sig("Value", 16, 32, True, 1, 0, -1e9, 1e9, "", rx, is_float=True),
+                _sig("Sequence", 48, 8, False, 1, 0, 0, 255, "", rx)]
+        if length == 8:
+            sigs.append(_sig("Result", 56, 8, False, 1, 0, 0, 255, "", rx))
+        comment = ("Configuration request: READ/WRITE a parameter of a channel (WATCHDOG_MS is "
+                   "node-wide), SAVE to EEPROM, RESTORE_DEFAULTS. Value is IEEE float32."
+                   if length == 7 else
+                   "Configuration response: echoes the request with the value now in effect and "
+                   "the Result.")
+        w.message(fid, name, length, sender, sigs, comment)
+        w.value_table(fid, "Command", CONFIG_COMMANDS)
+        w.value_table(fid, "Parameter", CONFIG_PARAMETERS)
+        if length == 8:
+            w.value_table(fid, "Result", CONFIG_RESULTS)
+
+
+def render() -> str:
+    w = _Writer()
+    _broadcast(w)
+    for node in NODES:
+        _node(w, node)
+    head = [
+        'VERSION ""', "",
+        "NS_ :", "\tCM_", "\tBA_DEF_", "\tBA_", "\tVAL_", "\tBA_DEF_DEF_", "\tSIG_VALTYPE_", "",
+        "BS_:", "",
+        "BU_: " + " ".join([BRAIN, *MCUS]), "",
+    ]
+    defs = [
+        'BA_DEF_ BO_ "GenMsgCycleTime" INT 0 65535;',
+        'BA_DEF_ BO_ "GenMsgSendType" ENUM "Cyclic","Event";',
+        'BA_DEF_ BU_ "NodeId" INT 0 127;',
+        'BA_DEF_DEF_ "GenMsgCycleTime" 0;',
+        'BA_DEF_DEF_ "GenMsgSendType" "Cyclic";',
+        'BA_DEF_DEF_ "NodeId" 0;',
+    ]
+    node_attrs = [f'BA_ "NodeId" BU_ {n.dbc_name} {n.node_id};' for n in NODES]
+    body = "\n\n".join(w.messages)
+    tail = [
+        'CM_ "Chalmers 15-DOF biped CAN protocol, 1 Mbit/s, generated by dbc/build_robot_dbc.py";',
+        *w.comments, *defs, *node_attrs, *w.attributes, *w.values, *w.valtypes,
+    ]
+    return "\n".join(head) + "\n" + body + "\n\n" + "\n".join(tail) + "\n"
+
+
+def main() -> int:
+    out = Path(__file__).with_name("robot.dbc")
+    if len(sys.argv) > 1:
+        out = Path(sys.argv[1])
+    out.write_text(render(), encoding="ascii")
+    print(out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,52 @@
+"""``hil bus-load``: worst-case bus load of the robot's periodic CAN traffic.
+
+    hil bus-load [--dbc PATH] [--bitrate B] [--profile biped15|posture_leg] [--json]
+
+Each periodic message's share (worst-case frame bits with bit stuffing, Davis et al. 2007; cycle
+time; percent of the bit rate) and the total. ``--profile`` selects a named traffic set (which
+messages exist at which rate, ``dbc.PROFILES``); without it every periodic message of the DBC
+counts at its GenMsgCycleTime.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+
+import dbc
+from hil.cli import CliError
+
+
+def add_subparser(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "bus-load", help="worst-case CAN bus load of the DBC's periodic messages",
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--dbc", metavar="PATH", help="DBC file (default: the shipped robot.dbc)")
+    parser.add_argument("-b", "--bitrate", type=int, default=1_000_000, help="bit rate in bit/s (default 1000000)")
+    parser.add_argument("--profile", choices=sorted(dbc.PROFILES),
+                        help="named traffic set (default: every periodic message at its DBC cycle time)")
+    parser.add_argument("--json", action="store_true", help="machine-readable output")
+    parser.set_defaults(func=_do_bus_load)
+
+
+def _do_bus_load(args) -> int:
+    if args.bitrate <= 0:
+        raise CliError(f"--bitrate must be positive, got {args.bitrate}")
+    db = dbc.load(args.dbc)
+    cycles = dbc.profile(args.profile) if args.profile else None
+    try:
+        load = dbc.bus_load(db, bitrate=args.bitrate, cycle_times_ms=cycles, only=cycles)
+    except ValueError as exc:
+        raise CliError(f"profile {args.profile} does not fit {args.dbc or 'robot.dbc'}: {exc}") from None
+    if args.json:
+        out = load.as_dict()
+        out["profile"] = args.profile
+        print(json.dumps(out, indent=2))
+        return 0
+    print(f"{'ID':>6} {'message':<26} {'bytes':>5} {'bits':>5} {'cycle ms':>9} {'load %':>7}")
+    for m in load.messages:
+        ident = f"{m.frame_id:08X}" if m.is_extended else f"0x{m.frame_id:03X}"
+        print(f"{ident:>6} {m.name:<26} {m.length_bytes:>5} {m.worst_case_bits:>5} "
+              f"{m.cycle_time_ms:>9g} {m.percent:>7.2f}")
+    title = f"profile {args.profile}" if args.profile else "all periodic messages"
+    print(f"total ({title}, {args.bitrate} bit/s, worst-case stuffing): {load.total_percent:.2f} %")
+    return 0

@@ -1,0 +1,72 @@
+"""Worst-case frame bits (Davis et al. 2007) and the robot's bus load."""
+import pytest
+
+import dbc
+from dbc import bus_load, profile, worst_case_frame_bits, unstuffed_frame_bits
+
+
+def test_worst_case_bits_against_reference_hand_values():
+    # REFERENCE.md: standard 8-byte frame 111..135 bits; unstuffed 47 + 8n / 67 + 8n.
+    assert worst_case_frame_bits(8) == 135
+    assert unstuffed_frame_bits(8) == 111
+    # by hand: n = 0: 34 + 13 + floor(33/4) = 55; extended n = 8: 54 + 64 + 13 + floor(117/4) = 160
+    assert worst_case_frame_bits(0) == 55
+    assert worst_case_frame_bits(8, extended=True) == 160
+    assert unstuffed_frame_bits(0, extended=True) == 67
+    # at 1 Mbit/s an 8-byte frame rate of 7,407..9,009 frames/s
+    assert int(1e6 / worst_case_frame_bits(8)) == 7407
+    assert int(1e6 / unstuffed_frame_bits(8)) == 9009
+
+
+def test_worst_case_bits_grow_by_ten_per_byte_on_standard_frames():
+    bits = [worst_case_frame_bits(n) for n in range(9)]
+    assert bits == [55, 65, 75, 85, 95, 105, 115, 125, 135]
+
+
+@pytest.mark.parametrize("bad", [-1, 9, 2.0, True, "8"])
+def test_worst_case_bits_rejects_bad_lengths(bad):
+    with pytest.raises(ValueError, match="n_bytes"):
+        worst_case_frame_bits(bad)
+
+
+def test_full_robot_load_at_200_hz_is_at_most_half_the_bus():
+    db = dbc.load()
+    load = bus_load(db)
+    assert all(m.cycle_time_ms <= 5 for m in load.messages if "JointState" in m.name or "Setpoint" in m.name)
+    assert load.total_percent == pytest.approx(46.69, abs=0.01)
+    assert load.total_percent <= 50.0
+
+
+def test_posture_bench_at_1_khz_is_at_most_half_the_bus():
+    db = dbc.load()
+    bench = profile("posture_leg")
+    load = bus_load(db, cycle_times_ms=bench, only=bench)
+    assert {m.name for m in load.messages} == set(bench)
+    one_khz = {m.name for m in load.messages if m.cycle_time_ms == 1}
+    assert one_khz == {"Sync", "LeftLeg_Setpoint0", "LeftLeg_JointState0", "LeftFoot_Corners"}
+    # by hand: (65 + 105 + 135 + 135) bit/ms + 115/10 ms + 135/100 ms + 135/500 ms
+    expected = (65 + 105 + 135 + 135) * 1000 + 115 * 100 + 135 * 10 + 135 * 2
+    assert load.total_bits_per_s == pytest.approx(expected)
+    assert load.total_percent <= 50.0
+
+
+def test_share_is_bits_times_rate_over_bitrate():
+    db = dbc.load()
+    load = bus_load(db, bitrate=500_000, only=["Sync"])
+    (sync,) = load.messages
+    assert sync.worst_case_bits == 65 and sync.cycle_time_ms == 5
+    assert sync.percent == pytest.approx(100 * 65 * 200 / 500_000)
+
+
+def test_override_can_schedule_an_event_message_and_rejects_unknown_names():
+    db = dbc.load()
+    load = bus_load(db, cycle_times_ms={"EStop": 10}, only=["EStop"])
+    assert load.messages[0].worst_case_bits == 65
+    with pytest.raises(ValueError, match="unknown message 'Nope'"):
+        bus_load(db, cycle_times_ms={"Nope": 1})
+    with pytest.raises(ValueError, match="only: unknown message"):
+        bus_load(db, only=["Nope"])
+    with pytest.raises(ValueError, match="bitrate"):
+        bus_load(db, bitrate=0)
+    with pytest.raises(ValueError, match="profile"):
+        profile("nope")

@@ -1,0 +1,124 @@
+"""robot.dbc: loads strictly, every periodic message has a cycle time, signals carry units and
+ranges, the ID plan orders priorities, and the committed file equals the generator's output."""
+from pathlib import Path
+
+import pytest
+
+import dbc
+from dbc import build_robot_dbc
+
+DB = dbc.load(strict=True)
+PERIODIC_KINDS = ("Sync", "Setpoint", "Corners", "Wrench", "JointState", "Status", "Counters")
+
+
+def kind(name: str) -> str:
+    tail = name.split("_")[-1]
+    return tail.rstrip("0123456789")
+
+
+def test_loads_strict_with_the_four_nodes():
+    assert [n.name for n in DB.nodes] == ["BRAIN", "MCU_LEFT_LEG", "MCU_RIGHT_LEG", "MCU_SPINE"]
+    assert {n.name: n.dbc.attributes["NodeId"].value for n in DB.nodes[1:]} == {
+        "MCU_LEFT_LEG": 1, "MCU_RIGHT_LEG": 2, "MCU_SPINE": 3}
+
+
+def test_committed_file_matches_generator():
+    assert dbc.DEFAULT_DBC_PATH.read_text() == build_robot_dbc.render()
+
+
+def test_fifteen_joints_in_setpoints_and_joint_state():
+    def joints(kind_name):
+        names = set()
+        for m in DB.messages:
+            if kind(m.name) == kind_name:
+                prefix = m.name.split("_")[0]
+                names |= {prefix + "." + s.name.split("_")[0] for s in m.signals if s.name != "Mode"}
+        return names
+    assert len(joints("Setpoint")) == 15
+    assert joints("Setpoint") == joints("JointState")
+
+
+def test_every_periodic_message_has_a_cycle_time_and_events_have_none():
+    for m in DB.messages:
+        if kind(m.name) in PERIODIC_KINDS:
+            assert m.cycle_time and m.cycle_time > 0, m.name
+            assert m.send_type == "Cyclic", m.name
+        else:
+            assert m.send_type == "Event", m.name
+            assert not m.cycle_time, m.name
+
+
+def test_signals_have_ranges_and_physical_ones_units():
+    unitless_ok = ("Mode", "Counter", "Command", "NodeId", "Engage", "State", "HeartbeatCounter",
+                   "CanTec", "CanRec", "FaultedChannels", "Channel", "Parameter", "Value",
+                   "Sequence", "Result", "MalformedFrames", "ClampedSetpoints", "RejectedConfig",
+                   "WatchdogTrips", "LastConfigResult")
+    for m in DB.messages:
+        for s in m.signals:
+            assert s.minimum is not None and s.maximum is not None and s.minimum < s.maximum, (m.name, s.name)
+            if s.name.startswith(("Fault_", "Warn_", "Event_")) or s.name in unitless_ok:
+                continue
+            assert s.unit, (m.name, s.name)
+
+
+def test_states_and_faults_have_value_tables():
+    status = DB.get_message_by_name("LeftLeg_Status")
+    assert status.get_signal_by_name("State").choices[3] == "FAULT"
+    fault_bits = [s for s in status.signals if s.name.startswith(("Fault_", "Warn_", "Event_"))]
+    assert len(fault_bits) == 15 and all(s.length == 1 and s.choices[1] == "ACTIVE" for s in fault_bits)
+    assert DB.get_message_by_name("Nmt").get_signal_by_name("Command").choices[129] == "RESET_NODE"
+    assert DB.get_message_by_name("LeftLeg_Setpoint0").get_signal_by_name("Mode").choices[3] == "TORQUE"
+
+
+def test_priority_order_of_the_id_plan():
+    def ids(k):
+        return [m.frame_id for m in DB.messages if kind(m.name) == k or m.name == k]
+    order = [ids("EStop"), ids("Nmt"), ids("Sync"), ids("Setpoint"), ids("Corners") + ids("Wrench"),
+             ids("JointState"), ids("Status") + ids("Counters"),
+             ids("ConfigResponse") + ids("ConfigRequest")]
+    for lower, higher in zip(order, order[1:]):
+        assert max(lower) < min(higher)
+    assert all(not m.is_extended_frame for m in DB.messages)
+
+
+def test_setpoint_round_trips_with_mode_multiplexing():
+    m = DB.get_message_by_name("LeftLeg_Setpoint0")
+    data = m.encode({"Mode": "TORQUE", "AnklePitch_Torque": 1.5, "AnkleRoll_Torque": -0.25})
+    assert m.decode(data) == {"Mode": "TORQUE", "AnklePitch_Torque": 1.5, "AnkleRoll_Torque": -0.25}
+    data = m.encode({"Mode": "POSITION", "AnklePitch_Position": 10.0, "AnkleRoll_Position": -3.0})
+    assert m.decode(data)["AnklePitch_Position"] == pytest.approx(10.0)
+
+
+def test_config_value_is_float32():
+    m = DB.get_message_by_name("Spine_ConfigRequest")
+    data = m.encode({"Command": "WRITE", "Channel": 2, "Parameter": "POSITION_KP", "Value": 0.125,
+                     "Sequence": 7})
+    assert len(data) == 7 and m.decode(data)["Value"] == 0.125
+
+
+def test_bad_dbc_gives_one_line_error_with_file_and_line(tmp_path: Path):
+    text = dbc.DEFAULT_DBC_PATH.read_text().splitlines()
+    bad_line = next(i for i, line in enumerate(text) if line.startswith(" SG_ Counter"))
+    text[bad_line] = " SG_ Counter : 0|8@1+ (1,0) [0|255 BRAIN"
+    path = tmp_path / "broken.dbc"
+    path.write_text("\n".join(text) + "\n")
+    with pytest.raises(ValueError) as info:
+        dbc.load(path)
+    msg = str(info.value)
+    assert "\n" not in msg
+    assert msg.startswith(f"{path}: line {bad_line + 1}:")
+
+
+def test_missing_dbc_names_the_file(tmp_path: Path):
+    with pytest.raises(ValueError, match="nope.dbc: no such DBC file"):
+        dbc.load(tmp_path / "nope.dbc")
+
+
+def test_strict_semantic_error_names_the_file(tmp_path: Path):
+    path = tmp_path / "overlap.dbc"
+    path.write_text('VERSION ""\n\nNS_ :\n\nBS_:\n\nBU_: A\n\nBO_ 1 M: 1 A\n'
+                    ' SG_ X : 0|8@1+ (1,0) [0|255] "" A\n SG_ Y : 4|8@1+ (1,0) [0|255] "" A\n')
+    with pytest.raises(ValueError) as info:
+        dbc.load(path, strict=True)
+    assert str(info.value).startswith(f"{path}: ") and "\n" not in str(info.value)
+    assert dbc.load(path, strict=False).get_message_by_name("M").length == 1
