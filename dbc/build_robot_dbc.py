@@ -164,12 +164,13 @@ def _node(w: _Writer, node: NodeSpec):
 
     if node.foot:
         fid = 0x040 + n
-        corners = ("FrontLeft", "FrontRight", "RearLeft", "RearRight")
+        # Corner order as sim.posture / sim.foot_sensor: counter-clockwise from front-left (+x, +y).
+        corners = ("FrontLeft", "RearLeft", "RearRight", "FrontRight")
         sigs = [_sig(f"Force_{c}", 16 * i, 16, True, 0.02, 0, -655.36, 655.34, "N", [BRAIN])
                 for i, c in enumerate(corners)]
         w.message(fid, f"{node.foot}_Corners", 8, mcu, sigs,
                   f"{node.foot} strain-gauge corner forces (calibrated by {mcu}); positive = "
-                  f"ground pushes up. x forward, y left.", CYCLE_MS["Corners"])
+                  f"ground pushes up. x forward, y left; corners counter-clockwise from front-left.", CYCLE_MS["Corners"])
         fid = 0x048 + n
         sigs = [_sig("Fz", 0, 16, True, 0.05, 0, -1638.4, 1638.35, "N", [BRAIN]),
                 _sig("Mx", 16, 16, True, 0.002, 0, -65.536, 65.534, "Nm", [BRAIN]),
