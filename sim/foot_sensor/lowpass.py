@@ -45,14 +45,10 @@ def lowpass(x, params: LowPassParams, axis: int = 0, initial=None) -> np.ndarray
     x = np.asarray(x, dtype=float)
     if x.shape[axis] == 0:
         return x.copy()
+    xm = np.moveaxis(x, axis, 0)  # (n, ...)
+    x0 = xm[0] if initial is None else np.broadcast_to(np.asarray(initial, dtype=float), xm.shape[1:])
     sos = params.sos
-    zi_unit = signal.sosfilt_zi(sos)  # (n_sections, 2)
-    first = np.take(x, [0], axis=axis)  # keeps dims
-    if initial is not None:
-        first = np.broadcast_to(np.expand_dims(np.asarray(initial, dtype=float), axis) if np.ndim(initial) == x.ndim - 1 else np.asarray(initial, dtype=float), first.shape)
-    # zi must have shape (n_sections, ..., 2, ...) with the 2 at position axis+1.
-    moved_first = np.moveaxis(first, axis, -1)  # (..., 1)
-    zi = zi_unit.reshape((zi_unit.shape[0],) + (1,) * (moved_first.ndim - 1) + (2,)) * moved_first[None]
-    zi = np.moveaxis(zi, -1, axis + 1)
-    y, _ = signal.sosfilt(sos, x, axis=axis, zi=zi)
-    return y
+    zi_unit = signal.sosfilt_zi(sos)  # (n_sections, 2): steady state for a unit input
+    zi = zi_unit.reshape(zi_unit.shape + (1,) * x0.ndim) * x0  # (n_sections, 2, ...)
+    y, _ = signal.sosfilt(sos, xm, axis=0, zi=zi)
+    return np.moveaxis(y, 0, axis)

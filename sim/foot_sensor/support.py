@@ -19,8 +19,9 @@ class FootGeometryParams:
     """Rectangular foot with one force sensor at each corner, in the foot frame (x forward, y left).
 
     Defaults: the posture model's foot plate, 0.3 m x 0.1 m (paper §3.1), centred on the ankle.
-    Corner order (must match the plant's ``corner_forces_n`` columns): front-left, front-right,
-    rear-right, rear-left (clockwise seen from above; the polygon code takes any order).
+    Corner order matches ``sim.posture``'s ``corner_forces_n`` columns: counter-clockwise from
+    (+x, +y) -- 0 front-left (+l/2, +w/2), 1 rear-left (-l/2, +w/2), 2 rear-right (-l/2, -w/2),
+    3 front-right (+l/2, -w/2). The polygon code itself takes any order.
     """
 
     length_m: float = 0.3
@@ -37,10 +38,10 @@ class FootGeometryParams:
 
     @property
     def corner_positions_m(self) -> np.ndarray:
-        """(4, 2) corner positions: front-left, front-right, rear-right, rear-left."""
+        """(4, 2) corner positions, counter-clockwise from (+x, +y) as in ``sim.posture``."""
         hx, hy = self.length_m / 2, self.width_m / 2
         cx, cy = self.centre_x_m, self.centre_y_m
-        return np.array([[cx + hx, cy + hy], [cx + hx, cy - hy], [cx - hx, cy - hy], [cx - hx, cy + hy]])
+        return np.array([[cx + hx, cy + hy], [cx - hx, cy + hy], [cx - hx, cy - hy], [cx + hx, cy - hy]])
 
 
 def centre_of_pressure(corner_forces_n, params: FootGeometryParams = FootGeometryParams()) -> tuple[np.ndarray, np.ndarray]:
