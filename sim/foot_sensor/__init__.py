@@ -39,6 +39,13 @@ from .load_cells import (
 )
 from .lowpass import LowPassParams, lowpass
 from .step import StepParams, StepResult, simulate_step, step_loads, vertical_force_bw
-from .support import FootGeometryParams, SupportCheck, centre_of_pressure, polygon_margin_m, zmp_support_check
+from .support import (
+    FootGeometryParams,
+    SupportCheck,
+    centre_of_pressure,
+    foot_wrench,
+    polygon_margin_m,
+    zmp_support_check,
+)
 
 __all__ = [name for name in dir() if not name.startswith("_")]

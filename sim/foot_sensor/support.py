@@ -8,6 +8,7 @@ ZMP lies inside the support polygon (the convex hull of the contact points).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -57,6 +58,16 @@ def centre_of_pressure(corner_forces_n, params: FootGeometryParams = FootGeometr
     return cop, total
 
 
+def foot_wrench(corner_forces_n, params: FootGeometryParams = FootGeometryParams()) -> np.ndarray:
+    """(n, 3) Fz_N, Mx_Nm, My_Nm about the foot frame origin: Fz = sum F, Mx = sum y F, My = -sum x F.
+
+    The same convention as the cylinder sensor and robot.dbc's Foot_Wrench messages.
+    """
+    f = as_finite_array("corner_forces_n", corner_forces_n, last_dim=4)
+    p = params.corner_positions_m
+    return np.stack([f.sum(axis=1), f @ p[:, 1], -(f @ p[:, 0])], axis=1)
+
+
 def _convex_hull(points: np.ndarray) -> np.ndarray:
     """Counter-clockwise convex hull (Andrew's monotone chain) of a few 2-D points."""
     pts = sorted(set(map(tuple, points)))
@@ -79,6 +90,29 @@ def _convex_hull(points: np.ndarray) -> np.ndarray:
     return np.array(lower[:-1] + upper[:-1])
 
 
+def _prepared_polygon(polygon_xy: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """Hull vertices and inward unit edge normals (None for a point or segment)."""
+    hull = _convex_hull(np.asarray(polygon_xy, dtype=float))
+    if len(hull) <= 2:
+        return hull, None
+    edges = np.roll(hull, -1, axis=0) - hull  # ccw edges
+    normals_in = np.stack([-edges[:, 1], edges[:, 0]], axis=1) / np.linalg.norm(edges, axis=1)[:, None]
+    return hull, normals_in
+
+
+def _margin(pts: np.ndarray, hull: np.ndarray, normals_in: np.ndarray | None) -> np.ndarray:
+    if len(hull) == 0:
+        return np.full(len(pts), -np.inf)
+    if len(hull) == 1:
+        return -np.linalg.norm(pts - hull[0], axis=1)
+    if normals_in is None:  # segment
+        a, b = hull
+        ab = b - a
+        t = np.clip(((pts - a) @ ab) / (ab @ ab), 0.0, 1.0)
+        return -np.linalg.norm(pts - (a + t[:, None] * ab), axis=1)
+    return np.einsum("nkd,kd->nk", pts[:, None, :] - hull[None, :, :], normals_in).min(axis=1)
+
+
 def polygon_margin_m(points_xy, polygon_xy) -> np.ndarray:
     """Signed margin of points (n, 2) to a convex polygon: min over edges of the distance to the edge line.
 
@@ -87,20 +121,13 @@ def polygon_margin_m(points_xy, polygon_xy) -> np.ndarray:
     distance to it.
     """
     pts = as_finite_array("points_xy", points_xy, last_dim=2)
-    hull = _convex_hull(np.asarray(polygon_xy, dtype=float))
-    if len(hull) == 0:
-        return np.full(len(pts), -np.inf)
-    if len(hull) == 1:
-        return -np.linalg.norm(pts - hull[0], axis=1)
-    if len(hull) == 2:
-        a, b = hull
-        ab = b - a
-        t = np.clip(((pts - a) @ ab) / (ab @ ab), 0.0, 1.0)
-        return -np.linalg.norm(pts - (a + t[:, None] * ab), axis=1)
-    edges = np.roll(hull, -1, axis=0) - hull  # ccw edges
-    normals_in = np.stack([-edges[:, 1], edges[:, 0]], axis=1) / np.linalg.norm(edges, axis=1)[:, None]
-    dist = np.einsum("nkd,kd->nk", pts[:, None, :] - hull[None, :, :], normals_in)
-    return dist.min(axis=1)
+    return _margin(pts, *_prepared_polygon(polygon_xy))
+
+
+@lru_cache(maxsize=256)
+def _contact_polygon(params: "FootGeometryParams", mask_bits: int) -> tuple[np.ndarray, np.ndarray | None]:
+    mask = (mask_bits >> np.arange(4)) & 1 == 1
+    return _prepared_polygon(params.corner_positions_m[mask])
 
 
 @dataclass(frozen=True, eq=False)
@@ -132,16 +159,14 @@ def zmp_support_check(
     zmp = cop if zmp_xy_m is None else as_finite_array("zmp_xy_m", zmp_xy_m, last_dim=2)
     if zmp.shape[0] != forces.shape[0]:
         raise ValueError(f"zmp_xy_m must have {forces.shape[0]} rows, got {zmp.shape[0]}")
-    corners = params.corner_positions_m
     margin = np.full(forces.shape[0], -np.inf)
-    # Few distinct contact patterns (16 at most): evaluate each pattern in one vectorised call.
+    # Few distinct contact patterns (16 at most): one vectorised evaluation per pattern, hulls cached.
     keys = contacts @ (1 << np.arange(4))
+    valid = ~np.isnan(zmp).any(axis=1)
     for key in np.unique(keys):
-        rows = keys == key
-        mask = (int(key) >> np.arange(4)) & 1 == 1
-        if not mask.any():
+        if key == 0:
             continue
-        ok = rows & ~np.isnan(zmp).any(axis=1)
+        ok = (keys == key) & valid
         if ok.any():
-            margin[ok] = polygon_margin_m(zmp[ok], corners[mask])
+            margin[ok] = _margin(zmp[ok], *_contact_polygon(params, int(key)))
     return SupportCheck(cop_m=cop, total_force_n=total, margin_m=margin, contacts=contacts, stable=margin > min_margin_m)

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from sim.foot_sensor import FootGeometryParams, centre_of_pressure, polygon_margin_m, zmp_support_check
+from sim.foot_sensor import FootGeometryParams, centre_of_pressure, foot_wrench, polygon_margin_m, zmp_support_check
 
 FOOT = FootGeometryParams()  # 0.3 m x 0.1 m, corners counter-clockwise from (+x, +y) like sim.posture
 
@@ -86,3 +86,12 @@ def test_bad_shapes_are_value_errors():
         FootGeometryParams(length_m=0.0)
     with pytest.raises(ValueError, match="zmp_xy_m"):
         zmp_support_check(np.ones((2, 4)), zmp_xy_m=np.zeros((3, 2)))
+
+
+def test_foot_wrench_is_consistent_with_the_cop():
+    forces = np.array([[30.0, 10.0, 5.0, 20.0]])
+    w = foot_wrench(forces)
+    cop, total = centre_of_pressure(forces)
+    # Force-plate convention (robot.dbc Foot_Wrench): x_cop = -My / Fz, y_cop = Mx / Fz.
+    assert w[0, 0] == pytest.approx(total[0])
+    assert cop[0] == pytest.approx([-w[0, 2] / w[0, 0], w[0, 1] / w[0, 0]])
