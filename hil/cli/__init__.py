@@ -14,6 +14,7 @@ COMMANDS: list[str] = [
     "hil.cli.foot",
     "hil.cli.bus_load",
     "hil.cli.evolve",
+    "hil.cli.serve",
 ]
 
 

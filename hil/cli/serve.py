@@ -1,0 +1,121 @@
+"""``hil serve``: run the simulated bus in realtime behind a socketcand server (and bridge/log).
+
+    hil serve [--socketcand HOST:PORT] [--allow-remote] [--channel NAME] [--bitrate B] [--rate R]
+              [--bridge-interface I --bridge-channel C [--bridge-bitrate B]]
+              [--duration S] [--log FILE] [--robot NAME|PATH] [--json]
+
+Any python-can program then joins with
+``can.Bus(interface="socketcand", channel="hil0", host="127.0.0.1", port=29536)``.
+Until ``--robot`` wiring exists, the bus carries one heartbeat node.
+"""
+from __future__ import annotations
+
+import asyncio
+import json
+import signal
+import sys
+
+from hil.cli import CliError
+from hil.socketcand import DEFAULT_HOST, DEFAULT_PORT
+
+
+def add_subparser(subparsers) -> None:
+    p = subparsers.add_parser("serve", help="serve the simulated bus over socketcand in realtime",
+                              description=__doc__.split("\n\n")[0])
+    p.add_argument("--socketcand", metavar="HOST:PORT", default=f"{DEFAULT_HOST}:{DEFAULT_PORT}",
+                   help=f"listen address (default {DEFAULT_HOST}:{DEFAULT_PORT}; port 0 picks a free one)")
+    p.add_argument("--allow-remote", action="store_true",
+                   help="allow binding a non-loopback address (anyone who can reach it joins the bus)")
+    p.add_argument("-c", "--channel", default="hil0", help="bus name clients open (default hil0)")
+    p.add_argument("-b", "--bitrate", type=int, default=1_000_000, help="bit rate (default 1000000)")
+    p.add_argument("--rate", type=float, default=1.0, help="simulated seconds per wall second (default 1)")
+    p.add_argument("--bridge-interface", metavar="I", help="python-can interface to bridge to (e.g. socketcan)")
+    p.add_argument("--bridge-channel", metavar="C", help="its channel (e.g. vcan0)")
+    p.add_argument("--bridge-bitrate", metavar="B", type=int, help="its bit rate, if the interface takes one")
+    p.add_argument("--duration", metavar="S", type=float, help="stop after S simulated seconds (default: until Ctrl-C)")
+    p.add_argument("--log", metavar="FILE", help="record every frame (.asc, .blf, .log, ... by suffix)")
+    p.add_argument("--robot", metavar="NAME|PATH", help="robot description to emulate (needs hil.robot)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=_do_serve)
+
+
+def parse_host_port(text: str) -> tuple[str, int]:
+    """``HOST:PORT`` or ``[IPv6]:PORT`` → (host, port); ValueError naming the argument."""
+    if text.startswith("["):
+        host, sep, port = text[1:].partition("]:")
+    else:
+        host, sep, port = text.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise CliError(f"--socketcand: expected HOST:PORT with a port 0..65535, got {text!r}")
+    return host, int(port)
+
+
+def _do_serve(args) -> int:
+    from hil.serving import Service
+
+    host, port = parse_host_port(args.socketcand)
+    if args.duration is not None and not args.duration > 0:
+        raise CliError(f"--duration: must be positive, got {args.duration}")
+    if not args.rate > 0:
+        raise CliError(f"--rate: must be positive, got {args.rate}")
+    if (args.bridge_interface is None) != (args.bridge_channel is None):
+        raise CliError("--bridge-interface and --bridge-channel go together")
+    if args.bridge_bitrate is not None and args.bridge_interface is None:
+        raise CliError("--bridge-bitrate needs --bridge-interface and --bridge-channel")
+    try:
+        service = Service(channel=args.channel, host=host, port=port, allow_remote=args.allow_remote,
+                          rate=args.rate, bitrate=args.bitrate, robot=args.robot, log_path=args.log,
+                          bridge_interface=args.bridge_interface, bridge_channel=args.bridge_channel,
+                          bridge_bitrate=args.bridge_bitrate)
+    except ValueError as exc:
+        text = str(exc)
+        if "allow_remote" in text:
+            text = f"--socketcand {host}: not a loopback address; add --allow-remote to bind it"
+        raise CliError(text) from None
+
+    def ready() -> None:
+        where = f"{service.server.host}:{service.server.port}"
+        extra = f", bridged to {args.bridge_interface}:{args.bridge_channel}" if service.bridge else ""
+        print(f"hil serve: {args.channel} on socketcand {where}{extra} "
+              f"(python-can: interface='socketcand', channel='{args.channel}', host='{service.server.host}', "
+              f"port={service.server.port})", file=sys.stderr, flush=True)
+
+    async def main() -> dict:
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                loop.add_signal_handler(sig, service.stop)
+            except (NotImplementedError, RuntimeError):
+                pass
+        return await service.run(args.duration, ready=ready)
+
+    try:
+        summary = asyncio.run(main())
+    except OSError as exc:
+        service.close_files()
+        raise CliError(f"--socketcand {host}:{port}: cannot listen: {exc.strerror or exc}") from None
+    if args.json:
+        print(json.dumps(summary, indent=2, sort_keys=True))
+    else:
+        print(format_summary(summary))
+    return 0
+
+
+def format_summary(s: dict) -> str:
+    rt, server = s["realtime"], s["server"]
+    lines = [
+        f"{s['channel']}: {s['sim_s']:.3f} s simulated in {rt['wall_s']:.3f} s wall (rate {rt['rate']:g}), "
+        f"{s['frames']} frames, {s['error_frames']} error frames, load {s['load_percent']:.1f} %",
+        f"realtime: {rt['events']} events, {rt['late_events']} later than {rt['tolerance_ms']:g} ms; "
+        f"lateness p50 {rt['p50_lateness_ms']:.2f} ms, p99 {rt['p99_lateness_ms']:.2f} ms, max {rt['max_lateness_ms']:.2f} ms",
+        f"socketcand {s['socketcand']}: {server['connections']} connections, {server['frames_to_clients']} frames out, "
+        f"{server['frames_from_clients']} in, {server['dropped_to_clients']} dropped (policy {server['overflow_policy']}), "
+        f"{server['bad_input']} bad input",
+    ]
+    if "log" in s:
+        lines.append(f"log: {s['log']['path']} ({s['log']['frames']} frames, {s['log']['error_frames']} error frames)")
+    if "bridge" in s:
+        b = s["bridge"]
+        lines.append(f"bridge {b['external']}: {b['to_external']} out, {b['from_external']} in, "
+                     f"{b['to_external_errors']} send errors, {b['from_external_overflows']} overflows")
+    return "\n".join(lines)

@@ -1,0 +1,191 @@
+"""What ``hil serve`` runs: one simulated bus in realtime with its faces toward the outside.
+
+``Service`` composes (it owns none of their logic): a ``World`` (scheduler + ``SimBus``), the
+emulated nodes (a heartbeat node until ``--robot`` wiring exists), a ``RealtimeRunner``, a
+``SocketcandServer``, optionally a ``Bridge`` to a python-can bus and a ``Recorder``.
+
+``ThreadedService`` runs a ``Service`` on its own asyncio loop in a background thread, for tests and
+benchmarks that drive it with blocking python-can clients from the main thread.
+"""
+from __future__ import annotations
+
+import asyncio
+import concurrent.futures
+import threading
+from typing import Callable
+
+from hil.bus import SimBus
+from hil.clock import Scheduler
+from hil.heartbeat import HeartbeatNode
+from hil.realtime import RealtimeRunner
+from hil.socketcand import DEFAULT_HOST, DEFAULT_PORT, SocketcandServer
+from hil.world import World
+
+
+class Service:
+    def __init__(self, channel: str = "hil0", host: str = DEFAULT_HOST, port: int = DEFAULT_PORT,
+                 allow_remote: bool = False, rate: float = 1.0, bitrate: int = 1_000_000,
+                 heartbeat: bool = True, robot: str | None = None, log_path: str | None = None,
+                 bridge_interface: str | None = None, bridge_channel: str | None = None,
+                 bridge_bitrate: int | None = None, server_options: dict | None = None,
+                 setup: Callable[[World], None] | None = None, seed: int = 0):
+        scheduler = Scheduler()
+        self.world = World(scheduler, SimBus(scheduler, bitrate, name=channel, seed=seed))
+        self.runner = RealtimeRunner(scheduler, rate=rate)
+        # Validates host/port/allow_remote before anything binds.
+        self.server = SocketcandServer(self.world.bus, self.runner, host=host, port=port,
+                                       allow_remote=allow_remote, **(server_options or {}))
+        self.robot = None
+        self.heartbeat = None
+        if robot is not None:
+            try:
+                from hil.robot import build_robot  # wired by the robot package when it exists
+            except ImportError:
+                raise ValueError(f"--robot {robot}: the robot wiring (hil.robot) is not available yet") from None
+            self.robot = build_robot(self.world, robot)
+        elif heartbeat:
+            self.heartbeat = HeartbeatNode(self.world.bus)
+        if setup is not None:
+            setup(self.world)
+        self.recorder = None
+        if log_path is not None:
+            from hil.record import Recorder
+            self.recorder = Recorder(log_path).attach(self.world.bus)
+        self.bridge = None
+        self._external = None
+        if bridge_interface is not None or bridge_channel is not None:
+            if bridge_interface is None or bridge_channel is None:
+                raise ValueError("bridge: give both --bridge-interface and --bridge-channel")
+            import can
+            from hil.bridge import Bridge
+            kwargs = {} if bridge_bitrate is None else {"bitrate": bridge_bitrate}
+            try:
+                self._external = can.Bus(interface=bridge_interface, channel=bridge_channel, **kwargs)
+            except (can.CanError, ImportError, OSError, ValueError) as exc:
+                self.close_files()
+                raise ValueError(f"bridge {bridge_interface}:{bridge_channel}: {exc}") from None
+            self.bridge = Bridge(self.world.bus, self._external, self.runner)
+        self.report = None
+
+    async def run(self, duration_s: float | None = None, ready: Callable[[], None] | None = None,
+                  flush_interval_s: float = 0.2) -> dict:
+        """Serve until ``duration_s`` of simulated time has passed (None: until ``stop()``)."""
+        await self.server.start()
+        if self.bridge is not None:
+            self.bridge.start()
+        flusher = None
+        if self.recorder is not None:
+            flusher = asyncio.get_running_loop().create_task(self._flush_every(flush_interval_s))
+        if ready is not None:
+            ready()
+        try:
+            self.report = await self.runner.run(duration_s)
+        finally:
+            if flusher is not None:
+                flusher.cancel()
+            await self.server.close()
+            if self.bridge is not None:
+                self.bridge.close()
+            self.close_files()
+        return self.summary()
+
+    async def _flush_every(self, interval_s: float) -> None:
+        while True:
+            await asyncio.sleep(interval_s)
+            self.recorder.flush()
+
+    def stop(self) -> None:
+        self.runner.stop()
+
+    def close_files(self) -> None:
+        if self.recorder is not None:
+            self.recorder.close()
+        if self._external is not None:
+            self._external.shutdown()
+            self._external = None
+
+    def summary(self) -> dict:
+        bus = self.world.bus.status()
+        report = self.report if self.report is not None else self.runner.report()
+        out = {
+            "channel": self.world.bus.name,
+            "socketcand": f"{self.server.host}:{self.server.port}",
+            "sim_s": self.world.scheduler.now_s,
+            "frames": bus["frames"],
+            "error_frames": bus["error_frames"],
+            "load_percent": bus["load_percent"],
+            "realtime": report.as_dict(),
+            "server": self.server.status(),
+            "bus": bus,
+        }
+        if self.recorder is not None:
+            out["log"] = self.recorder.status()
+        if self.bridge is not None:
+            out["bridge"] = self.bridge.status()
+        return out
+
+
+class ThreadedService:
+    """Run a ``Service`` in a background thread with its own asyncio loop (tests, benchmarks)."""
+
+    def __init__(self, service: Service, duration_s: float | None = None):
+        self.service = service
+        self.duration_s = duration_s
+        self.loop: asyncio.AbstractEventLoop | None = None
+        self.result: dict | None = None
+        self.error: BaseException | None = None
+        self._ready = threading.Event()
+        self._thread = threading.Thread(target=self._main, name="hil-serve", daemon=True)
+
+    @property
+    def port(self) -> int:
+        return self.service.server.port
+
+    def start(self, timeout_s: float = 10.0) -> "ThreadedService":
+        self._thread.start()
+        if not self._ready.wait(timeout_s):
+            raise TimeoutError("service did not start in time")
+        if self.error is not None:
+            raise self.error
+        return self
+
+    def _main(self) -> None:
+        async def main():
+            self.loop = asyncio.get_running_loop()
+            return await self.service.run(self.duration_s, ready=self._ready.set)
+        try:
+            self.result = asyncio.run(main())
+        except BaseException as exc:  # reported to the caller of start()/stop()
+            self.error = exc
+        finally:
+            self._ready.set()
+
+    def call(self, fn: Callable, *args, timeout_s: float = 10.0):
+        """Run ``fn(*args)`` on the service's loop thread and return its result."""
+        if self.loop is None or not self._thread.is_alive():
+            return fn(*args)
+        future: concurrent.futures.Future = concurrent.futures.Future()
+
+        def run():
+            try:
+                future.set_result(fn(*args))
+            except BaseException as exc:
+                future.set_exception(exc)
+        self.loop.call_soon_threadsafe(run)
+        return future.result(timeout_s)
+
+    def stop(self, timeout_s: float = 10.0) -> dict:
+        if self._thread.is_alive() and self.loop is not None:
+            self.loop.call_soon_threadsafe(self.service.stop)
+        self._thread.join(timeout_s)
+        if self._thread.is_alive():
+            raise TimeoutError("service did not stop in time")
+        if self.error is not None:
+            raise self.error
+        return self.result
+
+    def __enter__(self) -> "ThreadedService":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
