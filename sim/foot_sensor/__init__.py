@@ -37,7 +37,7 @@ from .load_cells import (
     load_cell_counts,
     nominal_load_cell_calibration,
 )
-from .lowpass import LowPassParams, lowpass
+from .lowpass import LowPassParams, LowPassState, lowpass, lowpass_initial_state, lowpass_step
 from .step import StepParams, StepResult, simulate_step, step_loads, vertical_force_bw
 from .support import (
     FootGeometryParams,

@@ -52,3 +52,24 @@ def lowpass(x, params: LowPassParams, axis: int = 0, initial=None) -> np.ndarray
     zi = zi_unit.reshape(zi_unit.shape + (1,) * x0.ndim) * x0  # (n_sections, 2, ...)
     y, _ = signal.sosfilt(sos, xm, axis=0, zi=zi)
     return np.moveaxis(y, 0, axis)
+
+
+@dataclass(frozen=True, eq=False)
+class LowPassState:
+    """Filter memory for sample-by-sample use: ``zi`` of shape (n_sections, 2, *channel_shape)."""
+
+    zi: np.ndarray
+
+
+def lowpass_initial_state(params: LowPassParams, x0) -> LowPassState:
+    """The steady state for a constant input ``x0`` (scalar or one sample of all channels)."""
+    x0 = np.asarray(x0, dtype=float)
+    zi_unit = signal.sosfilt_zi(params.sos)
+    return LowPassState(zi=zi_unit.reshape(zi_unit.shape + (1,) * x0.ndim) * x0)
+
+
+def lowpass_step(params: LowPassParams, state: LowPassState, x) -> tuple[np.ndarray, LowPassState]:
+    """One sample through the filter: returns (filtered sample, new state); ``state`` is not modified."""
+    x = np.asarray(x, dtype=float)
+    y, zf = signal.sosfilt(params.sos, x[None], axis=0, zi=state.zi)
+    return y[0], LowPassState(zi=zf)

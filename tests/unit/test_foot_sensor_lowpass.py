@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from sim.foot_sensor import LowPassParams, lowpass
+from sim.foot_sensor import LowPassParams, lowpass, lowpass_initial_state, lowpass_step
 
 
 def test_constant_passes_unchanged_from_the_first_sample():
@@ -39,3 +39,14 @@ def test_axis_and_initial_are_honoured():
 def test_bad_params(kwargs, name):
     with pytest.raises(ValueError, match=name):
         LowPassParams(**kwargs)
+
+
+def test_sample_by_sample_equals_the_block_filter():
+    p = LowPassParams(cutoff_hz=15.0, order=3)
+    x = np.random.default_rng(1).normal(size=(300, 3))
+    state = lowpass_initial_state(p, x[0])
+    out = []
+    for row in x:
+        y, state = lowpass_step(p, state, row)
+        out.append(y)
+    np.testing.assert_allclose(np.array(out), lowpass(x, p), rtol=1e-12, atol=1e-12)
