@@ -11,7 +11,9 @@ The derivation is in docs/posture_model.md. State of one robot (one row of an (n
 
 Leg direction u = Rx(a) Ry(b) e_z = (sin b, -sin a cos b, cos a cos b): positive b leans the leg
 toward +x, positive a toward -y (right-hand rotations). Ankle torque tau_x drives a, tau_y drives b
-(generalized forces of a roll-then-pitch gimbal); the reaction -tau_x, -tau_y cos a acts on the foot.
+(generalized forces of a roll-then-pitch gimbal); the reaction -tau_x, -tau_y acts on the foot's
+roll and pitch, so the ankle joint angles are exactly (a - phi, b - theta) in this small-foot-angle
+model and the joint power is tau . d/dt(a - phi, b - theta).
 """
 
 from __future__ import annotations
@@ -90,9 +92,9 @@ def accelerations(state: np.ndarray, torques_nm: np.ndarray, kp: np.ndarray) -> 
         zdd = (r_z + (sa * r_a + ca * sb * r_b) / L) / (m_f + m * (ca * cb) ** 2)
         out[:, 0] = zdd
         # Eq. 2 with small foot angles: I phidd = sum y_i F_i - tau_x; I thetadd = -sum x_i F_i -
-        # tau_y cos a (reaction of the gimbal torque on the foot).
+        # tau_y (the ankle torques' reaction on the foot).
         out[:, 1] = ((forces * ys).sum(axis=1) - tx) / kp[KP_FOOT_INERTIA_X]
-        out[:, 2] = (-(forces * xs).sum(axis=1) - ty * ca) / kp[KP_FOOT_INERTIA_Y]
+        out[:, 2] = (-(forces * xs).sum(axis=1) - ty) / kp[KP_FOOT_INERTIA_Y]
     # Inverted spherical pendulum on a vertically accelerating pivot (effective gravity g + zdd).
     g_eff = g + zdd
     out[:, 3] = (tx / cb + m * L * g_eff * sa + 2.0 * m * L * L * sb * da * db) / (m * L * L * cb)
@@ -165,7 +167,7 @@ def static_state(leg_angles_rad: np.ndarray, params: PostureParams) -> np.ndarra
         return state
     state[:, Z] = -params.static_compression_m
     state[:, PHI] = -tau_x / (4.0 * k * hw * hw)  # 4 k w^2 phi = -tau_x
-    state[:, THETA] = -tau_y * ca / (4.0 * k * hl * hl)  # 4 k l^2 theta = -tau_y cos a
+    state[:, THETA] = -tau_y / (4.0 * k * hl * hl)  # 4 k l^2 theta = -tau_y
     return state
 
 

@@ -116,7 +116,7 @@ def posture_step_inplace(state, torques_nm, perturbation, kernel_params, t_s, fa
                 fy = (((f[0, 0] * hw) + f[0, 1] * hw) + f[0, 2] * (-hw)) + f[0, 3] * (-hw)
                 fx = (((f[0, 0] * hl) + f[0, 1] * (-hl)) + f[0, 2] * (-hl)) + f[0, 3] * hl
                 phidd = (fy - tx) / ix
-                thdd = (-fx - ty * ca) / iy
+                thdd = (-fx - ty) / iy
             g_eff = g + zdd
             add = (tx / cb + m * L * g_eff * sa + 2.0 * m * L * L * sb * da * db) / (m * L * L * cb)
             bdd = (ty + m * L * g_eff * ca * sb - m * L * L * sb * cb * da * da) / (m * L * L)

@@ -195,3 +195,9 @@ class PosturePlant:
     def energy_j(self) -> np.ndarray:
         """(n,) mechanical energy (kinetic + gravity + springs), J."""
         return dynamics.mechanical_energy_j(self._state, self._params)
+
+    @property
+    def ankle_angles_rad(self) -> np.ndarray:
+        """(n, 2) ankle joint angles, leg relative to foot: (a - phi, b - theta). The ankle torques
+        do work tau . d/dt(ankle angles); these are what the ankle potentiometers would read."""
+        return self._state[:, 3:5] - self._state[:, 1:3]
