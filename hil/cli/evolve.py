@@ -1,0 +1,178 @@
+"""``hil evolve``: evolve a posture controller with the paper's GA (see hil.brain.evolution).
+
+Writes into ``--out DIR``: ``checkpoint.json`` (after every generation, atomically),
+``champion.json`` (schema ``hil.controller`` v1, see hil.brain.champion) and ``fitness.png``.
+``--resume DIR`` continues a run from its checkpoint with the settings stored there.
+"""
+from __future__ import annotations
+
+import json
+import shlex
+import sys
+import time
+from pathlib import Path
+
+from hil.brain.champion import dumps_champion
+from hil.brain.checkpoint import CHECKPOINT_NAME, atomic_write_text, load_checkpoint
+from hil.brain.evolution import GenerationReport, RunSettings, run_evolution
+from hil.brain.executors import open_executor
+from hil.brain.fitness import DEFAULT_EPISODE_S, DEFAULT_HELDOUT_SETS, DEFAULT_TRAIN_SETS, ENGINES, EpisodeConfig
+from hil.brain.ga import GaConfig
+from hil.brain.genome import ARCH_NAMES, make_arch
+from hil.brain.plots import plot_fitness_curve
+
+# Run-defining options: (dest, flag, default). They make the run; the rest only say how to run it.
+RUN_OPTIONS = (
+    ("arch", "--arch", "ctrnn"),
+    ("neurons", "--neurons", None),
+    ("hidden", "--hidden", 0),
+    ("population", "--population", 50),
+    ("generations", "--generations", 30),
+    ("seed", "--seed", 0),
+    ("episode_s", "--episode-s", DEFAULT_EPISODE_S),
+    ("train_sets", "--train-sets", DEFAULT_TRAIN_SETS),
+    ("heldout_sets", "--heldout-sets", DEFAULT_HELDOUT_SETS),
+    ("tournament", "--tournament", 3),
+    ("elitism", "--elitism", 0),
+    ("engine", "--engine", "fused"),
+)
+
+
+def add_subparser(subparsers) -> None:
+    p = subparsers.add_parser("evolve", help="evolve a posture controller (GA, paper §3.1)",
+                              description=__doc__.split("\n\n")[0])
+    p.add_argument("--arch", choices=ARCH_NAMES, default=None, help="controller architecture (default ctrnn)")
+    p.add_argument("--neurons", type=int, default=None,
+                   help="CTRNN neurons (ctrnn, default 8) or the maximum (ctrnn-var, default 12)")
+    p.add_argument("--hidden", type=int, default=None, help="FFNN hidden neurons (default 0, as in the paper)")
+    p.add_argument("--population", type=int, default=None, help="individuals per generation (default 50)")
+    p.add_argument("--generations", type=int, default=None, help="generations (default 30)")
+    p.add_argument("--seed", type=int, default=None, help="GA seed (default 0)")
+    p.add_argument("--out", type=Path, default=None, help="output directory (checkpoint, champion, plot)")
+    p.add_argument("--episode-s", type=float, default=None, help=f"episode length, s (default {DEFAULT_EPISODE_S:g})")
+    p.add_argument("--train-sets", type=int, default=None,
+                   help=f"perturbation sets per individual (default {DEFAULT_TRAIN_SETS})")
+    p.add_argument("--heldout-sets", type=int, default=None,
+                   help=f"held-out sets for the champion's re-test (default {DEFAULT_HELDOUT_SETS})")
+    p.add_argument("--tournament", type=int, default=None, help="tournament size (default 3)")
+    p.add_argument("--elitism", type=int, default=None, help="elite copied unchanged (default 0, as in the paper)")
+    p.add_argument("--engine", choices=ENGINES, default=None, help="evaluation engine (default fused)")
+    p.add_argument("--workers", type=int, default=None, help="evaluate in a pool of N processes")
+    p.add_argument("--executor", default=None, metavar="URL", help="evaluate on a Dask cluster: dask://HOST:PORT")
+    p.add_argument("--executor-timeout", type=float, default=5.0, metavar="S",
+                   help="seconds to wait for the Dask scheduler to answer (default 5)")
+    p.add_argument("--resume", type=Path, default=None, metavar="DIR", help="continue the run saved in DIR")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=_do_evolve)
+
+
+def _settings_from_args(args) -> RunSettings:
+    values = {dest: (default if getattr(args, dest) is None else getattr(args, dest))
+              for dest, _flag, default in RUN_OPTIONS}
+    arch = make_arch(values["arch"], n_hidden=values["hidden"], n_neurons=values["neurons"])
+    ga = GaConfig(population=values["population"], generations=values["generations"],
+                  tournament_size=values["tournament"], elitism=values["elitism"])
+    episode = EpisodeConfig(episode_s=values["episode_s"], n_train_sets=values["train_sets"],
+                            n_heldout_sets=values["heldout_sets"], engine=values["engine"])
+    if args.out is None:
+        raise ValueError("out: --out DIR is required (or --resume DIR)")
+    parts = ["hil", "evolve", "--arch", arch.name]
+    if arch.name == "ffnn":
+        parts += ["--hidden", str(arch.n_hidden)]
+    else:
+        parts += ["--neurons", str(arch.n_neurons)]
+    parts += ["--population", str(ga.population), "--generations", str(ga.generations),
+              "--seed", str(values["seed"]), "--episode-s", repr(episode.episode_s),
+              "--train-sets", str(episode.n_train_sets), "--heldout-sets", str(episode.n_heldout_sets),
+              "--tournament", str(ga.tournament_size), "--elitism", str(ga.elitism),
+              "--engine", episode.engine, "--out", str(args.out)]
+    return RunSettings(arch_spec=arch.spec(), ga=ga, episode=episode, seed=int(values["seed"]),
+                       command=shlex.join(parts))
+
+
+def _check_resume_flags(args) -> None:
+    given = [flag for dest, flag, _default in RUN_OPTIONS if getattr(args, dest) is not None]
+    if args.out is not None and args.out != args.resume:
+        given.append("--out")
+    if given:
+        raise ValueError(f"resume: {', '.join(given)} cannot be changed on --resume "
+                         "(the run's settings come from its checkpoint)")
+
+
+class _Progress:
+    """tqdm bar on a terminal; one plain line per generation otherwise (logs, pipes)."""
+
+    def __init__(self, settings: RunSettings, done: int) -> None:
+        self._total = settings.ga.generations
+        self._t0 = time.perf_counter()
+        self._evals = 0
+        self._bar = None
+        if sys.stderr.isatty():
+            from tqdm import tqdm
+            self._bar = tqdm(total=self._total, initial=done, desc=f"evolve {settings.arch_spec['arch']}",
+                             unit="gen", file=sys.stderr)
+
+    def __call__(self, report: GenerationReport) -> None:
+        self._evals += report.evaluations
+        rate = self._evals / max(time.perf_counter() - self._t0, 1e-9)
+        stats = {"best": f"{report.best:.4f}", "mean": f"{report.mean:.4f}",
+                 "best_ever": f"{report.best_ever:.4f}", "evals/s": f"{rate:.1f}"}
+        if self._bar is not None:
+            self._bar.set_postfix(stats, refresh=False)
+            self._bar.update(1)
+        else:
+            print(f"generation {report.generation}/{report.generations} "
+                  + " ".join(f"{k} {v}" for k, v in stats.items()), file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+
+def _do_evolve(args) -> int:
+    if args.resume is not None:
+        _check_resume_flags(args)
+        state = load_checkpoint(args.resume)
+        try:
+            settings = RunSettings.from_json(state.run)
+        except (KeyError, TypeError) as exc:
+            raise ValueError(f"resume: malformed run settings in {args.resume / CHECKPOINT_NAME}: {exc}") from None
+        out = args.resume
+    else:
+        settings = _settings_from_args(args)
+        state = None
+        out = args.out
+        if (out / CHECKPOINT_NAME).exists():
+            raise ValueError(f"out: {out} already holds a run; continue it with --resume {out}")
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    with open_executor(args.executor, args.workers, timeout_s=args.executor_timeout) as executor:
+        progress = _Progress(settings, 0 if state is None else state.generation)
+        try:
+            result = run_evolution(settings, executor=executor, state=state, checkpoint_dir=out,
+                                   on_generation=progress)
+        finally:
+            progress.close()
+    champion = result.champion
+    champion_path = out / "champion.json"
+    atomic_write_text(champion_path, dumps_champion(champion))
+    plot_path = plot_fitness_curve(result.state.history, out / "fitness.png",
+                                   f"hil evolve --arch {champion['arch']} --seed {settings.seed}")
+    heldout = champion["fitness"]["heldout"]
+    summary = {
+        "arch": champion["arch"], "sizes": champion["sizes"], "seed": settings.seed,
+        "generations": settings.ga.generations, "population": settings.ga.population,
+        "fitness_train": champion["fitness"]["train"], "heldout": heldout,
+        "champion": str(champion_path), "fitness_png": str(plot_path),
+        "robot_steps": int(sum(row["robot_steps"] for row in result.state.history)),
+        "elapsed_s": time.perf_counter() - t0, "command": settings.command,
+    }
+    if args.json:
+        print(json.dumps(summary))
+    else:
+        print(f"champion {champion['arch']} ({champion['sizes'].get('n_neurons', champion['sizes'].get('n_hidden'))}"
+              f" {'neurons' if champion['arch'] != 'ffnn' else 'hidden'}): train fitness "
+              f"{summary['fitness_train']:.4f}, held-out mean {heldout['mean_score']:.4f}, "
+              f"success {heldout['success_rate'] * 100:.0f}% of {heldout['n_sets']} sets")
+        print(f"wrote {champion_path} and {plot_path}")
+    return 0
