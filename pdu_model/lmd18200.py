@@ -45,7 +45,7 @@ from .motor import rl_crossing_time_s, rl_step
 
 __all__ = [
     "BridgeMode", "PwmScheme", "TRUTH_TABLE", "bridge_mode", "pwm_phases",
-    "Lmd18200Params", "Lmd18200State", "BridgeStepOutput", "bridge_step",
+    "Lmd18200Params", "Lmd18200State", "BridgeStepOutput", "bridge_step", "duty_from_counts",
 ]
 
 
@@ -113,6 +113,13 @@ def pwm_phases(scheme: PwmScheme | str, duty: float, dir_high: bool, brake_high:
     return tuple(phases)
 
 
+def duty_from_counts(counts: int, full_scale_counts: int) -> float:
+    """PWM compare value -> duty fraction (e.g. 10-bit PWM: full_scale_counts = 1023)."""
+    if not (isinstance(full_scale_counts, int) and full_scale_counts > 0):
+        raise ValueError(f"full_scale_counts must be a positive integer, got {full_scale_counts!r}")
+    return min(max(counts, 0), full_scale_counts) / full_scale_counts
+
+
 @dataclass(frozen=True)
 class Lmd18200Params:
     """LMD18200 constants (SNVS091 typical values unless marked as an assumption)."""
@@ -156,7 +163,11 @@ class Lmd18200Params:
             raise ValueError("undervoltage_release_v must be >= undervoltage_lockout_v")
         if not (0 <= self.thermal_shutdown_hysteresis_c < self.thermal_shutdown_c):
             raise ValueError("thermal_shutdown_hysteresis_c must be in [0, thermal_shutdown_c)")
-        object.__setattr__(self, "pwm_scheme", PwmScheme(self.pwm_scheme))
+        try:
+            object.__setattr__(self, "pwm_scheme", PwmScheme(self.pwm_scheme))
+        except ValueError:
+            raise ValueError("pwm_scheme must be 'sign_magnitude' or 'locked_antiphase', "
+                             f"got {self.pwm_scheme!r}") from None
 
     @classmethod
     def without_heatsink(cls, **overrides) -> "Lmd18200Params":
@@ -208,6 +219,7 @@ class BridgeStepOutput:
     current_end_a: float  # load current at the end of the sub-step (OUT1 -> OUT2 positive)
     current_mean_a: float  # mean load current over the sub-step
     peak_current_a: float  # largest |current| at any segment boundary (the mean, no ripple)
+    current_squared_mean_a2: float  # mean of i^2 (winding/bridge heating; ripple excluded)
     sense_current_a: float  # mean current out of the sense pin (377 uA/A x sourcing current)
     supply_energy_j: float  # energy taken from the supply (negative when regenerating)
     load_energy_j: float  # energy delivered into the motor terminals
@@ -426,6 +438,7 @@ def bridge_step(params: Lmd18200Params, state: Lmd18200State, current_a: float,
         overcurrent_trip_count=state.overcurrent_trip_count + trips)
     out = BridgeStepOutput(
         current_end_a=i, current_mean_a=acc.q / dt_s, peak_current_a=acc.peak,
+        current_squared_mean_a2=acc.q2 / dt_s,
         sense_current_a=p.sense_gain_a_per_a * acc.sense_q / dt_s,
         supply_energy_j=acc.supply_e + quiescent_e, load_energy_j=acc.load_e,
         loss_energy_j=acc.loss_e + quiescent_e, thermal_flag=t_j >= p.thermal_flag_c,
