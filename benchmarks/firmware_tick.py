@@ -1,0 +1,75 @@
+"""Cost of one firmware control period (control_isr + current_isr x divider + poll_tx) for 2 and
+15 channels, in position and torque mode, side by side.
+
+    python benchmarks/firmware_tick.py [--ticks N]
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import time
+
+import dbc
+from mcu_emulator import DifferentialPair, FirmwareConfig, FootSensorConfig, Firmware, Inputs
+
+MODES = {"position": ("Position", 5.0), "torque": ("Torque", 0.5)}
+
+
+def build(n_channels: int, mode: str, db):
+    pairs = tuple(DifferentialPair(2 * j, 2 * j + 1, 0.5) for j in range(min(2, n_channels // 2)))
+    cfg = FirmwareConfig(n_channels=n_channels, differential_pairs=pairs, foot=FootSensorConfig())
+    fw = Firmware(cfg, db)
+    inputs = Inputs(n_channels)
+    fw.control_isr(0, inputs)
+    fw.on_frame(db.get_message_by_name("Nmt").frame_id, bytes([1, 0]), 0)
+    suffix, value = MODES[mode]
+    for msg in db.messages:
+        if msg.name.startswith("LeftLeg_Setpoint"):
+            names = {s.name.split("_")[0] for s in msg.signals if s.name != "Mode"}
+            fw.on_frame(msg.frame_id, msg.encode({"Mode": mode.upper(), **{f"{j}_{suffix}": value for j in names}}), 0)
+    return fw, inputs
+
+
+def run(fw, inputs, ticks: int, db) -> float:
+    sync_id = db.get_message_by_name("Sync").frame_id
+    divider = fw.config.current_loop_divider
+    period = fw.config.control_period_ns
+    sub = fw.config.current_period_ns
+    start = time.perf_counter()
+    for k in range(1, ticks + 1):
+        t = k * period
+        wiggle = 2048 + (k & 7)   # a moving joint, so the stuck-pot check stays quiet
+        for c in range(len(inputs.pot_counts)):
+            inputs.pot_counts[c] = wiggle
+            inputs.current_counts[c] = 150
+        fw.on_frame(sync_id, bytes([k & 0xFF]), t)
+        fw.control_isr(t, inputs)
+        for j in range(divider):
+            fw.current_isr(t + j * sub, inputs)
+        fw.poll_tx(t)
+    return (time.perf_counter() - start) / ticks
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__)
+    parser.add_argument("--ticks", type=int, default=3000)
+    args = parser.parse_args()
+    db = dbc.load()
+    print(f"machine: {platform.platform()}, {platform.processor() or platform.machine()}, "
+          f"{os.cpu_count()} CPUs, Python {platform.python_version()}")
+    print(f"{'channels':>8} {'mode':>9} {'us/tick':>9} {'x real time':>12}  (tick = 1 ms: control ISR + "
+          f"10 current ISRs + SYNC rx + poll_tx)")
+    base = None
+    for n in (2, 15):
+        for mode in MODES:
+            fw, inputs = build(n, mode, db)
+            assert fw.state.name == "OPERATIONAL"
+            cost = min(run(fw, inputs, args.ticks, db) for _ in range(3))
+            assert fw.state.name == "OPERATIONAL", (n, mode, fw.state, fw.faults)
+            base = base or cost
+            print(f"{n:>8} {mode:>9} {cost * 1e6:>9.1f} {1e-3 / cost:>12.0f}   ratio to 2-ch position: {cost / base:.2f}")
+
+
+if __name__ == "__main__":
+    main()
