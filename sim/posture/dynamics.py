@@ -21,7 +21,6 @@ from __future__ import annotations
 import numpy as np
 
 from sim.posture.params import (
-    KP_COS_LEG_FALL,
     KP_DAMPER,
     KP_DT,
     KP_FOOT_FALL,
@@ -32,6 +31,7 @@ from sim.posture.params import (
     KP_GRAVITY,
     KP_HALF_LENGTH,
     KP_HALF_WIDTH,
+    KP_LEG_FALL,
     KP_LEG_LENGTH,
     KP_LEG_MASS,
     KP_SPRING,
@@ -103,10 +103,10 @@ def accelerations(state: np.ndarray, torques_nm: np.ndarray, kp: np.ndarray) -> 
 
 
 def fall_mask(state: np.ndarray, kp: np.ndarray) -> np.ndarray:
-    """True where the leg tilts beyond the threshold, a foot angle does, or the state is not finite."""
-    tilt_ok = np.cos(state[:, A]) * np.cos(state[:, B]) >= kp[KP_COS_LEG_FALL]
+    """True where a leg angle or a foot angle is beyond its threshold, or the state is not finite."""
+    leg_ok = (np.abs(state[:, A]) <= kp[KP_LEG_FALL]) & (np.abs(state[:, B]) <= kp[KP_LEG_FALL])
     foot_ok = (np.abs(state[:, PHI]) <= kp[KP_FOOT_FALL]) & (np.abs(state[:, THETA]) <= kp[KP_FOOT_FALL])
-    return ~(tilt_ok & foot_ok & np.isfinite(state).all(axis=1))
+    return ~(leg_ok & foot_ok & np.isfinite(state).all(axis=1))
 
 
 def step_numpy(

@@ -26,7 +26,6 @@ import numba
 import numpy as np
 
 from sim.posture.params import (
-    KP_COS_LEG_FALL,
     KP_DAMPER,
     KP_DT,
     KP_FOOT_FALL,
@@ -37,6 +36,7 @@ from sim.posture.params import (
     KP_GRAVITY,
     KP_HALF_LENGTH,
     KP_HALF_WIDTH,
+    KP_LEG_FALL,
     KP_LEG_LENGTH,
     KP_LEG_MASS,
     KP_SPRING,
@@ -82,7 +82,7 @@ def posture_step_inplace(state, torques_nm, perturbation, kernel_params, t_s, fa
     ix = kp[KP_FOOT_INERTIA_X]
     iy = kp[KP_FOOT_INERTIA_Y]
     h = kp[KP_DT]
-    cos_fall = kp[KP_COS_LEG_FALL]
+    leg_fall = kp[KP_LEG_FALL]
     foot_fall = kp[KP_FOOT_FALL]
     foot_fixed = kp[KP_FOOT_FIXED] != 0.0
     root2_t = SQRT2 * t_s
@@ -128,7 +128,7 @@ def posture_step_inplace(state, torques_nm, perturbation, kernel_params, t_s, fa
             state[i, 9] += h * bdd
             for j in range(5):
                 state[i, j] += h * state[i, 5 + j]
-            ok = math.cos(state[i, 3]) * math.cos(state[i, 4]) >= cos_fall
+            ok = abs(state[i, 3]) <= leg_fall and abs(state[i, 4]) <= leg_fall
             ok = ok and abs(state[i, 1]) <= foot_fall and abs(state[i, 2]) <= foot_fall
             for j in range(10):
                 ok = ok and math.isfinite(state[i, j])

@@ -24,7 +24,7 @@ KP_HALF_WIDTH = 7
 KP_FOOT_INERTIA_X = 8
 KP_FOOT_INERTIA_Y = 9
 KP_DT = 10
-KP_COS_LEG_FALL = 11
+KP_LEG_FALL = 11
 KP_FOOT_FALL = 12
 KP_FOOT_FIXED = 13
 KERNEL_PARAMS_SIZE = 14
@@ -49,8 +49,9 @@ class PostureParams:
     gravity_m_s2: float = 9.81
     # Integrator step (semi-implicit Euler). 1 ms is stable, 5 ms is not (docs/posture_model.md).
     dt_s: float = 1e-3
-    # Fall detection (our choice): leg tilt from vertical, or foot roll/pitch, beyond these.
-    leg_fall_tilt_rad: float = math.radians(45.0)
+    # Fall detection (our choice): a leg angle (about x or y, from vertical) or a foot angle
+    # (roll or pitch) beyond these. Per axis: no extra trigonometry in the step.
+    leg_fall_angle_rad: float = math.radians(45.0)
     foot_fall_angle_rad: float = math.radians(15.0)
     # Perturbations, eq. 4-5: eps = alpha cos(beta t) + gamma sin(delta sqrt(2) t) per axis,
     # "of order 1 Nm". alpha, gamma uniform in [-max, max]; beta, delta uniform in [min, max].
@@ -65,7 +66,7 @@ class PostureParams:
     def __post_init__(self) -> None:
         positive = (
             "foot_length_m", "foot_width_m", "foot_mass_kg", "leg_mass_kg", "leg_length_m",
-            "spring_stiffness_n_per_m", "dt_s", "leg_fall_tilt_rad", "foot_fall_angle_rad",
+            "spring_stiffness_n_per_m", "dt_s", "leg_fall_angle_rad", "foot_fall_angle_rad",
         )
         for name in positive:
             value = getattr(self, name)
@@ -85,9 +86,9 @@ class PostureParams:
                 "perturbation_frequency_max_rad_s must be finite and >= "
                 f"perturbation_frequency_min_rad_s, got {fmax!r}"
             )
-        if self.leg_fall_tilt_rad >= math.pi / 2:
+        if self.leg_fall_angle_rad >= math.pi / 2:
             raise ValueError(
-                f"leg_fall_tilt_rad must be below pi/2 (gimbal limit), got {self.leg_fall_tilt_rad!r}"
+                f"leg_fall_angle_rad must be below pi/2 (gimbal limit), got {self.leg_fall_angle_rad!r}"
             )
         target = tuple(self.target_leg_angles_rad)
         if len(target) != 2 or not all(math.isfinite(v) for v in target):
@@ -144,7 +145,7 @@ class PostureParams:
         out[KP_FOOT_INERTIA_X] = self.foot_inertia_x_kg_m2
         out[KP_FOOT_INERTIA_Y] = self.foot_inertia_y_kg_m2
         out[KP_DT] = self.dt_s
-        out[KP_COS_LEG_FALL] = math.cos(self.leg_fall_tilt_rad)
+        out[KP_LEG_FALL] = self.leg_fall_angle_rad
         out[KP_FOOT_FALL] = self.foot_fall_angle_rad
         out[KP_FOOT_FIXED] = 1.0 if self.foot_fixed else 0.0
         return out

@@ -33,7 +33,7 @@ class PosturePlant:
     """The paper's posture model for `n` robots, each with its own perturbation and initial state.
 
     step(torques_nm) advances every robot that has not fallen by params.dt_s with the (n, 2)
-    ankle torques (tau_x, tau_y) plus its perturbation (eq. 4-6). Fallen robots (leg tilt or foot
+    ankle torques (tau_x, tau_y) plus its perturbation (eq. 4-6). Fallen robots (a leg or foot
     angle beyond the thresholds) are flagged and frozen. Sensor outputs are read-only views.
     """
 

@@ -122,7 +122,7 @@ def test_bad_torques_name_the_argument(bad, name):
 @pytest.mark.parametrize("field, value", [
     ("foot_mass_kg", -1.0), ("leg_mass_kg", 0.0), ("dt_s", -1e-3), ("dt_s", float("nan")),
     ("leg_length_m", float("inf")), ("spring_stiffness_n_per_m", -5.0),
-    ("damper_coefficient_n_s_per_m", -1.0), ("leg_fall_tilt_rad", 2.0),
+    ("damper_coefficient_n_s_per_m", -1.0), ("leg_fall_angle_rad", 2.0),
 ])
 def test_bad_params_name_the_field(field, value):
     with pytest.raises(ValueError, match=field):
