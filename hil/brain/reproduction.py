@@ -1,0 +1,178 @@
+"""Tables and leg-angle plots for docs/reproduction.md from finished ``hil evolve`` runs.
+
+    python -m hil.brain.reproduction RUN_DIR [RUN_DIR ...] --png docs/reproduction_leg_angles.png [--json]
+
+For every run directory (``champion.json`` from ``hil evolve``) it prints the champion's size,
+training fitness and held-out results; then it simulates the best champion of each architecture
+and the full-state LQR on the same held-out perturbation set through the public ``PosturePlant``
+and plots their leg angles (about x and y) against time.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from hil.brain import lqr
+from hil.brain.champion import load_controller
+from hil.brain.evaluate import run_episodes_numpy
+from hil.brain.evolution import RunSettings, heldout_perturbations
+from hil.brain.fitness import EpisodeConfig
+from hil.brain.ga import GaConfig
+from hil.brain.genome import arch_from_spec
+from sim.posture import PostureParams, PosturePlant
+
+
+def _settings(doc: dict) -> RunSettings:
+    return RunSettings(arch_spec=doc["arch_spec"], ga=GaConfig(**doc["ga"]),
+                       episode=EpisodeConfig(**doc["episode"]), seed=doc["seed"])
+
+
+def leg_trace(controller, perturbation: np.ndarray, params: PostureParams, seconds: float):
+    """(t_s, leg angles (steps, 2) in degrees, fall time or None) of one robot."""
+    plant = PosturePlant(params, n=1, perturbation=perturbation[None, :])
+    controller.reset(1)
+    steps = int(round(seconds / params.dt_s))
+    legs = np.full((steps, 2), np.nan)
+    fall = None
+    for s in range(steps):
+        plant.step(controller.step(plant.corner_forces_n, params.dt_s))
+        legs[s] = np.degrees(plant.leg_angles_rad[0])
+        if plant.fallen[0]:
+            fall = (s + 1) * params.dt_s
+            break
+    return np.arange(1, steps + 1) * params.dt_s, legs, fall
+
+
+class FullStateLqr:
+    """The LQR reference with the controller interface, reading the plant's state directly."""
+
+    def __init__(self, plant_getter, params: PostureParams) -> None:
+        self._k = lqr.lqr_gain(params)
+        self._x0, self._u0 = lqr.operating_point(params)
+        self._plant = plant_getter
+
+    def reset(self, n: int) -> None:
+        pass
+
+    def step(self, corner_forces_n, dt_s):
+        return self._u0 - (self._plant().state - self._x0) @ self._k.T
+
+
+def lqr_heldout(params: PostureParams, sets: np.ndarray, episode_s: float) -> dict:
+    legs, fallen = lqr.run_full_state(lqr.lqr_gain(params), sets, params, episode_s)
+    dev = np.degrees(np.hypot(legs[..., 0] - params.target_leg_angles_rad[0],
+                              legs[..., 1] - params.target_leg_angles_rad[1]))
+    d_ref = math.radians(1.0)
+    score = (d_ref / (d_ref + np.radians(dev))).mean(axis=0)
+    return {"success_rate": float((~fallen).mean()), "mean_score": float(score.mean()),
+            "max_abs_deviation_deg": float(dev.max()), "mean_abs_deviation_deg": float(dev.mean())}
+
+
+def summarise(run_dirs: list[Path]) -> list[dict]:
+    rows = []
+    for run in run_dirs:
+        _ctl, doc = load_controller(run / "champion.json")
+        held = doc["fitness"]["heldout"]
+        sizes = doc["sizes"]
+        rows.append({"run": str(run), "arch": doc["arch"], "seed": doc["seed"],
+                     "neurons": sizes.get("n_neurons", 4 + sizes.get("n_hidden", 0) + 2),
+                     "train": doc["fitness"]["train"], "heldout_mean": held["mean_score"],
+                     "heldout_success": held["success_rate"], "earliest_fall_s": held["earliest_fall_s"],
+                     "episode_s": doc["episode"]["episode_s"], "doc": doc})
+    return rows
+
+
+def mean_time_up(doc: dict, params: PostureParams) -> float:
+    """Mean time up (s) of a champion over its run's held-out sets (the episode if it never fell)."""
+    sets = heldout_perturbations(_settings(doc), params)
+    arch = arch_from_spec(doc["arch_spec"])
+    genomes = np.repeat(np.array(doc["genome"], dtype=float)[None, :], sets.shape[0], axis=0)
+    episode = EpisodeConfig(**dict(doc["episode"], engine="numpy"))
+    _score, fall, _ = run_episodes_numpy(arch.controller(genomes), sets, params, episode)
+    return float(np.where(np.isinf(fall), episode.episode_s, fall).mean())
+
+
+def plot(rows: list[dict], params: PostureParams, png: Path, seconds: float) -> dict:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    best = {}
+    for row in rows:
+        if row["arch"] not in best or row["heldout_mean"] > best[row["arch"]]["heldout_mean"]:
+            best[row["arch"]] = row
+    first = next(iter(best.values()))["doc"]
+    perturbation = heldout_perturbations(_settings(first), params)[0]
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    falls = {}
+    holder = {}
+    lqr_ctl = FullStateLqr(lambda: holder["plant"], params)
+    plant = PosturePlant(params, n=1, perturbation=perturbation[None, :])
+    holder["plant"] = plant
+    steps = int(round(seconds / params.dt_s))
+    lqr_legs = np.empty((steps, 2))
+    for s in range(steps):
+        plant.step(lqr_ctl.step(plant.corner_forces_n, params.dt_s))
+        lqr_legs[s] = np.degrees(plant.leg_angles_rad[0])
+    t = np.arange(1, steps + 1) * params.dt_s
+    lqr_fall = None if not plant.fallen[0] else float("nan")
+    traces = {"LQR (full state)": (t, lqr_legs, lqr_fall)}
+    for arch, row in sorted(best.items()):
+        controller, _ = load_controller(Path(row["run"]) / "champion.json")
+        traces[f"{arch} (seed {row['seed']})"] = leg_trace(controller, perturbation, params, seconds)
+    for label, (tt, legs, fall) in traces.items():
+        falls[label] = fall
+        suffix = "" if fall is None else f", falls at {fall:.2f} s"
+        axes[0].plot(tt, legs[:, 0], label=label + suffix)
+        axes[1].plot(tt, legs[:, 1], label=label + suffix)
+    axes[0].set_ylabel("leg about x, deg")
+    axes[1].set_ylabel("leg about y, deg")
+    axes[1].axhline(math.degrees(params.target_leg_angles_rad[1]), color="k", lw=0.5, ls=":")
+    axes[1].set_xlabel("time, s")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.set_ylim(-50, 50)
+    axes[0].legend(fontsize=8, loc="lower left")
+    axes[0].set_title("best champion of each architecture, held-out perturbation set 0")
+    fig.tight_layout()
+    fig.savefig(png, dpi=100)
+    plt.close(fig)
+    return falls
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("runs", nargs="+", type=Path)
+    parser.add_argument("--png", type=Path, default=None)
+    parser.add_argument("--seconds", type=float, default=5.0, help="length of the plotted traces")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    params = PostureParams()
+    rows = summarise(args.runs)
+    for row in rows:
+        row["mean_time_up_s"] = mean_time_up(row["doc"], params)
+    first = rows[0]["doc"]
+    ref = lqr_heldout(params, heldout_perturbations(_settings(first), params), first["episode"]["episode_s"])
+    falls = plot(rows, params, args.png, args.seconds) if args.png else {}
+    table = [{k: v for k, v in row.items() if k != "doc"} for row in rows]
+    if args.json:
+        print(json.dumps({"runs": table, "lqr": ref, "plot_falls": falls}, indent=1))
+    else:
+        print("| arch | seed | neurons | train fitness | held-out mean | held-out success | mean time up (s) |")
+        print("|---|---|---|---|---|---|---|")
+        for r in table:
+            print(f"| {r['arch']} | {r['seed']} | {r['neurons']} | {r['train']:.4f} | {r['heldout_mean']:.4f} | "
+                  f"{r['heldout_success'] * 100:.0f}% | {r['mean_time_up_s']:.2f} |")
+        up = f"{first['episode']['episode_s']:.2f}" if ref["success_rate"] == 1.0 else "-"
+        print(f"| LQR (full state) | - | - | - | {ref['mean_score']:.4f} | {ref['success_rate'] * 100:.0f}% | {up} |")
+        print(f"\nLQR max |deviation| {ref['max_abs_deviation_deg']:.2f} deg, mean {ref['mean_abs_deviation_deg']:.2f} deg")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
