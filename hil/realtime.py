@@ -91,10 +91,11 @@ class LatenessHistogram:
             return 0
         rank = q * self.total
         seen = 0
+        last = len(self.counts) - 1
         for index, count in enumerate(self.counts):
             seen += count
             if seen >= rank and count:
-                return min((index + 1) * self.bin_ns, self.max_ns)
+                return self.max_ns if index == last else min((index + 1) * self.bin_ns, self.max_ns)
         return self.max_ns
 
 

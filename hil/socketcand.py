@@ -22,7 +22,8 @@ client reads that ``< ok >`` with one ``recv`` and compares it exactly: a frame 
 it could be glued to it in the client's socket buffer.
 
 Backpressure: every client has a bounded output buffer (``client_buffer_bytes``, counting asyncio's
-own transport buffer). A slow reader never stalls the simulation or the other clients: when its
+own transport buffer; the kernel's socket buffer comes on top, bounded by
+``socket_send_buffer_bytes`` if given). A slow reader never stalls the simulation or the other clients: when its
 buffer is full, frames for it are dropped and counted (``overflow="drop"``, the default) or the
 connection is closed (``overflow="close"``); ``status()`` says which, per client.
 
@@ -37,6 +38,7 @@ from __future__ import annotations
 
 import asyncio
 import ipaddress
+import socket
 from collections import deque
 
 from hil.bus import Frame, SimBus
@@ -126,7 +128,8 @@ class SocketcandServer:
                  host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, allow_remote: bool = False,
                  max_clients: int = 64, client_buffer_bytes: int = 1 << 20, overflow: str = "drop",
                  handshake_grace_s: float = 0.1, max_element_bytes: int = MAX_ELEMENT_BYTES,
-                 node_queue_size: int = 256, adapter_node: bool = True):
+                 node_queue_size: int = 256, adapter_node: bool = True,
+                 socket_send_buffer_bytes: int | None = None):
         if isinstance(buses, SimBus):
             buses = {buses.name: buses}
         if not buses:
@@ -154,6 +157,8 @@ class SocketcandServer:
         self.handshake_grace_s = handshake_grace_s
         self.max_element_bytes = max_element_bytes
         self.node_queue_size = node_queue_size
+        # The kernel's own send buffer per client (None: the OS autotunes it, up to MBs on Linux).
+        self.socket_send_buffer_bytes = socket_send_buffer_bytes
         self.clients: list[_Client] = []
         self.closed_clients: deque[dict] = deque(maxlen=_CLOSED_CLIENTS_KEPT)
         self.connections = 0
@@ -273,6 +278,11 @@ class _Client(asyncio.Protocol):
             transport.close()
             return
         server.clients.append(self)
+        sock = transport.get_extra_info("socket")
+        if sock is not None:
+            if server.socket_send_buffer_bytes is not None:
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, server.socket_send_buffer_bytes)
+            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         transport.write(b"< hi >")
 
     def data_received(self, data: bytes) -> None:
@@ -311,11 +321,11 @@ class _Client(asyncio.Protocol):
             start = buf.find(b"<", pos)
             if start < 0:
                 if buf[pos:].strip():
-                    self._bad("garbage outside < >")
+                    self._bad("garbage outside an element")
                 pos = n
                 break
             if start > pos and buf[pos:start].strip():
-                self._bad("garbage outside < >")
+                self._bad("garbage outside an element")
             end = buf.find(b">", start + 1)
             if end < 0:
                 if n - start > limit:
@@ -332,7 +342,7 @@ class _Client(asyncio.Protocol):
             inner = buf[start + 1:end]
             nested = inner.rfind(b"<")
             if nested >= 0:
-                self._bad("'<' inside an element")
+                self._bad("nested opening bracket in an element")
                 pos = start + 1 + nested
                 continue
             pos = end + 1

@@ -1,0 +1,71 @@
+"""Shared helpers for the socketcand integration tests: a served bus and a raw-socket client."""
+import contextlib
+import socket
+import time
+
+from hil.serving import Service, ThreadedService
+
+HEARTBEAT_ID = 0x501  # LeftLeg_Status in dbc/robot.dbc, sent every 100 ms by the heartbeat node
+
+
+@contextlib.contextmanager
+def served(**options):
+    """A realtime ``Service`` on an ephemeral loopback port in a background thread."""
+    options.setdefault("port", 0)
+    service = Service(**options)
+    ts = ThreadedService(service).start()
+    try:
+        yield ts
+    finally:
+        ts.stop()
+
+
+class RawClient:
+    """A socketcand client on a plain TCP socket (no python-can), with bounded waits."""
+
+    def __init__(self, port, timeout_s=5.0):
+        self.sock = socket.create_connection(("127.0.0.1", port), timeout=timeout_s)
+        self.buf = b""
+        self.timeout_s = timeout_s
+
+    def send(self, data: bytes) -> None:
+        self.sock.sendall(data)
+
+    def element(self, timeout_s=None) -> str:
+        """The next ``< ... >`` element from the server."""
+        deadline = time.monotonic() + (timeout_s or self.timeout_s)
+        while True:
+            start = self.buf.find(b"<")
+            end = self.buf.find(b">", start + 1) if start >= 0 else -1
+            if end >= 0:
+                element, self.buf = self.buf[start:end + 1], self.buf[end + 1:]
+                return element.decode()
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"no element from the server; buffer {self.buf[:200]!r}")
+            self.sock.settimeout(max(0.01, deadline - time.monotonic()))
+            chunk = self.sock.recv(65536)
+            if not chunk:
+                raise ConnectionError(f"server closed the connection; buffer {self.buf[:200]!r}")
+            self.buf += chunk
+
+    def until(self, predicate, max_elements=100_000, timeout_s=None) -> str:
+        """The next element matching ``predicate``, within ``timeout_s`` in all."""
+        deadline = time.monotonic() + (timeout_s or self.timeout_s)
+        for _ in range(max_elements):
+            left = deadline - time.monotonic()
+            if left <= 0:
+                break
+            element = self.element(left)
+            if predicate(element):
+                return element
+        raise AssertionError("no matching element in time")
+
+    def handshake(self, channel="hil0") -> None:
+        assert self.element() == "< hi >"
+        self.send(f"< open {channel} >".encode())
+        assert self.element() == "< ok >"
+        self.send(b"< rawmode >")
+        assert self.element() == "< ok >"
+
+    def close(self) -> None:
+        self.sock.close()
