@@ -1,0 +1,414 @@
+"""Firmware behaviour: boot, NMT, modes, watchdog deadlines, faults, configuration and EEPROM."""
+import math
+
+import pytest
+
+import dbc
+from mcu_emulator import (
+    PWM_MAX_COUNTS, ChannelTunables, DifferentialPair, Firmware, FirmwareConfig, FootSensorConfig,
+    Inputs, State, TorquePerAmp,
+)
+from mcu_emulator import firmware as fwm
+
+DB = dbc.load()
+MS = 1_000_000
+
+
+def enc(name, **signals):
+    m = DB.get_message_by_name(name)
+    return m.frame_id, m.encode(signals)
+
+
+def dec(frames, name):
+    m = DB.get_message_by_name(name)
+    return [m.decode(data, decode_choices=False) for fid, data in frames if fid == m.frame_id]
+
+
+class Rig:
+    """One firmware, its ADC inputs and a simulated time in ms."""
+
+    def __init__(self, eeprom_path=None, **cfg):
+        cfg.setdefault("foot", FootSensorConfig())
+        self.config = FirmwareConfig(**cfg)
+        self.fw = Firmware(self.config, DB, eeprom_path)
+        self.inputs = Inputs(self.config.n_channels)
+        self.t = 0
+        self.frames = []
+
+    def send(self, name, **signals):
+        self.fw.on_frame(*enc(name, **signals), self.t)
+
+    def tick(self, n=1, feed=True):
+        for _ in range(n):
+            self.t += MS
+            if feed:
+                self.fw.on_frame(0x10, bytes([0]), self.t)
+            out = self.fw.control_isr(self.t, self.inputs)
+            for j in range(self.config.current_loop_divider):
+                self.fw.current_isr(self.t + j * self.config.current_period_ns, self.inputs)
+            self.frames += self.fw.poll_tx(self.t)
+        return out
+
+    def boot_and_start(self):
+        self.fw.control_isr(self.t, self.inputs)
+        self.frames += self.fw.poll_tx(self.t)
+        self.send("Nmt", Command="START", NodeId=0)
+        assert self.fw.state == State.OPERATIONAL
+
+    def request(self, command, parameter=0, value=0.0, channel=0, seq=1):
+        self.send("LeftLeg_ConfigRequest", Command=command, Channel=channel, Parameter=parameter,
+                  Value=value, Sequence=seq)
+        (resp,) = dec(self.fw.poll_tx(self.t), "LeftLeg_ConfigResponse")
+        return resp
+
+
+def test_boot_sends_bootup_status_then_periodic_frames_at_dbc_cycle_times():
+    rig = Rig()
+    assert rig.fw.state == State.BOOT and rig.fw.poll_tx(0) == []
+    assert rig.fw.outputs.brake == [True, True] and rig.fw.outputs.pwm_counts == [PWM_MAX_COUNTS] * 2
+    rig.fw.control_isr(0, rig.inputs)
+    first = rig.fw.poll_tx(0)
+    assert rig.fw.state == State.PRE_OPERATIONAL
+    assert dec(first, "LeftLeg_Status")[0]["State"] == 1
+    ids = {fid for fid, _ in first}
+    # a 2-channel build sends only its own pair and its foot
+    assert ids == {0x501, 0x41, 0x49, 0x110, 0x511}
+    for k in range(1, 101):
+        rig.fw.control_isr(k * MS, rig.inputs)
+        rig.frames += [(k, fid) for fid, _ in rig.fw.poll_tx(k * MS)]
+    times = lambda fid: [k for k, f in rig.frames if f == fid]  # noqa: E731
+    assert times(0x110) == list(range(5, 101, 5))
+    assert times(0x49) == list(range(10, 101, 10))
+    assert times(0x501) == [100]
+
+
+def test_tx_cycle_override_from_config():
+    rig = Rig(tx_cycle_ms={"LeftLeg_JointState0": 1, "LeftFoot_Corners": 1})
+    rig.fw.control_isr(0, rig.inputs)
+    rig.fw.poll_tx(0)
+    counts = {}
+    for k in range(1, 11):
+        rig.fw.control_isr(k * MS, rig.inputs)
+        for fid, _ in rig.fw.poll_tx(k * MS):
+            counts[fid] = counts.get(fid, 0) + 1
+    assert counts[0x110] == 10 and counts[0x41] == 10 and counts[0x49] == 1
+
+
+def test_watchdog_trips_at_exact_deadline_and_brakes():
+    rig = Rig(watchdog_ms=20.0)
+    rig.boot_and_start()        # START at t = 0 arms the watchdog
+    rig.send("LeftLeg_Setpoint0", Mode="DUTY", AnklePitch_Duty=30, AnkleRoll_Duty=30)
+    rig.t = 5 * MS
+    rig.send("Sync", Counter=1)  # last feed at 5 ms
+    assert rig.fw.watchdog_deadline_ns == 25 * MS
+    rig.fw.control_isr(25 * MS, rig.inputs)      # exactly at the deadline: still fine
+    assert rig.fw.state == State.OPERATIONAL
+    assert rig.fw.outputs.pwm_counts == [round(30 * 10.23)] * 2 and rig.fw.outputs.brake == [False, False]
+    rig.fw.control_isr(25 * MS + 1, rig.inputs)  # first ISR past it: tripped
+    assert rig.fw.state == State.FAULT and rig.fw.faults == fwm.FAULT_WATCHDOG
+    assert rig.fw.outputs.brake == [True, True] and rig.fw.outputs.pwm_counts == [PWM_MAX_COUNTS] * 2
+    status = dec(rig.fw.poll_tx(25 * MS + 1), "LeftLeg_Status")[-1]
+    assert status["State"] == 3 and status["Fault_Watchdog"] == 1
+    assert rig.fw.watchdog_trips == 1
+
+
+def test_setpoints_feed_the_watchdog_too():
+    rig = Rig(watchdog_ms=10.0)
+    rig.boot_and_start()
+    for k in range(1, 50):
+        rig.t = k * MS
+        rig.send("LeftLeg_Setpoint0", Mode="POSITION", AnklePitch_Position=0, AnkleRoll_Position=0)
+        rig.tick(feed=False)
+    assert rig.fw.state == State.OPERATIONAL
+
+
+def test_fault_needs_explicit_clear_and_start_does_not_leave_it():
+    rig = Rig()
+    rig.boot_and_start()
+    rig.send("EStop", Engage="STOP")
+    assert rig.fw.state == State.FAULT and rig.fw.faults & fwm.FAULT_ESTOP
+    rig.send("Nmt", Command="START", NodeId=1)
+    rig.tick(5)
+    assert rig.fw.state == State.FAULT
+    rig.send("Nmt", Command="CLEAR_FAULT", NodeId=2)      # another node: ignored
+    assert rig.fw.state == State.FAULT
+    rig.send("Nmt", Command="CLEAR_FAULT", NodeId=1)
+    assert rig.fw.state == State.PRE_OPERATIONAL and rig.fw.faults == 0
+    rig.send("Nmt", Command="START", NodeId=1)
+    assert rig.fw.state == State.OPERATIONAL
+
+
+def test_estop_during_boot_faults_when_boot_completes():
+    rig = Rig()
+    rig.send("EStop", Engage="STOP")
+    rig.fw.control_isr(0, rig.inputs)
+    assert rig.fw.state == State.FAULT
+
+
+def test_reset_node_reboots_and_clears_counters():
+    rig = Rig()
+    rig.boot_and_start()
+    rig.fw.on_frame(0x10, b"\x00\x00", rig.t)   # malformed SYNC
+    assert rig.fw.malformed_frames == 1
+    rig.send("Nmt", Command="RESET_NODE", NodeId=0)
+    assert rig.fw.state == State.BOOT and rig.fw.malformed_frames == 0
+    rig.tick()
+    assert rig.fw.state == State.PRE_OPERATIONAL
+
+
+def test_position_loop_drives_toward_target_and_respects_duty_limit():
+    rig = Rig(channel_defaults=(ChannelTunables(duty_limit_pct=50.0),) * 2)
+    rig.boot_and_start()
+    rig.send("LeftLeg_Setpoint0", Mode="POSITION", AnklePitch_Position=10, AnkleRoll_Position=-10)
+    out = rig.tick()
+    assert out.direction == [True, False] and out.brake == [False, False]
+    assert out.pwm_counts == [round(50 * 10.23)] * 2     # 10 deg error x 6 %/deg, clamped at 50 %
+    # at the target the proportional term vanishes
+    dpc = ChannelTunables().pot_deg_per_count
+    rig.inputs.pot_counts = [2048 + round(10 / dpc), 2048 - round(10 / dpc)]
+    rig.tick(40)   # let the velocity estimate forget the 10 deg jump (derivative on measurement)
+    assert max(rig.fw.outputs.pwm_counts) < 60
+
+
+def test_out_of_range_setpoints_are_clamped_counted_and_flagged():
+    rig = Rig(channel_defaults=(ChannelTunables(position_max_deg=20.0, duty_limit_pct=40.0),) * 2)
+    rig.boot_and_start()
+    rig.send("LeftLeg_Setpoint0", Mode="POSITION", AnklePitch_Position=45, AnkleRoll_Position=5)
+    assert rig.fw.clamped_setpoints == 1 and rig.fw._setpoint[0] == 20.0
+    raw = bytes([1]) + (10000).to_bytes(2, "little", signed=True) + (-10000).to_bytes(2, "little", signed=True)
+    rig.fw.on_frame(0x20, raw, rig.t)          # DUTY +-100 % > 40 % limit
+    assert rig.fw.clamped_setpoints == 3
+    out = rig.tick()
+    assert out.pwm_counts == [round(40 * 10.23)] * 2
+    assert rig.fw.status_flags() & fwm.EVENT_CLAMPED
+    (c,) = dec([f for f in rig.fw.poll_tx(rig.t + 500 * MS) if f[0] == 0x511], "LeftLeg_Counters")
+    assert c["ClampedSetpoints"] == 3
+
+
+def test_malformed_frames_counted_unknown_ids_ignored():
+    rig = Rig()
+    rig.boot_and_start()
+    rig.fw.on_frame(0x20, b"\x02\x00", rig.t)            # wrong length
+    rig.fw.on_frame(0x20, b"\x07\x00\x00\x00\x00", rig.t)  # mode 7 does not exist
+    rig.fw.on_frame(0x001, b"\x55\x00", rig.t)           # unknown NMT command
+    rig.fw.on_frame(0x601, b"\x00" * 8, rig.t)           # config request of 8 bytes
+    rig.fw.on_frame(0x20, "not bytes", rig.t)
+    rig.fw.on_frame(0x7FF, b"\x00" * 8, rig.t)           # unknown id
+    rig.fw.on_frame(0x28, b"\x01" * 5, rig.t)            # right leg's setpoint: not ours
+    rig.fw.on_frame(None, b"", rig.t)
+    assert rig.fw.malformed_frames == 5
+    assert rig.fw.status_flags() & fwm.EVENT_MALFORMED
+    assert rig.fw.state == State.OPERATIONAL
+
+
+def test_differential_pair_maps_joint_targets_to_both_actuators():
+    rig = Rig(differential_pairs=(DifferentialPair(0, 1, roll_ratio=0.5),),
+              channel_defaults=(ChannelTunables(position_ki=0.0, position_kd=0.0, position_kp=1.0),) * 2)
+    rig.boot_and_start()
+    rig.send("LeftLeg_Setpoint0", Mode="POSITION", AnklePitch_Position=4, AnkleRoll_Position=2)
+    rig.tick()
+    # q1 = 4 + 0.5*2 = 5, q2 = 4 - 0.5*2 = 3 (deg), kp = 1 %/deg
+    assert rig.fw.duty_pct() == pytest.approx([5.0, 3.0])
+    rig.send("LeftLeg_Setpoint0", Mode="POSITION", AnklePitch_Position=0, AnkleRoll_Position=4)
+    rig.tick()
+    assert rig.fw.duty_pct() == pytest.approx([2.0, -2.0])
+
+
+def test_torque_mode_current_loop_tracks_current_through_the_table():
+    kt = TorquePerAmp(q_deg=(-90.0, 90.0), nm_per_a=(2.0, 2.0))
+    rig = Rig(n_channels=2, torque_per_amp=(kt, kt))
+    rig.boot_and_start()
+    rig.send("LeftLeg_Setpoint0", Mode="TORQUE", AnklePitch_Torque=3.0, AnkleRoll_Torque=-1.0)
+    # a resistive load: I = V/R with V = duty * 24 V, R = 4 Ohm, sensed only as a magnitude
+    apc = rig.config.amps_per_current_count
+    for _ in range(50):
+        rig.t += MS
+        rig.send("Sync", Counter=0)
+        rig.fw.control_isr(rig.t, rig.inputs)
+        for j in range(10):
+            amps = [abs(d) / 100 * 24 / 4.0 for d in rig.fw.duty_pct()]
+            rig.inputs.current_counts = [min(4095, round(a / apc)) for a in amps]
+            rig.fw.current_isr(rig.t + j * 100_000, rig.inputs)
+    assert rig.fw.motor_currents_a() == pytest.approx([1.5, -0.5], abs=0.01)
+    assert rig.fw.outputs.direction == [True, False]
+
+
+def test_torque_per_amp_table_interpolates_and_clamps():
+    kt = TorquePerAmp(q_deg=(0.0, 10.0, 20.0), nm_per_a=(1.0, 3.0, 2.0))
+    assert [kt.at(q) for q in (-5, 0, 5, 10, 15, 25)] == [1.0, 1.0, 2.0, 3.0, 2.5, 2.0]
+    with pytest.raises(ValueError, match="increasing"):
+        TorquePerAmp(q_deg=(1.0, 0.0), nm_per_a=(1.0, 1.0))
+
+
+def test_thermal_flag_derates_then_faults():
+    rig = Rig(thermal_fault_ms=50, channel_defaults=(ChannelTunables(duty_limit_pct=80.0),) * 2)
+    rig.boot_and_start()
+    rig.send("LeftLeg_Setpoint0", Mode="DUTY", AnklePitch_Duty=80, AnkleRoll_Duty=80)
+    rig.tick()
+    assert rig.fw.outputs.pwm_counts[0] == round(80 * 10.23)
+    rig.inputs.thermal_flag[0] = True
+    rig.tick()
+    assert rig.fw.outputs.pwm_counts == [round(40 * 10.23), round(80 * 10.23)]
+    assert rig.fw.status_flags() & fwm.WARN_DERATING and rig.fw.status_flags() & fwm.WARN_THERMAL_FLAG
+    rig.tick(48)
+    assert rig.fw.state == State.OPERATIONAL
+    rig.tick()     # 50th ms with the flag
+    assert rig.fw.state == State.FAULT and rig.fw.faults == fwm.FAULT_THERMAL
+    assert rig.fw.faulted_channels == 0b01
+
+
+def test_overcurrent_derates_cycle_by_cycle_then_faults():
+    rig = Rig(overcurrent_fault_ms=5, channel_defaults=(ChannelTunables(current_limit_a=3.0),) * 2)
+    rig.boot_and_start()
+    rig.send("LeftLeg_Setpoint0", Mode="DUTY", AnklePitch_Duty=60, AnkleRoll_Duty=20)
+    rig.tick()
+    rig.inputs.current_counts = [round(3.5 / rig.config.amps_per_current_count), 0]
+    rig.tick()
+    assert rig.fw.outputs.pwm_counts == [round(30 * 10.23), round(20 * 10.23)]   # halved at once
+    rig.tick(4)    # the control ISR counts the periods in which the current ISR saw overcurrent
+    assert rig.fw.state == State.OPERATIONAL
+    rig.tick()     # the 5th such period
+    assert rig.fw.state == State.FAULT and rig.fw.faults == fwm.FAULT_OVERCURRENT
+    rig.inputs.current_counts = [0, 0]
+    rig.send("Nmt", Command="CLEAR_FAULT", NodeId=0)
+    rig.send("Nmt", Command="START", NodeId=0)
+    rig.send("LeftLeg_Setpoint0", Mode="DUTY", AnklePitch_Duty=60, AnkleRoll_Duty=20)
+    rig.tick(3)
+    assert rig.fw.state == State.OPERATIONAL and rig.fw.outputs.pwm_counts[0] == round(60 * 10.23)
+
+
+def test_pot_at_rail_faults_in_pre_operational_too():
+    rig = Rig(pot_rail_ms=3)
+    rig.fw.control_isr(0, rig.inputs)
+    rig.inputs.pot_counts[1] = 4095
+    rig.tick(2)
+    assert rig.fw.state == State.PRE_OPERATIONAL
+    rig.tick()
+    assert rig.fw.state == State.FAULT and rig.fw.faults == fwm.FAULT_POT_RAIL
+    assert rig.fw.faulted_channels == 0b10
+
+
+def test_stuck_pot_while_driving_hard_faults():
+    rig = Rig(pot_stuck_ms=100)
+    rig.boot_and_start()
+    rig.send("LeftLeg_Setpoint0", Mode="DUTY", AnklePitch_Duty=90, AnkleRoll_Duty=10)
+    rig.tick(100)
+    assert rig.fw.state == State.OPERATIONAL
+    rig.tick()
+    assert rig.fw.state == State.FAULT and rig.fw.faults == fwm.FAULT_POT_STUCK and rig.fw.faulted_channels == 1
+
+
+def test_soft_limit_blocks_outward_duty():
+    rig = Rig(channel_defaults=(ChannelTunables(position_max_deg=5.0),) * 2)
+    rig.boot_and_start()
+    dpc = ChannelTunables().pot_deg_per_count
+    rig.inputs.pot_counts = [2048 + round(6 / dpc), 2048]
+    rig.send("LeftLeg_Setpoint0", Mode="DUTY", AnklePitch_Duty=30, AnkleRoll_Duty=30)
+    rig.tick()
+    assert rig.fw.duty_pct() == [0.0, 30.0] and rig.fw.status_flags() & fwm.WARN_SOFT_LIMIT
+    rig.send("LeftLeg_Setpoint0", Mode="DUTY", AnklePitch_Duty=-30, AnkleRoll_Duty=30)
+    rig.tick()
+    assert rig.fw.duty_pct() == [-30.0, 30.0]
+
+
+def test_config_write_read_save_and_restart_keeps_it(tmp_path):
+    path = tmp_path / "left.eeprom"
+    rig = Rig(eeprom_path=path)
+    rig.fw.control_isr(0, rig.inputs)
+    assert rig.request("WRITE", "POSITION_KP", 12.5, channel=1)["Result"] == 0
+    assert rig.request("WRITE", "WATCHDOG_MS", 75.0)["Result"] == 0
+    assert rig.request("READ", "POSITION_KP", channel=1)["Value"] == 12.5
+    assert rig.request("SAVE")["Result"] == 0 and path.exists()
+    restarted = Rig(eeprom_path=path)
+    assert restarted.fw.tunables(1)["position_kp"] == 12.5 and restarted.fw.watchdog_ms == 75.0
+    assert restarted.fw.tunables(0)["position_kp"] == pytest.approx(ChannelTunables().position_kp)
+    restarted.fw.control_isr(0, restarted.inputs)
+    assert restarted.request("RESTORE_DEFAULTS")["Result"] == 0
+    assert restarted.fw.tunables(1)["position_kp"] == pytest.approx(ChannelTunables().position_kp)
+
+
+def test_invalid_config_requests_are_rejected_counted_and_flagged(tmp_path):
+    rig = Rig(eeprom_path=tmp_path / "e.bin")
+    rig.fw.control_isr(0, rig.inputs)
+    results = [
+        rig.request("WRITE", "DUTY_LIMIT_PCT", 150.0)["Result"],          # OUT_OF_RANGE
+        rig.request("WRITE", "POSITION_KP", math.nan)["Result"],          # NOT_A_NUMBER
+        rig.request("WRITE", "POSITION_MIN_DEG", 70.0)["Result"],         # INCONSISTENT (max is 60)
+        rig.request("WRITE", "POSITION_KP", 1.0, channel=9)["Result"],     # BAD_CHANNEL
+        rig.request("WRITE", 77, 1.0)["Result"],                           # UNKNOWN_PARAMETER
+        rig.request(9, "POSITION_KP", 1.0)["Result"],                      # BAD_COMMAND
+    ]
+    assert results == [3, 4, 5, 2, 1, 6]
+    assert rig.fw.rejected_config == 6 and rig.fw.last_config_result == 6
+    assert rig.fw.tunables(0)["duty_limit_pct"] == pytest.approx(95.0)
+    assert rig.fw.status_flags() & fwm.EVENT_CONFIG_REJECTED
+    rig.send("Nmt", Command="START", NodeId=1)
+    assert rig.request("SAVE")["Result"] == 7      # WRONG_STATE: no EEPROM writes while operational
+    assert rig.request("WRITE", "POSITION_KP", 3.0)["Result"] == 0   # gains may change while running
+
+
+def test_save_without_eeprom_is_an_error_not_a_crash():
+    rig = Rig()
+    rig.fw.control_isr(0, rig.inputs)
+    assert rig.request("SAVE")["Result"] == 8
+    assert rig.fw.status_flags() & fwm.EVENT_EEPROM_ERROR
+
+
+def test_corrupt_eeprom_boots_with_defaults_and_flags_it(tmp_path):
+    path = tmp_path / "e.bin"
+    rig = Rig(eeprom_path=path)
+    rig.fw.control_isr(0, rig.inputs)
+    rig.request("WRITE", "POSITION_KP", 12.5)
+    rig.request("SAVE")
+    image = bytearray(path.read_bytes())
+    image[20] ^= 0xFF
+    path.write_bytes(bytes(image))
+    again = Rig(eeprom_path=path)
+    assert again.fw.tunables(0)["position_kp"] == pytest.approx(ChannelTunables().position_kp)
+    again.fw.control_isr(0, again.inputs)
+    (status,) = dec(again.fw.poll_tx(0), "LeftLeg_Status")
+    assert status["Event_EepromError"] == 1
+    # a different channel count is not this MCU's image either
+    assert Firmware(FirmwareConfig(n_channels=3), DB, path).status_flags() & fwm.EVENT_EEPROM_ERROR
+
+
+def test_status_carries_temperature_and_can_counters():
+    rig = Rig()
+    rig.inputs.board_temperature_counts = round((0.5 + 0.01 * 40) / 5.0 * 4095)  # 40 degC
+    rig.fw.set_can_error_counters(130, 4)
+    rig.fw.control_isr(0, rig.inputs)
+    rig.tick(100)
+    status = dec(rig.frames, "LeftLeg_Status")[-1]
+    assert status["Temperature"] == 40 and status["CanTec"] == 130 and status["CanRec"] == 4
+    assert status["Warn_CanErrorPassive"] == 1
+
+
+def test_joint_state_and_foot_frames_carry_the_sampled_values():
+    foot = FootSensorConfig(calibration_n_per_count=((0.01, 0, 0, 0), (0, 0.01, 0, 0), (0, 0, 0.01, 0), (0, 0, 0, 0.01)))
+    rig = Rig(foot=foot)
+    dpc = ChannelTunables().pot_deg_per_count
+    rig.inputs.pot_counts = [2048 + 100, 2048 - 50]
+    rig.inputs.foot_counts = [1000, 2000, 3000, 4000]
+    rig.fw.control_isr(0, rig.inputs)      # boot tick: no sampling yet
+    rig.fw.poll_tx(0)
+    rig.fw.control_isr(10 * MS, rig.inputs)
+    frames = rig.fw.poll_tx(10 * MS)
+    (js,) = dec(frames, "LeftLeg_JointState0")
+    assert js["AnklePitch_Position"] == pytest.approx(100 * dpc, abs=0.025)
+    assert js["AnkleRoll_Position"] == pytest.approx(-50 * dpc, abs=0.025)
+    (corners,) = dec(frames, "LeftFoot_Corners")
+    assert [corners[f"Force_{n}"] for n in ("FrontLeft", "RearLeft", "RearRight", "FrontRight")] == pytest.approx(
+        [10, 20, 30, 40])
+    (wrench,) = dec(frames, "LeftFoot_Wrench")
+    assert wrench["Fz"] == pytest.approx(100)
+    assert wrench["Mx"] == pytest.approx(0.05 * (10 + 20 - 30 - 40), abs=0.002)
+    assert wrench["My"] == pytest.approx(-0.15 * (10 - 20 - 30 + 40), abs=0.002)
+
+
+def test_bad_config_raises_value_error_naming_the_argument():
+    with pytest.raises(ValueError, match="n_channels"):
+        FirmwareConfig(n_channels=17)
+    with pytest.raises(ValueError, match="differential_pairs"):
+        FirmwareConfig(differential_pairs=(DifferentialPair(0, 2),), n_channels=4)
+    with pytest.raises(ValueError, match="node_name"):
+        Firmware(FirmwareConfig(node_name="BRAINX"), DB)
