@@ -140,18 +140,18 @@ def test_energy_conserved_in_3d_on_a_stiff_foot():
     # any joint spring stays below m g L = 39 Nm/rad), so this one uses 10x stiffer corner springs
     # (roll 100 Nm/rad) and 300 Nm/rad joint springs about both axes; the ankle torque must stay
     # below the tipping moment m g w/2 = 2.9 Nm, so the angles stay small here.
-    params = dataclasses.replace(UNDAMPED, spring_stiffness_n_per_m=10_000.0, dt_s=5e-4)
+    params = dataclasses.replace(UNDAMPED, spring_stiffness_n_per_m=10_000.0, dt_s=2.5e-4)
     rest = dyn.static_state(np.zeros((1, 2)), params)
     spring = JointSpring([300.0, 300.0], [0.0, 0.0], [0.0, 0.0])
     state0 = rest.copy()
     state0[0, [dyn.A, dyn.B, dyn.DA, dyn.DB, dyn.DZ]] = [0.004, -0.004, 0.02, 0.03, 0.01]
-    plant, states, energy, centred = energy_series(params, state0, spring, 20_000)
+    plant, states, energy, centred = energy_series(params, state0, spring, 10_000)
     forces = np.array([dyn.corner_forces(s, params.kernel_params) for s in states])
     assert forces.min() > 1.0
     for column in (dyn.PHI, dyn.THETA, dyn.A, dyn.B):
         assert np.abs(states[:, 0, column]).max() > 1e-3  # every rotation takes part
     motion = centred[0, 0] - (dyn.mechanical_energy_j(rest, params)[0] + spring.energy_j(rest)[0])
-    assert np.ptp(centred[:, 0]) / motion < 0.01
+    assert np.ptp(centred[:, 0]) / motion < 0.005  # measured 0.23 % (foot mode at ~700 rad/s)
 
 
 def spherical_pendulum_energy_drift(dt, seconds):
@@ -202,8 +202,8 @@ def pd_hold(state):
 
 @pytest.mark.slow
 def test_agrees_with_a_tight_tolerance_solve_ivp_reference():
-    # 2 s of the 10-degree posture under PD control and perturbation (0.3 Nm, so that corners do
-    # unload now and then but nothing falls). The reference integrates the same equations with
+    # 2 s of the 10-degree posture under PD control and perturbation (up to 0.3 Nm per term: the
+    # rear corners go down to 1.1 N, nothing falls). The reference integrates the same equations with
     # DOP853 (rtol 1e-10) over every 1 ms interval with the torque the plant got in it (zero-order
     # hold, as step() applies it), from the reference's own state: so it measures the integrator.
     params = PostureParams(perturbation_amplitude_max_nm=0.3)
