@@ -1,0 +1,120 @@
+"""The bridge between a simulated bus and a python-can bus: python-can ``virtual`` (always), and
+vcan0 where the kernel has AF_CAN and the interface exists (skipped otherwise)."""
+import socket
+import uuid
+
+import can
+import pytest
+
+from hil.bridge import Bridge
+from hil.bus import Frame, SimBus
+from hil.clock import NS_PER_MS, Scheduler
+
+from _socketcand_helpers import HEARTBEAT_ID, RawClient, served
+
+
+def _virtual_pair():
+    channel = f"bridge-{uuid.uuid4().hex[:8]}"
+    return (can.Bus(interface="virtual", channel=channel),
+            can.Bus(interface="virtual", channel=channel))
+
+
+def test_lockstep_bridge_both_ways_without_echo():
+    sched = Scheduler()
+    bus = SimBus(sched)
+    mcu = bus.attach("mcu")
+    heard = []
+    mcu.listeners.append(lambda f, t: heard.append((f, t)))
+    external, outside = _virtual_pair()
+    try:
+        bridge = Bridge(bus, external)
+        # sim → external: the frame leaves when it ends on the simulated wire
+        mcu.send(Frame(0x100, b"\x01\x02"))
+        sched.run_until(NS_PER_MS)
+        msg = outside.recv(1.0)
+        assert msg is not None and msg.arbitration_id == 0x100 and bytes(msg.data) == b"\x01\x02"
+        # external → sim: injected through the bridge node, takes real bus time
+        outside.send(can.Message(arbitration_id=0x1234567, is_extended_id=True, data=b"\xaa"))
+        assert bridge.pump() == 1
+        start = sched.now_ns
+        sched.run_until(start + NS_PER_MS)
+        frame, t = heard[-1]
+        assert frame == Frame(0x1234567, b"\xaa", True)
+        assert t == start + (frame.bit_length() - 3) * 1000
+        # no echo: the injected frame did not go back out, the outgoing one did not come back in
+        assert outside.recv(0) is None
+        assert bridge.pump() == 0
+        assert bridge.status()["to_external"] == 1 and bridge.status()["from_external"] == 1
+        # FD and error frames from outside are refused, counted, never raised
+        outside.send(can.Message(arbitration_id=0x1, is_fd=True, data=bytes(12), is_extended_id=False))
+        assert bridge.pump() == 0 and bridge.from_external_rejected == 1
+        bridge.close()
+        assert bridge.node not in bus.nodes
+    finally:
+        external.shutdown()
+        outside.shutdown()
+
+
+@pytest.mark.realtime
+@pytest.mark.timeout(60)
+def test_realtime_bridge_to_virtual_reaches_socketcand_clients():
+    channel = f"bridge-{uuid.uuid4().hex[:8]}"
+    outside = can.Bus(interface="virtual", channel=channel)
+    try:
+        with served(bridge_interface="virtual", bridge_channel=channel) as ts:
+            raw = RawClient(ts.port)
+            raw.handshake()
+            # the emulated heartbeat reaches the external bus
+            for _ in range(100):
+                msg = outside.recv(3.0)
+                assert msg is not None
+                if msg.arbitration_id == HEARTBEAT_ID:
+                    break
+            else:
+                raise AssertionError("no heartbeat on the external bus")
+            # a frame from the external bus reaches a socketcand client
+            outside.send(can.Message(arbitration_id=0x0CD, is_extended_id=False, data=b"\x42"))
+            element = raw.until(lambda e: e.startswith("< frame 0CD "), timeout_s=3)
+            assert element.endswith(" 42 >")
+            # a socketcand client's frame reaches the external bus
+            raw.send(b"< send 0EF 1 07 >")
+            for _ in range(100):
+                msg = outside.recv(3.0)
+                assert msg is not None
+                if msg.arbitration_id == 0x0EF:
+                    break
+            assert bytes(msg.data) == b"\x07"
+            raw.close()
+            bridge = ts.call(ts.service.bridge.status)
+    finally:
+        outside.shutdown()
+    assert bridge["from_external"] == 1 and bridge["to_external_errors"] == 0
+
+
+def _vcan0_or_skip():
+    if not hasattr(socket, "AF_CAN"):
+        pytest.skip("this Python/kernel has no AF_CAN (socket.AF_CAN missing)")
+    try:
+        return can.Bus(interface="socketcan", channel="vcan0")
+    except (OSError, can.CanError) as exc:
+        pytest.skip(f"vcan0 is not available: {exc}")
+
+
+@pytest.mark.realtime
+@pytest.mark.timeout(60)
+def test_realtime_bridge_to_vcan0():
+    outside = _vcan0_or_skip()
+    try:
+        with served(bridge_interface="socketcan", bridge_channel="vcan0") as ts:
+            for _ in range(100):
+                msg = outside.recv(3.0)
+                assert msg is not None
+                if msg.arbitration_id == HEARTBEAT_ID:
+                    break
+            raw = RawClient(ts.port)
+            raw.handshake()
+            outside.send(can.Message(arbitration_id=0x0CD, is_extended_id=False, data=b"\x42"))
+            assert raw.until(lambda e: e.startswith("< frame 0CD "), timeout_s=3).endswith(" 42 >")
+            raw.close()
+    finally:
+        outside.shutdown()

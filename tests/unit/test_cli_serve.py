@@ -1,0 +1,57 @@
+"""``hil serve``: one-line errors with exit 2 for bad arguments; a short realtime run with a log."""
+import json
+import socket
+
+import can
+import pytest
+
+from hil.cli import main
+from hil.cli.serve import parse_host_port
+
+
+@pytest.mark.parametrize("argv, text", [
+    (["--socketcand", "nonsense"], "--socketcand: expected HOST:PORT"),
+    (["--socketcand", "127.0.0.1:99999"], "--socketcand: expected HOST:PORT"),
+    (["--socketcand", "0.0.0.0:0"], "add --allow-remote"),
+    (["--duration", "0"], "--duration"),
+    (["--rate", "-1"], "--rate"),
+    (["--bridge-interface", "virtual"], "go together"),
+    (["--bridge-bitrate", "500000"], "--bridge-bitrate needs"),
+    (["--robot", "biped", "--socketcand", "127.0.0.1:0"], "--robot"),
+    (["--log", "out.nope", "--socketcand", "127.0.0.1:0"], "out.nope"),
+])
+def test_bad_arguments_are_one_line_errors(argv, text, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    assert main(["serve", *argv]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("hil serve: error:") and text in err[0], err
+
+
+def test_port_in_use_is_a_one_line_error(capsys):
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        assert main(["serve", "--socketcand", f"127.0.0.1:{port}", "--duration", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1].startswith("hil serve: error: --socketcand 127.0.0.1:") and "cannot listen" in err[-1]
+
+
+def test_host_port_forms():
+    assert parse_host_port("127.0.0.1:29536") == ("127.0.0.1", 29536)
+    assert parse_host_port("[::1]:0") == ("::1", 0)
+    assert parse_host_port("localhost:1") == ("localhost", 1)
+
+
+@pytest.mark.realtime
+@pytest.mark.timeout(30)
+def test_short_serve_writes_a_summary_and_a_log(capsys, tmp_path):
+    log = tmp_path / "serve.asc"
+    assert main(["serve", "--socketcand", "127.0.0.1:0", "--duration", "0.35", "--rate", "2",
+                 "--log", str(log), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["sim_s"] == pytest.approx(0.35)
+    assert summary["realtime"]["rate"] == 2.0
+    assert summary["log"]["frames"] == 4          # heartbeats at 0, 0.1, 0.2, 0.3 s
+    frames = list(can.LogReader(str(log)))
+    assert [m.arbitration_id for m in frames] == [0x501] * 4
