@@ -156,6 +156,22 @@ def main() -> int:
         print(f"| {row['n']} | {row['numpy']:.3f} | {row['numba']:.4f} | {py:.1f}"
               f"{'' if row['n'] <= 100 else ' (n=100 figure)'} | {py / row['numba']:.0f}x "
               f"| {py / row['numpy']:.1f}x |")
+    print()
+    print("PosturePlant.step (input checks + the step), us per call:")
+    for n in (1, 1000):
+        for backend in ("numpy", "numba"):
+            params = PostureParams(perturbation_amplitude_max_nm=0.02)
+            plant = PosturePlant(params, n=n, seed=1, backend=backend)
+            torques = dynamics.static_torques_nm(plant.leg_angles_rad, params)
+            plant.step(torques)
+            best = float("inf")
+            for _ in range(5):
+                plant.reset(seed=1)
+                t0 = time.perf_counter()
+                for _ in range(200):
+                    plant.step(torques)
+                best = min(best, (time.perf_counter() - t0) / 200)
+            print(f"  n={n:5d} {backend:5s}: {best * 1e6:8.2f} us per call, {best / n * 1e6:.4f} us per robot-step")
     return 0
 
 

@@ -21,4 +21,13 @@ The derivation: docs/posture_model.md.
 from sim.posture.params import PostureParams
 from sim.posture.plant import PosturePlant
 
-__all__ = ["PostureParams", "PosturePlant"]
+__all__ = ["PostureParams", "PosturePlant", "posture_step_inplace"]
+
+
+def __getattr__(name):
+    # The numba kernel is imported on first use, so `import sim.posture` does not pay for numba.
+    if name == "posture_step_inplace":
+        from sim.posture.kernel import posture_step_inplace
+
+        return posture_step_inplace
+    raise AttributeError(f"module 'sim.posture' has no attribute {name!r}")
