@@ -140,3 +140,37 @@ def test_bad_plant_arguments():
         PosturePlant(n=2, perturbation=np.zeros((2, 3)))
     with pytest.raises(ValueError, match="leg_angles_rad"):
         PosturePlant(n=2, leg_angles_rad=[0.0, np.nan])
+
+
+def test_sign_conventions_documented_for_the_controller():
+    params = PostureParams()
+    # Leaning forward (b > 0, toward +x) loads the front corners 0 and 3 (x = +l/2).
+    forward = PosturePlant(params, n=1, perturbation=0, leg_angles_rad=(0.0, 0.1)).corner_forces_n[0]
+    assert forward[0] > forward[1] and forward[3] > forward[2]
+    assert forward[0] == pytest.approx(forward[3])
+    # Leaning about +x (a > 0) moves the mass toward -y and loads the right corners 2 and 3.
+    side = PosturePlant(params, n=1, perturbation=0, leg_angles_rad=(0.02, 0.0)).corner_forces_n[0]
+    assert side[2] > side[1] and side[3] > side[0]
+    # Positive tau_y drives b up, and its reaction pitches the foot the other way (theta down).
+    plant = PosturePlant(params, n=1, perturbation=0, leg_angles_rad=(0.0, 0.0))
+    for _ in range(20):
+        plant.step([[0.0, 1.0]])
+    assert plant.leg_angles_rad[0, 1] > 0.0 and plant.foot_angles_rad[0, 1] < 0.0
+    plant = PosturePlant(params, n=1, perturbation=0, leg_angles_rad=(0.0, 0.0))
+    for _ in range(20):
+        plant.step([[1.0, 0.0]])
+    assert plant.leg_angles_rad[0, 0] > 0.0 and plant.foot_angles_rad[0, 0] < 0.0
+    np.testing.assert_allclose(plant.ankle_angles_rad, plant.leg_angles_rad - plant.foot_angles_rad)
+    np.testing.assert_allclose(params.corner_positions_m,
+                               [[0.15, 0.05], [-0.15, 0.05], [-0.15, -0.05], [0.15, -0.05]])
+
+
+def test_numba_backend_through_the_plant():
+    a = PosturePlant(n=5, seed=9, leg_angle_noise_rad=0.01)
+    b = PosturePlant(n=5, seed=9, leg_angle_noise_rad=0.01, backend="numba")
+    for _ in range(500):
+        torques = np.full((5, 2), [0.0, -6.8])
+        a.step(torques)
+        b.step(torques)
+    assert np.abs(a.state - b.state).max() < 1e-9
+    assert a.t_s == b.t_s == pytest.approx(0.5)
