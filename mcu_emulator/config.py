@@ -20,9 +20,11 @@ LMD18200_SENSE_A_PER_A = 377e-6  # LMD18200 datasheet (TI SNVS091): 377 uA/A typ
 @dataclass(frozen=True)
 class ChannelTunables:
     """Per-channel parameters (EEPROM, CAN-configurable). Position gains act on q in degrees."""
-    position_kp: float = 6.0          # % duty per deg
-    position_ki: float = 60.0         # % duty per (deg s)
-    position_kd: float = 0.15         # % duty per (deg/s)
+    # Position gains: a starting point for a ~100-200 deg/s lead-screw joint (see the toy-plant
+    # test); a robot file tunes them for its actuators.
+    position_kp: float = 20.0         # % duty per deg
+    position_ki: float = 10.0         # % duty per (deg s)
+    position_kd: float = 0.4          # % duty per (deg/s)
     integral_limit_pct: float = 40.0
     duty_limit_pct: float = 95.0
     position_min_deg: float = -60.0   # soft joint limits (joint angle of this slot)

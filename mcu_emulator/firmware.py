@@ -48,7 +48,7 @@ from mcu_emulator import eeprom
 from mcu_emulator.config import (
     CHANNEL_FIELDS, PARAMETERS, PWM_MAX_COUNTS, FirmwareConfig, validate_value,
 )
-from mcu_emulator.pid import pi_step, pid_step
+from mcu_emulator.pid import pid_step
 from mcu_emulator.protocol import (
     CONFIG_REQUEST, SETPOINT_RANGE, SETPOINT_SCALE, NodeProtocol, pack_config_response,
     pack_corners, pack_counters, pack_joint_state, pack_status, pack_wrench,
@@ -250,6 +250,8 @@ class Firmware:
             self._faults = 0
             self._faulted_channels = 0
             self._oc_count = [0] * self.n
+            self._oc_scale = [1.0] * self.n
+            self._oc_seen = [False] * self.n
             self._thermal_count = [0] * self.n
             self._rail_count = [0] * self.n
             self._stuck_count = [0] * self.n
@@ -292,7 +294,8 @@ class Firmware:
 
     @property
     def watchdog_deadline_ns(self) -> int:
-        """The watchdog trips at the first control ISR with t_ns > this (when OPERATIONAL)."""
+        """The watchdog trips at the first control ISR with t_ns >= this (when OPERATIONAL):
+        ``watchdog_ms`` after the last SYNC or valid setpoint (or the NMT START)."""
         return self._last_feed_ns + self._watchdog_ns
 
     def status_flags(self) -> int:
@@ -458,58 +461,58 @@ class Firmware:
             if self._faults:
                 self._transition(Event.FAULT_DETECTED, t_ns)
             return self.outputs
-        n, dt = self.n, self._dt
-        pots = inputs.pot_counts
+        dt = self._dt
+        pots, flags = inputs.pot_counts, inputs.thermal_flag
         theta, vel = self._theta, self._velocity
         zero, dpc = self._pot_zero_counts, self._pot_deg_per_count
+        lo_deg, hi_deg = self._position_min_deg, self._position_max_deg
+        rail_count, stuck_count, last_pot = self._rail_count, self._stuck_count, self._last_pot
+        thermal_count, oc_seen, oc_count = self._thermal_count, self._oc_seen, self._oc_count
+        applied = self._applied_duty
         alpha = self._vel_alpha
-        rail_hi = (1 << 12) - 1 - self.config.pot_rail_margin_counts
         rail_lo = self.config.pot_rail_margin_counts
+        rail_hi = (1 << 12) - 1 - rail_lo
         first = not self._have_sample
         soft_limit = thermal_any = derating = False
         stuck_duty = self.config.pot_stuck_duty_pct
-        flags = inputs.thermal_flag
-        for c in range(n):
+        for c in self._channels:
             counts = pots[c]
             angle = (counts - zero[c]) * dpc[c]
-            if first:
-                vel[c] = 0.0
-            else:
-                vel[c] += alpha * ((angle - theta[c]) / dt - vel[c])
+            vel[c] = 0.0 if first else vel[c] + alpha * ((angle - theta[c]) / dt - vel[c])
             theta[c] = angle
-            if angle < self._position_min_deg[c] or angle > self._position_max_deg[c]:
+            if angle < lo_deg[c] or angle > hi_deg[c]:
                 soft_limit = True
             # sensor faults: a rail reading, or a frozen reading while the drive pushes hard
             if counts <= rail_lo or counts >= rail_hi:
-                self._rail_count[c] += 1
-                if self._rail_count[c] >= self._rail_ticks:
+                rail_count[c] += 1
+                if rail_count[c] >= self._rail_ticks:
                     self._fault(FAULT_POT_RAIL, t_ns, c)
-            else:
-                self._rail_count[c] = 0
-            if counts == self._last_pot[c] and abs(self._applied_duty[c]) >= stuck_duty:
-                self._stuck_count[c] += 1
-                if self._stuck_count[c] >= self._stuck_ticks:
+            elif rail_count[c]:
+                rail_count[c] = 0
+            if counts == last_pot[c] and (applied[c] >= stuck_duty or applied[c] <= -stuck_duty):
+                stuck_count[c] += 1
+                if stuck_count[c] >= self._stuck_ticks:
                     self._fault(FAULT_POT_STUCK, t_ns, c)
-            else:
-                self._stuck_count[c] = 0
-            self._last_pot[c] = counts
+            elif stuck_count[c]:
+                stuck_count[c] = 0
+            last_pot[c] = counts
             # thermal flag: derate at once, fault if it persists
             if flags[c]:
                 thermal_any = derating = True
-                self._thermal_count[c] += 1
-                if self._thermal_count[c] >= self._thermal_ticks_limit:
+                thermal_count[c] += 1
+                if thermal_count[c] >= self._thermal_ticks_limit:
                     self._fault(FAULT_THERMAL, t_ns, c)
-            else:
-                self._thermal_count[c] = 0
+            elif thermal_count[c]:
+                thermal_count[c] = 0
             # overcurrent seen by the current ISR during the last period: derate, then fault
-            if self._oc_seen[c]:
-                self._oc_seen[c] = False
+            if oc_seen[c]:
+                oc_seen[c] = False
                 derating = True
-                self._oc_count[c] += 1
-                if self._oc_count[c] >= self._oc_ticks_limit:
+                oc_count[c] += 1
+                if oc_count[c] >= self._oc_ticks_limit:
                     self._fault(FAULT_OVERCURRENT, t_ns, c)
-            else:
-                self._oc_count[c] = 0
+            elif oc_count[c]:
+                oc_count[c] = 0
                 self._oc_scale[c] = 1.0
         self._have_sample = True
         self._soft_limit, self._thermal_any, self._derating = soft_limit, thermal_any, derating
@@ -518,7 +521,7 @@ class Firmware:
         if inputs.board_temperature_counts is not None:
             volts = inputs.board_temperature_counts * self.config.adc_reference_v / 4095.0
             self.temperature_c = (volts - self.config.temperature_v_at_0c) / self.config.temperature_v_per_c
-        if self.state == State.OPERATIONAL and t_ns - self._last_feed_ns > self._watchdog_ns:
+        if self.state == State.OPERATIONAL and t_ns - self._last_feed_ns >= self._watchdog_ns:
             self._fault(FAULT_WATCHDOG, t_ns)
         if self.state != State.OPERATIONAL:
             return self.outputs
@@ -526,38 +529,37 @@ class Firmware:
         return self._write_outputs()
 
     def _control_law(self) -> None:
-        n, dt = self.n, self._dt
+        dt = self._dt
         theta, vel, sp = self._theta, self._velocity, self._setpoint
-        modes = self._pair_mode
-        for c in range(n):
+        modes, duties, integrals = self._pair_mode, self._duty, self._integral
+        duty_limit, thermal_count = self._duty_limit_pct, self._thermal_count
+        thermal_derate = self.config.thermal_derate
+        for c, (ca, wa, cb, wb) in zip(self._channels, self._mix):
             mode = modes[c >> 1]
-            limit = self._duty_limit_pct[c]
-            if self._thermal_count[c] > 0:
-                limit *= self.config.thermal_derate
-            ca, wa, cb, wb = self._mix[c]
+            limit = duty_limit[c]
+            if thermal_count[c]:
+                limit *= thermal_derate
             if mode == MODE_POSITION:
-                q = wa * theta[ca] + wb * theta[cb]
-                q_target = wa * sp[ca] + wb * sp[cb]
-                q_rate = wa * vel[ca] + wb * vel[cb]
-                duty, self._integral[c] = pid_step(
-                    q_target - q, q_rate, self._integral[c], self._position_kp[c],
+                duty, integrals[c] = pid_step(
+                    wa * (sp[ca] - theta[ca]) + wb * (sp[cb] - theta[cb]),
+                    wa * vel[ca] + wb * vel[cb], integrals[c], self._position_kp[c],
                     self._position_ki[c], self._position_kd[c], dt, self._integral_limit_pct[c], limit)
             elif mode == MODE_DUTY:
-                duty = max(-limit, min(limit, sp[c]))
+                duty = sp[c]
+                duty = limit if duty > limit else -limit if duty < -limit else duty
                 if self._pushes_past_limit(c, duty):
                     duty = 0.0
             elif mode == MODE_TORQUE:
                 sa, ka, sb, kb = self._split[c]
                 torque = ka * self._limited_torque(sa) + kb * self._limited_torque(sb)
-                q = wa * theta[ca] + wb * theta[cb]
-                amps = torque / self._kt[c].at(q)
+                amps = torque / self._kt[c].at(wa * theta[ca] + wb * theta[cb])
                 cl = self._current_limit_a[c]
-                self._current_target[c] = max(-cl, min(cl, amps))
-                duty = self._duty[c]  # the current ISR owns the duty in torque mode
-                duty = max(-limit, min(limit, duty))
+                self._current_target[c] = cl if amps > cl else -cl if amps < -cl else amps
+                duty = duties[c]  # the current ISR owns the duty in torque mode
+                duty = limit if duty > limit else -limit if duty < -limit else duty
             else:
                 duty = 0.0
-            self._duty[c] = duty
+            duties[c] = duty
 
     def _limited_torque(self, c: int) -> float:
         """Joint torque setpoint of slot c with the soft limits applied (no push outward)."""
@@ -607,17 +609,48 @@ class Firmware:
                     changed = True
         if self.state != State.OPERATIONAL:
             return self.outputs
+        if self._torque_channels:
+            self._current_loop(cur, scale)
+        if changed:
+            self._write_outputs()
+        return self.outputs
+
+    def _current_loop(self, cur: list[float], scale: list[float]) -> None:
+        """Torque-mode PI on the sensed current; the same law as ``pid.pi_step``, inlined for the
+        10 kHz path (tests/unit/test_mcu_firmware.py checks them against each other)."""
+        dt, out = self._dt_current, self.outputs
+        pwm, direction, brake, applied = out.pwm_counts, out.direction, out.brake, self._applied_duty
         for c in self._torque_channels:
             limit = self._duty_limit_pct[c]
             if self._thermal_count[c] > 0:
                 limit *= self.config.thermal_derate
-            self._duty[c], self._current_integral[c] = pi_step(
-                self._current_target[c] - cur[c], self._current_integral[c],
-                self._current_kp[c], self._current_ki[c], self._dt_current, limit)
-            changed = True
-        if changed:
-            self._write_outputs()
-        return self.outputs
+            error = self._current_target[c] - cur[c]
+            proportional = self._current_kp[c] * error
+            integral = self._current_integral[c]
+            candidate = integral + self._current_ki[c] * error * dt
+            if candidate > limit:
+                candidate = limit
+            elif candidate < -limit:
+                candidate = -limit
+            u = proportional + candidate
+            if (u > limit and error > 0.0) or (u < -limit and error < 0.0):
+                candidate = integral if -limit <= integral <= limit else (limit if integral > 0 else -limit)
+                u = proportional + candidate
+            if u > limit:
+                u = limit
+            elif u < -limit:
+                u = -limit
+            self._current_integral[c] = candidate
+            self._duty[c] = u
+            d = u * scale[c]
+            applied[c] = d
+            if d >= 0.0:
+                pwm[c] = int(d * _PWM_PER_PCT + 0.5)
+                direction[c] = True
+            else:
+                pwm[c] = int(-d * _PWM_PER_PCT + 0.5)
+                direction[c] = False
+            brake[c] = False
 
     # ------------------------------------------------------------------ transmit
     def next_tx_due_ns(self) -> int | None:

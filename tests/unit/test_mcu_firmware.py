@@ -101,13 +101,13 @@ def test_watchdog_trips_at_exact_deadline_and_brakes():
     rig.t = 5 * MS
     rig.send("Sync", Counter=1)  # last feed at 5 ms
     assert rig.fw.watchdog_deadline_ns == 25 * MS
-    rig.fw.control_isr(25 * MS, rig.inputs)      # exactly at the deadline: still fine
+    rig.fw.control_isr(25 * MS - 1, rig.inputs)  # 1 ns before the deadline: still fine
     assert rig.fw.state == State.OPERATIONAL
     assert rig.fw.outputs.pwm_counts == [round(30 * 10.23)] * 2 and rig.fw.outputs.brake == [False, False]
-    rig.fw.control_isr(25 * MS + 1, rig.inputs)  # first ISR past it: tripped
+    rig.fw.control_isr(25 * MS, rig.inputs)      # at the deadline: tripped
     assert rig.fw.state == State.FAULT and rig.fw.faults == fwm.FAULT_WATCHDOG
     assert rig.fw.outputs.brake == [True, True] and rig.fw.outputs.pwm_counts == [PWM_MAX_COUNTS] * 2
-    status = dec(rig.fw.poll_tx(25 * MS + 1), "LeftLeg_Status")[-1]
+    status = dec(rig.fw.poll_tx(25 * MS), "LeftLeg_Status")[-1]
     assert status["State"] == 3 and status["Fault_Watchdog"] == 1
     assert rig.fw.watchdog_trips == 1
 
@@ -412,3 +412,53 @@ def test_bad_config_raises_value_error_naming_the_argument():
         FirmwareConfig(differential_pairs=(DifferentialPair(0, 2),), n_channels=4)
     with pytest.raises(ValueError, match="node_name"):
         Firmware(FirmwareConfig(node_name="BRAINX"), DB)
+
+
+def test_position_loop_closes_on_a_toy_velocity_actuator():
+    """Duty -> joint speed with a 10 ms lag (200 deg/s at 100 %): a 5 deg step converges without
+    overshoot beyond 10 % and ends within 0.2 deg (a loop-sign and wiring check, not a tuning)."""
+    gains = ChannelTunables(position_kp=20.0, position_ki=0.0, position_kd=0.4)
+    rig = Rig(channel_defaults=(gains, gains))
+    rig.boot_and_start()
+    dpc = gains.pot_deg_per_count
+    theta, speed, trace = [0.0, 0.0], [0.0, 0.0], []
+    for _ in range(400):
+        rig.t += MS
+        rig.send("LeftLeg_Setpoint0", Mode="POSITION", AnklePitch_Position=5.0, AnkleRoll_Position=-2.0)
+        rig.inputs.pot_counts = [round(2048 + x / dpc) for x in theta]
+        rig.fw.control_isr(rig.t, rig.inputs)
+        for j in range(10):
+            rig.fw.current_isr(rig.t + j * 100_000, rig.inputs)
+            duty = rig.fw.duty_pct()
+            for c in range(2):
+                speed[c] += (2.0 * duty[c] - speed[c]) * 1e-4 / 0.01
+                theta[c] += speed[c] * 1e-4
+        trace.append(theta[0])
+    assert max(trace) < 5.5
+    assert abs(trace[-1] - 5.0) < 0.2 and abs(theta[1] + 2.0) < 0.2
+    settled = next(i for i in range(len(trace)) if all(abs(x - 5.0) <= 0.1 for x in trace[i:]))
+    assert settled < 300
+
+
+def test_inlined_current_loop_equals_pi_step():
+    from mcu_emulator.pid import pi_step
+    rig = Rig(thermal_fault_ms=1000)
+    rig.boot_and_start()
+    rig.send("LeftLeg_Setpoint0", Mode="TORQUE", AnklePitch_Torque=4.0, AnkleRoll_Torque=-6.0)
+    rig.tick()
+    apc = rig.config.amps_per_current_count
+    for k, counts in enumerate([0, 500, 3000, 4095, 10, 1200, 2500]):
+        rig.inputs.current_counts = [counts, counts // 2]
+        rig.inputs.thermal_flag = [k % 3 == 0, False]
+        rig.fw.control_isr(rig.t + k, rig.inputs) if k == 3 else None
+        before = list(rig.fw._current_integral)
+        targets = list(rig.fw._current_target)
+        directions = list(rig.fw.outputs.direction)
+        rig.fw.current_isr(rig.t, rig.inputs)
+        for c in range(2):
+            tun = rig.fw.tunables(c)
+            limit = tun["duty_limit_pct"] * (0.5 if rig.fw._thermal_count[c] > 0 else 1.0)
+            amps = [counts, counts // 2][c] * apc * (1 if directions[c] else -1)
+            duty, integral = pi_step(targets[c] - amps, before[c], tun["current_kp"], tun["current_ki"],
+                                     1e-4, limit)
+            assert rig.fw._duty[c] == pytest.approx(duty) and rig.fw._current_integral[c] == pytest.approx(integral)
