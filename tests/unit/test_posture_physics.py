@@ -177,6 +177,30 @@ def test_energy_spherical_pendulum_on_a_held_foot_large_angles():
     assert 1.7 < coarse / fine < 2.3
 
 
+def big_foot_energy_band(dt):
+    """Large leg angles with every coupling active (heave, foot roll and pitch, both leg axes) and
+    corner springs unloading and reloading (still conservative): a 1.2 m square, 10 kg foot."""
+    params = dataclasses.replace(UNDAMPED, foot_length_m=1.2, foot_width_m=1.2, foot_mass_kg=10.0,
+                                 spring_stiffness_n_per_m=5000.0, dt_s=dt)
+    rest = dyn.static_state(np.zeros((1, 2)), params)
+    spring = JointSpring([100.0, 100.0], [0.0, 0.0], [0.0, 0.0])
+    state0 = rest.copy()
+    state0[0, [dyn.A, dyn.B, dyn.DA, dyn.DB]] = [0.4, 0.3, -1.0, 1.2]
+    plant, states, energy, centred = energy_series(params, state0, spring, int(round(3.0 / dt)))
+    assert not plant.fallen.any()
+    assert np.abs(states[:, 0, 3:5]).max(axis=0).min() > 0.4  # large angles about both axes
+    forces = np.array([dyn.corner_forces(s, params.kernel_params) for s in states])
+    assert forces.min() == 0.0  # some corner lifted off at some time
+    motion = centred[0, 0] - (dyn.mechanical_energy_j(rest, params)[0] + spring.energy_j(rest)[0])
+    return np.ptp(centred[:, 0]) / motion
+
+
+def test_energy_large_angles_all_couplings_first_order_in_the_step():
+    coarse, fine = big_foot_energy_band(1e-3), big_foot_energy_band(5e-4)
+    assert coarse < 0.01  # measured 0.46 % over 3 s
+    assert 1.7 < coarse / fine < 2.3  # vanishes with the step: the equations conserve energy
+
+
 def test_small_angle_fall_rate_with_the_foot_held():
     params = PostureParams(foot_fixed=True)
     state0 = np.zeros((2, 10))
