@@ -462,3 +462,22 @@ def test_inlined_current_loop_equals_pi_step():
             duty, integral = pi_step(targets[c] - amps, before[c], tun["current_kp"], tun["current_ki"],
                                      1e-4, limit)
             assert rig.fw._duty[c] == pytest.approx(duty) and rig.fw._current_integral[c] == pytest.approx(integral)
+
+
+def test_spine_build_with_a_one_joint_pair_and_no_foot():
+    cfg = FirmwareConfig(node_name="MCU_SPINE", n_channels=3)
+    fw = Firmware(cfg, DB)
+    inputs = Inputs(3)
+    fw.control_isr(0, inputs)
+    ids = {fid for fid, _ in fw.poll_tx(0)}
+    assert ids == {0x503, 0x130, 0x131, 0x513}
+    fw.on_frame(*enc("Nmt", Command="START", NodeId="MCU_SPINE"), 0)
+    assert fw.state == State.OPERATIONAL
+    fw.on_frame(*enc("Spine_Setpoint1", Mode="DUTY", SpineYaw_Duty=25.0), 0)
+    fw.on_frame(*enc("Spine_Setpoint0", Mode="DUTY", SpinePitch_Duty=-10.0, SpineRoll_Duty=5.0), 0)
+    fw.control_isr(MS, inputs)
+    assert fw.duty_pct() == pytest.approx([-10.0, 5.0, 25.0])
+    fw.on_frame(0x31, b"\x01\x00\x00\x00\x00", MS)   # a two-joint payload on the one-joint frame
+    assert fw.malformed_frames == 1
+    (js,) = dec(fw.poll_tx(5 * MS), "Spine_JointState1")
+    assert set(js) == {"SpineYaw_Position", "SpineYaw_Velocity", "SpineYaw_Current"}
