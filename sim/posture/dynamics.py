@@ -122,7 +122,8 @@ def step_numpy(
     total = torques_nm + perturbation_torques(perturbation, t_s)  # eq. 6
     h = kp[KP_DT]
     live = ~fallen
-    acc = accelerations(state, total, kp)
+    with np.errstate(invalid="ignore", over="ignore", divide="ignore"):  # frozen rows may be non-finite
+        acc = accelerations(state, total, kp)
     new = state.copy()
     new[:, 5:10] += h * acc  # velocities first ...
     new[:, 0:5] += h * new[:, 5:10]  # ... then positions with the new velocities
