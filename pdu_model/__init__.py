@@ -2,7 +2,7 @@
 linkage, differential pair, potentiometer/ADC. Pure numpy models: Params, State, step."""
 
 from .actuator import (ActuatorOutput, ActuatorState, LeadScrewActuator, LeadScrewActuatorParams,
-                       actuator_step, screw_force_interval_n)
+                       RigidJointUpdate, actuator_step, hold_force_n, rigid_joint_step)
 from .bank import ActuatorBank, BankOutput, BankState
 from .linkage import DifferentialPairParams, EndStopParams, LeverLinkageParams, end_stop_torque_nm
 from .lmd18200 import (TRUTH_TABLE, BridgeMode, BridgeStepOutput, Lmd18200Params, Lmd18200State,
@@ -13,7 +13,7 @@ from .transmission import GearboxParams, LeadScrewParams, SlideFrictionParams
 
 __all__ = [
     "ActuatorOutput", "ActuatorState", "LeadScrewActuator", "LeadScrewActuatorParams",
-    "actuator_step", "screw_force_interval_n", "ActuatorBank", "BankOutput", "BankState",
+    "RigidJointUpdate", "actuator_step", "hold_force_n", "rigid_joint_step", "ActuatorBank", "BankOutput", "BankState",
     "DifferentialPairParams", "EndStopParams", "LeverLinkageParams", "end_stop_torque_nm",
     "TRUTH_TABLE", "BridgeMode", "BridgeStepOutput", "Lmd18200Params", "Lmd18200State",
     "PwmScheme", "bridge_mode", "bridge_step", "duty_from_counts", "pwm_phases",

@@ -12,37 +12,48 @@ error during hard accelerations) and dJ/dtheta omega^2 / 2 is neglected.
 
 Friction and self-locking in a rigid transmission
 ------------------------------------------------
-The screw's friction is proportional to the force it transmits, so it is not a fixed Coulomb force.
-With the motor side massless (its inertia already reflected to the joint), the transmitted force
-only depends on the motor's ideal nut force F_m = k_t i N 2 pi / l and on the direction of motion:
+Thread friction is proportional to the force the screw transmits, so it is not a fixed Coulomb
+force, and which flank carries the load matters. In nut coordinates (forces along the screw, +
+extends) let F_m = k_t i N 2 pi / l be the motor's ideal force, F_in the force the motor side
+pushes into the thread (F_m minus the rotor's inertial force m_r a), and F_t the force the nut puts
+on the joint. Sliding in direction s, the massless inclined plane (Shigley) gives
 
-  screw moving +:  F = eta_f F_m           if F_m > 0   (motor drives the load)
-                   F = F_m / eta_b         if F_m <= 0 and eta_b > 0   (load back-drives)
-                   impossible (F -> -inf)  if F_m <= 0 and eta_b <= 0  (self-locking)
-  screw moving -:  mirror image;          at rest: any F between the two.
+    F_in = F_t / eta_f   if s F_t > 0   (nut pushes the load: the load resists the motion)
+    F_in = eta_b F_t     if s F_t < 0   (load pulls in the direction of motion: overhauling)
 
-with eta_f, eta_b the products of the gearbox and screw efficiencies (Shigley, see transmission.py).
-The slide-bearing friction (Coulomb + Stribeck, static level at rest) widens this interval. So the
-actuator is a set-valued friction element [F_pos, F_neg], F_pos <= F_neg, in the spirit of Karnopp's
-model: the exact answer needs the other forces on the joint, which only the plant knows. Two ways
-to use it, both stable at a fixed step:
+with eta_f, eta_b the gearbox x screw efficiencies; eta_b <= 0 is a self-locking screw. At rest
+F_in may lie anywhere between eta_b F_t and F_t / eta_f (the static cone); the Teflon slides add
+Coulomb + Stribeck friction D (static level at rest) and viscous b on the load side.
 
-1. Plants that resolve friction implicitly (sim/test_stand.py) read `torque_if_moving_positive_nm`
-   / `torque_if_moving_negative_nm` (joint-referred ends of the interval, possibly +-inf) and solve
-   the velocity update exactly: v+ = w + dt (tau_other + tau_pos)/J; if v+ > 0 take it, else if
-   v- = w + dt (tau_other + tau_neg)/J < 0 take it, else the joint sticks (w = 0). This is
-   implicit (backward Euler) Coulomb friction: unconditionally stable, exact sticking, and a
-   self-locking screw never moves under any load.
-2. Plants that only take a torque (sim/posture's PosturePlant) use `joint_torque_nm`: the interval
-   is enforced by a reset-integrator stick spring (Haessig & Friedland 1991): an anchor x_a is kept
-   in the state, the holding force is F = clip(-k (x - x_a) - c v, F_pos, F_neg), and when the clip
-   is active the anchor moves so the spring never winds up. k = m_eq w_b^2, c = 2 m_eq w_b with
-   m_eq the reflected mass at the nut and w_b `stick_bandwidth_rad_s`; since the plant's inertia
-   is >= the reflected one, w_b * plant_step <= ~0.5 keeps this stable. Holding a load costs a
-   deflection F/k (~0.02 deg for 7 Nm at the defaults), never a drift.
+The rotor matters for self-locking: its inertia sits on the motor side of the friction, and with
+a massless motor the self-locking case has no unique solution (the inclined-plane paradox). So:
 
-Viscous friction of the slides (-b v) is reported separately (`viscous_nms_per_rad`) and is
-included in `joint_torque_nm`.
+1. Plants that can solve their joint implicitly (sim/test_stand.py) call `rigid_joint_step`: the
+   motor side (mass m_r = rotor + gear + screw inertia at the nut) and the load side (the plant's
+   inertia + the nut) move together; for each direction s and flank the linear equations
+   F_m - m_r a = F_in, M_L a = F_t + F_ext - s D - b v', F_in = r F_t, v' = v + h a
+   are solved and checked for consistency (sign of v', flank of F_t); if none is consistent the
+   joint sticks (v' = 0). This is implicit (backward Euler) friction: stable at any step, exact
+   sticking, and with F_m = 0 a self-locking screw never moves from rest under any load (every
+   flank then decelerates). The rotor is part of `reflected_inertia_kgm2`; such a plant must not
+   add it again.
+2. Plants that only take a torque (sim/posture's PosturePlant) use `joint_torque_nm` and add
+   `reflected_inertia_kgm2` to their joint inertia. The actuator then estimates the transmitted
+   force with a reset-integrator stick spring (Haessig & Friedland 1991): an anchor x_a in the
+   state, F_s = -k (x - x_a) - c v with k = m_eq w_b^2, c = 2 m_eq w_b (m_eq the reflected mass at
+   the nut, w_b `stick_bandwidth_rad_s`). Taking F_t ~ F_s (rotor inertial force neglected in the
+   friction), the screw holds if F_s is in the hold set of F_m: an interval
+   [min(eta_f F_m, F_m/eta_b) - D, max(...) + D] for a back-drivable screw, and for a
+   self-locking one everything except the gap between eta_f F_m and F_m/eta_b (shrunk by D), in
+   which the motor wins and the joint moves the motor's way with F = eta_f F_m -+ D. Otherwise F is
+   projected onto the set and the anchor follows, so the spring never winds up. Since the plant's
+   inertia is >= the reflected one, w_b * plant_step <= ~0.5 keeps this stable; holding a load
+   costs a deflection F/k (~0.02 deg for 8 Nm at the defaults), never a drift. Lowering an
+   overhauling load on a self-locking screw under low power becomes stop-and-go, which is what
+   such screws do with a heavy inertial load.
+
+Neglected: the rotor's inertial torque passing through the screw efficiency in path 2, and the
+dJ/dtheta omega^2 / 2 term of the angle-dependent reflected inertia in both.
 """
 
 from __future__ import annotations
@@ -56,7 +67,7 @@ from .motor import DCMotorParams
 from .transmission import GearboxParams, LeadScrewParams, SlideFrictionParams
 
 __all__ = ["LeadScrewActuatorParams", "ActuatorState", "ActuatorOutput", "actuator_step",
-           "LeadScrewActuator", "screw_force_interval_n"]
+           "LeadScrewActuator", "hold_force_n", "rigid_joint_step", "RigidJointUpdate"]
 
 
 @dataclass(frozen=True)
@@ -95,12 +106,17 @@ class LeadScrewActuatorParams:
         return self.screw.is_self_locking
 
     @property
-    def screw_equivalent_mass_kg(self) -> float:
-        """Rotor + gear + screw inertia and the nut carriage, as a mass at the nut."""
+    def motor_side_mass_kg(self) -> float:
+        """Rotor + gear + screw inertia as a mass at the nut (the motor side of the thread)."""
         g = self.motor_rad_per_screw_m
         s = self.screw.radians_per_metre
         return ((self.motor.rotor_inertia_kgm2 + self.gearbox.inertia_at_input_kgm2) * g * g
-                + self.screw.screw_inertia_kgm2 * s * s + self.screw.nut_carriage_mass_kg)
+                + self.screw.screw_inertia_kgm2 * s * s)
+
+    @property
+    def screw_equivalent_mass_kg(self) -> float:
+        """Everything that moves with the nut, as a mass at the nut (motor side + carriage)."""
+        return self.motor_side_mass_kg + self.screw.nut_carriage_mass_kg
 
     def reflected_inertia_kgm2(self, theta_rad: float) -> float:
         """Transmission inertia seen at the joint at angle theta: m_eq (dx/dtheta)^2."""
@@ -133,11 +149,12 @@ class ActuatorState:
 
 @dataclass(frozen=True, slots=True)
 class ActuatorOutput:
-    joint_torque_nm: float  # single-valued torque for torque-only plants (stick spring, viscous)
-    torque_if_moving_positive_nm: float  # interval ends for implicit-friction plants (may be -inf)
-    torque_if_moving_negative_nm: float  # (may be +inf); viscous not included
-    viscous_nms_per_rad: float  # slide viscous friction referred to the joint
-    screw_force_n: float  # force on the nut behind joint_torque_nm (+ extends)
+    joint_torque_nm: float  # torque for torque-only plants (stick spring, incl. slide viscous)
+    screw_force_n: float  # the force behind joint_torque_nm, on the joint through the nut
+    motor_force_n: float  # ideal motor force at the nut, k_t i_mean N 2 pi / l (for rigid_joint_step)
+    dry_friction_n: float  # slide Coulomb/Stribeck level at the present speed
+    jacobian_m_per_rad: float  # dx/dtheta at the present angle
+    holding: bool  # torque-only path: the screw held the stick spring force
     motor_current_a: float  # mean over the sub-step
     motor_current_end_a: float
     motor_speed_rad_s: float
@@ -150,25 +167,40 @@ class ActuatorOutput:
     bridge: BridgeStepOutput
 
 
-def screw_force_interval_n(params: LeadScrewActuatorParams, motor_force_n: float,
-                           screw_speed_m_s: float) -> tuple[float, float]:
-    """(F if the screw moves +, F if it moves -) for an ideal motor force at the nut."""
+def hold_force_n(params: LeadScrewActuatorParams, motor_force_n: float, wanted_force_n: float,
+                 dry_friction_n: float) -> tuple[float, bool]:
+    """Force the screw puts on the joint when `wanted_force_n` would hold it (torque-only path).
+
+    Returns (force, holding): the wanted force if it is in the hold set of `motor_force_n`,
+    otherwise the force of the screw sliding (see the module docstring).
+    """
+    fm, f, dry = motor_force_n, wanted_force_n, dry_friction_n
     eta_f = params.forward_efficiency
     eta_b = params.back_drive_efficiency
-    if motor_force_n > 0.0:
-        f_pos = eta_f * motor_force_n
-    elif eta_b > 0.0:
-        f_pos = motor_force_n / eta_b
+    if eta_b > 0.0:  # back-drivable: a convex interval
+        a, b = eta_f * fm, fm / eta_b
+        lo, hi = (a, b) if a <= b else (b, a)
+        lo -= dry
+        hi += dry
+        if f < lo:
+            return lo, False
+        if f > hi:
+            return hi, False
+        return f, True
+    if fm == 0.0:
+        return f, True
+    # self-locking: holds everything outside the gap between eta_f F_m and F_m / eta_b
+    drive = eta_f * fm  # same sign as fm
+    lock = fm / eta_b if eta_b < 0.0 else -math.copysign(math.inf, fm)  # opposite sign
+    if fm > 0.0:
+        gap_lo, gap_hi = lock + dry, drive - dry
+        if gap_lo < f < gap_hi:
+            return gap_hi, False
     else:
-        f_pos = -math.inf
-    if motor_force_n < 0.0:
-        f_neg = eta_f * motor_force_n
-    elif eta_b > 0.0:
-        f_neg = motor_force_n / eta_b
-    else:
-        f_neg = math.inf
-    dry = params.slide_friction.dry_friction_n(abs(screw_speed_m_s))
-    return f_pos - dry, f_neg + dry
+        gap_lo, gap_hi = drive + dry, lock - dry
+        if gap_lo < f < gap_hi:
+            return gap_lo, False
+    return f, True
 
 
 def actuator_step(params: LeadScrewActuatorParams, state: ActuatorState, pwm_duty: float,
@@ -188,7 +220,7 @@ def actuator_step(params: LeadScrewActuatorParams, state: ActuatorState, pwm_dut
         p.motor.winding_resistance_ohm, p.motor.winding_inductance_h, kt * motor_speed, dt_s)
     i_mean = b.current_mean_a
     f_motor = p.motor_polarity * kt * i_mean * g
-    f_pos, f_neg = screw_force_interval_n(p, f_motor, v)
+    dry = p.slide_friction.dry_friction_n(abs(v))
 
     # reset-integrator stick spring (torque-only plants)
     m_eq = p.screw_equivalent_mass_kg
@@ -196,36 +228,82 @@ def actuator_step(params: LeadScrewActuatorParams, state: ActuatorState, pwm_dut
     k = m_eq * wb * wb
     c = 2.0 * m_eq * wb
     anchor = state.stick_anchor_m
-    if anchor != anchor:  # nan
+    if anchor != anchor:  # nan: first step
         anchor = x
-    f = -k * (x - anchor) - c * v
-    if f < f_pos:
-        f = f_pos
+    f, holding = hold_force_n(p, f_motor, -k * (x - anchor) - c * v, dry)
+    if not holding:
         anchor = x + (f + c * v) / k
-    elif f > f_neg:
-        f = f_neg
-        anchor = x + (f + c * v) / k
-    b_visc = p.slide_friction.viscous_n_s_per_m
-    f_total = f - b_visc * v
+    f_total = f - p.slide_friction.viscous_n_s_per_m * v
 
-    if jac >= 0.0:
-        t_pos, t_neg = f_pos * jac, f_neg * jac
-    else:
-        t_pos, t_neg = f_neg * jac, f_pos * jac
-    if jac == 0.0:
-        t_pos = t_neg = 0.0
     new_state = ActuatorState(motor_current_a=b.current_end_a, bridge=bridge_state,
                               stick_anchor_m=anchor)
     out = ActuatorOutput(
-        joint_torque_nm=f_total * jac, torque_if_moving_positive_nm=t_pos,
-        torque_if_moving_negative_nm=t_neg, viscous_nms_per_rad=b_visc * jac * jac,
-        screw_force_n=f_total, motor_current_a=i_mean, motor_current_end_a=b.current_end_a,
+        joint_torque_nm=f_total * jac, screw_force_n=f_total, motor_force_n=f_motor,
+        dry_friction_n=dry, jacobian_m_per_rad=jac, holding=holding, motor_current_a=i_mean, motor_current_end_a=b.current_end_a,
         motor_speed_rad_s=motor_speed, sense_current_a=b.sense_current_a,
         junction_temperature_c=bridge_state.junction_temperature_c,
         thermal_flag=b.thermal_flag, thermal_shutdown=b.thermal_shutdown,
         overcurrent_tripped=b.overcurrent_tripped, undervoltage_lockout=b.undervoltage_lockout,
         bridge=b)
     return new_state, out
+
+
+@dataclass(frozen=True, slots=True)
+class RigidJointUpdate:
+    omega_rad_s: float  # joint velocity at the end of the step
+    actuator_torque_nm: float  # torque the actuator put on the joint (thread + slide friction)
+    stuck: bool
+    flank: str  # "push" (load resists), "pull" (load overhauls) or "stick"
+
+
+def rigid_joint_step(params: LeadScrewActuatorParams, out: ActuatorOutput, load_inertia_kgm2: float,
+                     external_torque_nm: float, omega_rad_s: float, dt_s: float,
+                     joint_viscous_nms_per_rad: float = 0.0) -> RigidJointUpdate:
+    """Implicit velocity update of a joint driven through the actuator (path 1 in the docstring).
+
+    load_inertia_kgm2: the plant's joint inertia WITHOUT the actuator (the rotor and carriage are
+    added here); external_torque_nm: every other torque on the joint at the start of the step
+    (gravity, springs, end stops, disturbances). Integrate the angle with the returned velocity.
+    """
+    if not (load_inertia_kgm2 >= 0.0 and dt_s > 0.0):
+        raise ValueError("load_inertia_kgm2 must be >= 0 and dt_s > 0")
+    jac = out.jacobian_m_per_rad
+    h = dt_s
+    if jac == 0.0:  # singular lever: the screw cannot act on the joint
+        inertia = max(load_inertia_kgm2, 1e-12)
+        w = (omega_rad_s + h * external_torque_nm / inertia) / (1.0 + h * joint_viscous_nms_per_rad / inertia)
+        return RigidJointUpdate(w, 0.0, False, "stick")
+    p = params
+    m_r = p.motor_side_mass_kg
+    m_l = load_inertia_kgm2 / (jac * jac) + p.screw.nut_carriage_mass_kg
+    f_ext = external_torque_nm / jac
+    b_slide = p.slide_friction.viscous_n_s_per_m
+    b = b_slide + joint_viscous_nms_per_rad / (jac * jac)
+    v = jac * omega_rad_s
+    dry = out.dry_friction_n
+    fm = out.motor_force_n
+    eta_f, eta_b = p.forward_efficiency, p.back_drive_efficiency
+    best = None
+    for s in (1.0, -1.0):
+        for push in (True, False):
+            r = 1.0 / eta_f if push else eta_b
+            den = m_r + r * (m_l + b * h)
+            if den <= 0.0:  # load inertia dominates a self-locking flank: no sliding solution
+                continue
+            acc = (fm - r * (-f_ext + s * dry + b * v)) / den
+            v_new = v + h * acc
+            if s * v_new <= 0.0:
+                continue
+            f_t = m_l * acc - f_ext + s * dry + b * v_new
+            if (push and s * f_t < 0.0) or (not push and s * f_t > 0.0):
+                continue
+            if best is None or abs(v_new) < abs(best[0]):  # ambiguous: the more locked one
+                best = (v_new, f_t - s * dry - b_slide * v_new, "push" if push else "pull")
+    if best is None:
+        f_act = m_l * (-v / h) - f_ext
+        return RigidJointUpdate(0.0, f_act * jac, True, "stick")
+    v_new, f_act, flank = best
+    return RigidJointUpdate(v_new / jac, f_act * jac, False, flank)
 
 
 class LeadScrewActuator:

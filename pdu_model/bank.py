@@ -37,10 +37,11 @@ class BankState:
 @dataclass(frozen=True)
 class BankOutput:
     joint_torque_nm: np.ndarray
-    torque_if_moving_positive_nm: np.ndarray
-    torque_if_moving_negative_nm: np.ndarray
-    viscous_nms_per_rad: np.ndarray
     screw_force_n: np.ndarray
+    motor_force_n: np.ndarray
+    dry_friction_n: np.ndarray
+    jacobian_m_per_rad: np.ndarray
+    holding: np.ndarray
     motor_current_a: np.ndarray
     motor_current_end_a: np.ndarray
     motor_speed_rad_s: np.ndarray
@@ -112,7 +113,7 @@ class ActuatorBank:
             overcurrent_trip_count=np.zeros(n, np.int64), stick_anchor_m=np.full(n, np.nan))
 
     def reflected_inertia_kgm2(self, theta_rad) -> np.ndarray:
-        j = self._jacobian(np.asarray(theta_rad, float))
+        j, _ = self._jacobian(np.asarray(theta_rad, float))
         return self._m_eq * j * j
 
     def _jacobian(self, theta):
@@ -212,31 +213,32 @@ class ActuatorBank:
             trips[k] = ns.overcurrent_trip_count
             tripped[k] = out.overcurrent_tripped
 
-        # transmission: friction interval, stick spring (see actuator.py)
-        f_motor = self._pol * self._kt * i_mean * self._g
-        eta_f, eta_b = self._eta_f, self._eta_b
-        lockable = eta_b <= 0.0
-        safe_eta_b = np.where(lockable, 1.0, eta_b)
-        back = f_motor / safe_eta_b  # back-driven branch, used only where not self-locking
-        f_pos = np.where(f_motor > 0.0, eta_f * f_motor, np.where(lockable, -np.inf, back))
-        f_neg = np.where(f_motor < 0.0, eta_f * f_motor, np.where(lockable, np.inf, back))
+        # transmission: hold set of the motor force, stick spring (see actuator.py, hold_force_n)
+        fm = self._pol * self._kt * i_mean * self._g
         xs = np.abs(v) / self._vs
         dry = self._fc + (self._fs - self._fc) * np.exp(-xs * xs)
-        f_pos = f_pos - dry
-        f_neg = f_neg + dry
         anchor = np.where(np.isnan(state.stick_anchor_m), x, state.stick_anchor_m)
-        f = -self._k * (x - anchor) - self._c * v
-        clipped = (f < f_pos) | (f > f_neg)
-        f = np.minimum(np.maximum(f, f_pos), f_neg)
-        anchor = np.where(clipped, x + (f + self._c * v) / self._k, anchor)
+        want = -self._k * (x - anchor) - self._c * v
+        eta_f, eta_b = self._eta_f, self._eta_b
+        drive = eta_f * fm
+        with np.errstate(divide="ignore", invalid="ignore"):
+            back = fm / eta_b  # the back-drive / lock end of the cone
+        # back-drivable screws: clip into [min, max] -+ dry
+        lo = np.minimum(drive, back) - dry
+        hi = np.maximum(drive, back) + dry
+        f_free = np.minimum(np.maximum(want, lo), hi)
+        # self-locking screws: the gap between drive and lock, shrunk by dry, is where the motor wins
+        lock = np.where(eta_b < 0.0, back, -np.copysign(np.inf, fm))
+        pos = fm > 0.0
+        gap_lo = np.where(pos, lock + dry, drive + dry)
+        gap_hi = np.where(pos, drive - dry, lock - dry)
+        in_gap = (fm != 0.0) & (want > gap_lo) & (want < gap_hi)
+        f_lock = np.where(in_gap, np.where(pos, gap_hi, gap_lo), want)
+        locking = eta_b <= 0.0
+        f = np.where(locking, f_lock, f_free)
+        holding = f == want
+        anchor = np.where(holding, anchor, x + (f + self._c * v) / self._k)
         f_total = f - self._visc * v
-        pos_side = jac >= 0.0
-        with np.errstate(invalid="ignore"):
-            t_pos = np.where(pos_side, f_pos * jac, f_neg * jac)
-            t_neg = np.where(pos_side, f_neg * jac, f_pos * jac)
-        zero_j = jac == 0.0
-        t_pos = np.where(zero_j, 0.0, t_pos)
-        t_neg = np.where(zero_j, 0.0, t_neg)
 
         new_state = BankState(
             motor_current_a=i_end, junction_temperature_c=t_j, case_temperature_c=t_c,
@@ -244,9 +246,8 @@ class ActuatorBank:
             overcurrent_off_remaining_s=oc_off, overcurrent_trip_count=trips,
             stick_anchor_m=anchor)
         out = BankOutput(
-            joint_torque_nm=f_total * jac, torque_if_moving_positive_nm=t_pos,
-            torque_if_moving_negative_nm=t_neg, viscous_nms_per_rad=self._visc * jac * jac,
-            screw_force_n=f_total, motor_current_a=i_mean, motor_current_end_a=i_end,
+            joint_torque_nm=f_total * jac, screw_force_n=f_total, motor_force_n=fm,
+            dry_friction_n=dry, jacobian_m_per_rad=jac, holding=holding, motor_current_a=i_mean, motor_current_end_a=i_end,
             motor_speed_rad_s=motor_speed, sense_current_a=sense, junction_temperature_c=t_j,
             thermal_flag=t_j >= self._t_flag, thermal_shutdown=shutdown,
             overcurrent_tripped=tripped, undervoltage_lockout=uvlo, supply_energy_j=supply_e,

@@ -8,11 +8,11 @@ stops. Joint equation:
         tau_actuator - m g L sin(theta - theta_hang) - k_s (theta - theta_s) - b omega
         + tau_stop(theta, omega) + tau_external
 
-Integrator: semi-implicit (symplectic) Euler, omega first, then theta with the new omega; the
-viscous term is taken implicitly and the actuator's friction interval is resolved implicitly (the
-joint either moves with the interval end that opposes its motion, or sticks with omega = 0; see
-pdu_model.actuator), so sticking and self-locking are exact at any step. The step is meant to be
-the actuator's electrical sub-step (e.g. 1/8 ms).
+Integrator: semi-implicit (symplectic) Euler, omega first, then theta with the new omega. The
+velocity update is `pdu_model.actuator.rigid_joint_step`: motor side and load side of the screw
+move together, the thread friction (load dependent, flank dependent, self-locking) and the slide
+friction are solved implicitly with the viscous terms, so sticking and self-locking are exact at
+any step. The step is meant to be the actuator's electrical sub-step (e.g. 1/8 ms).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ import math
 from dataclasses import dataclass, field
 
 from pdu_model.actuator import (ActuatorOutput, ActuatorState, LeadScrewActuatorParams,
-                                actuator_step)
+                                actuator_step, rigid_joint_step)
 from pdu_model.linkage import EndStopParams, end_stop_torque_nm
 
 __all__ = ["TestStandParams", "TestStandState", "TestStandOutput", "stand_step", "TestStand"]
@@ -59,10 +59,14 @@ class TestStandParams:
     def spring_torque_nm(self, theta_rad: float) -> float:
         return -self.spring_stiffness_nm_per_rad * (theta_rad - self.spring_rest_angle_rad)
 
+    @property
+    def load_side_inertia_kgm2(self) -> float:
+        """The stand's own inertia about the joint (the actuator adds its reflected inertia)."""
+        return self.load_inertia_kgm2 + self.load_mass_kg * self.load_lever_m ** 2
+
     def joint_inertia_kgm2(self, theta_rad: float) -> float:
         """Load inertia plus the actuator's reflected inertia."""
-        return (self.load_inertia_kgm2 + self.load_mass_kg * self.load_lever_m ** 2
-                + self.actuator.reflected_inertia_kgm2(theta_rad))
+        return self.load_side_inertia_kgm2 + self.actuator.reflected_inertia_kgm2(theta_rad)
 
 
 @dataclass(frozen=True)
@@ -98,22 +102,12 @@ def stand_step(params: TestStandParams, state: TestStandState, pwm_duty: float,
     theta, omega = state.theta_rad, state.omega_rad_s
     a_state, a = actuator_step(params.actuator, state.actuator, pwm_duty, dir_high, brake_high,
                                supply_v, theta, omega, dt_s)
-    inertia = params.joint_inertia_kgm2(theta)
     tau_g = params.gravity_torque_nm(theta)
     tau_stop = end_stop_torque_nm(params.end_stops, theta, omega)
     tau_other = tau_g + params.spring_torque_nm(theta) + tau_stop + external_torque_nm
-    damping = 1.0 + dt_s * (params.joint_viscous_nms_per_rad + a.viscous_nms_per_rad) / inertia
-    h = dt_s / inertia
-    v_pos = (omega + h * (tau_other + a.torque_if_moving_positive_nm)) / damping
-    stuck = False
-    if v_pos > 0.0:
-        omega_new, tau_act = v_pos, a.torque_if_moving_positive_nm
-    else:
-        v_neg = (omega + h * (tau_other + a.torque_if_moving_negative_nm)) / damping
-        if v_neg < 0.0:
-            omega_new, tau_act = v_neg, a.torque_if_moving_negative_nm
-        else:  # the interval holds the joint: the torque that brings it exactly to rest
-            omega_new, tau_act, stuck = 0.0, -tau_other - omega / h, True
+    upd = rigid_joint_step(params.actuator, a, params.load_side_inertia_kgm2, tau_other, omega,
+                           dt_s, params.joint_viscous_nms_per_rad)
+    omega_new, tau_act, stuck = upd.omega_rad_s, upd.actuator_torque_nm, upd.stuck
     new_state = TestStandState(theta_rad=theta + dt_s * omega_new, omega_rad_s=omega_new,
                                actuator=a_state)
     return new_state, TestStandOutput(
