@@ -51,6 +51,60 @@ def run(fw, inputs, ticks: int, db) -> float:
     return (time.perf_counter() - start) / ticks
 
 
+def breakdown(fw, inputs, ticks: int) -> dict[str, float]:
+    """Per-call cost of each entry point (operational, moving joint), best of 3."""
+    period = fw.config.control_period_ns
+    t = [fw.config.control_period_ns * 10_000_000]
+
+    def control():
+        t[0] += period
+        for c in range(len(inputs.pot_counts)):
+            inputs.pot_counts[c] = 2048 + (t[0] // period & 7)
+        fw.on_frame(0x10, b"\x00", t[0])
+        fw.control_isr(t[0], inputs)
+
+    def timed(fn):
+        best = float("inf")
+        for _ in range(3):
+            start = time.perf_counter()
+            for _ in range(ticks):
+                fn()
+            best = min(best, (time.perf_counter() - start) / ticks)
+        return best
+
+    return {"control_isr (+SYNC rx)": timed(control), "current_isr": timed(lambda: fw.current_isr(t[0], inputs)),
+            "poll_tx": timed(lambda: fw.poll_tx(t[0]))}
+
+
+def numpy_current_loop_cost(n_channels: int, ticks: int) -> float:
+    """The design alternative: the torque-mode PI vectorised with numpy over the channels
+    (same law as mcu_emulator.pid.pi_step), per call, best of 3."""
+    import numpy as np
+    target, cur = np.full(n_channels, 1.0), np.zeros(n_channels)
+    kp, ki, lim = np.full(n_channels, 8.0), np.full(n_channels, 4000.0), np.full(n_channels, 95.0)
+    state = {"integral": np.zeros(n_channels)}
+
+    def step():
+        integral = state["integral"]
+        e = target - cur
+        p = kp * e
+        cand = np.clip(integral + ki * e * 1e-4, -lim, lim)
+        u = p + cand
+        hold = ((u > lim) & (e > 0)) | ((u < -lim) & (e < 0))
+        cand = np.where(hold, np.clip(integral, -lim, lim), cand)
+        u = np.clip(p + cand, -lim, lim)
+        state["integral"] = cand
+        return (np.abs(u) * 10.23 + 0.5).astype(np.int64).tolist(), (u >= 0).tolist()
+
+    best = float("inf")
+    for _ in range(3):
+        start = time.perf_counter()
+        for _ in range(ticks):
+            step()
+        best = min(best, (time.perf_counter() - start) / ticks)
+    return best
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--ticks", type=int, default=3000)
@@ -69,6 +123,13 @@ def main() -> None:
             assert fw.state.name == "OPERATIONAL", (n, mode, fw.state, fw.faults)
             base = base or cost
             print(f"{n:>8} {mode:>9} {cost * 1e6:>9.1f} {1e-3 / cost:>12.0f}   ratio to 2-ch position: {cost / base:.2f}")
+            parts = breakdown(fw, inputs, args.ticks)
+            assert fw.state.name == "OPERATIONAL"
+            print("         " + ", ".join(f"{k} {v * 1e6:.2f} us" for k, v in parts.items()))
+            if mode == "torque":
+                vec = numpy_current_loop_cost(n, args.ticks)
+                print(f"         numpy-vectorised current PI alone: {vec * 1e6:.2f} us per call "
+                      f"(plain-int current_isr / numpy: {parts['current_isr'] / vec:.2f})")
 
 
 if __name__ == "__main__":
