@@ -578,9 +578,12 @@ class Firmware:
         return False
 
     def _write_outputs(self) -> Outputs:
-        out, duty, scale = self.outputs, self._duty, self._oc_scale
+        out, duty, scale, modes = self.outputs, self._duty, self._oc_scale, self._pair_mode
         pwm, direction, brake, applied = out.pwm_counts, out.direction, out.brake, self._applied_duty
-        for c in range(self.n):
+        for c in self._channels:
+            if modes[c >> 1] == MODE_OFF:      # OFF: the braked safe state, as outside OPERATIONAL
+                pwm[c], direction[c], brake[c], applied[c] = PWM_MAX_COUNTS, True, True, 0.0
+                continue
             d = duty[c] * scale[c]
             applied[c] = d
             if d >= 0.0:

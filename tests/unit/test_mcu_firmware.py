@@ -481,3 +481,16 @@ def test_spine_build_with_a_one_joint_pair_and_no_foot():
     assert fw.malformed_frames == 1
     (js,) = dec(fw.poll_tx(5 * MS), "Spine_JointState1")
     assert set(js) == {"SpineYaw_Position", "SpineYaw_Velocity", "SpineYaw_Current"}
+
+
+def test_mode_off_brakes_the_pair_while_operational():
+    rig = Rig()
+    rig.boot_and_start()
+    out = rig.tick()
+    assert out.brake == [True, True] and out.pwm_counts == [PWM_MAX_COUNTS] * 2   # no setpoint yet
+    rig.send("LeftLeg_Setpoint0", Mode="DUTY", AnklePitch_Duty=20, AnkleRoll_Duty=-20)
+    out = rig.tick()
+    assert out.brake == [False, False] and out.direction == [True, False]
+    rig.send("LeftLeg_Setpoint0", Mode="OFF")
+    out = rig.tick()
+    assert out.brake == [True, True] and out.pwm_counts == [PWM_MAX_COUNTS] * 2
