@@ -178,3 +178,33 @@ def static_torques_nm(leg_angles_rad: np.ndarray, params: PostureParams) -> np.n
     mgl = params.leg_mass_kg * params.gravity_m_s2 * params.leg_length_m
     return np.stack([-mgl * np.sin(leg[:, 0]) * np.cos(leg[:, 1]),
                      -mgl * np.cos(leg[:, 0]) * np.sin(leg[:, 1])], axis=1)
+
+
+def linearize(params: PostureParams, leg_angles_rad=None, eps: float = 1e-7):
+    """Continuous-time linearization about a held rest posture (default: params' target).
+
+    Returns (state0 (10,), torque0 (2,), A (10, 10), B (10, 2)) with
+    d/dt (x - state0) ~= A (x - state0) + B (tau - torque0), by central differences of the
+    equations of motion (no perturbation). For LQR reference controllers and pole analysis."""
+    if leg_angles_rad is None:
+        leg_angles_rad = params.target_leg_angles_rad
+    leg = np.array(leg_angles_rad, dtype=float).reshape(1, 2)
+    state0 = static_state(leg, params)
+    torque0 = static_torques_nm(leg, params)
+    kp = params.kernel_params
+
+    def rate(x, u):
+        s = x.reshape(1, STATE_SIZE)
+        return np.concatenate([s[0, 5:], accelerations(s, u.reshape(1, 2), kp)[0]])
+
+    a_matrix = np.zeros((STATE_SIZE, STATE_SIZE))
+    b_matrix = np.zeros((STATE_SIZE, 2))
+    for j in range(STATE_SIZE):
+        e = np.zeros(STATE_SIZE)
+        e[j] = eps
+        a_matrix[:, j] = (rate(state0[0] + e, torque0[0]) - rate(state0[0] - e, torque0[0])) / (2 * eps)
+    for j in range(2):
+        e = np.zeros(2)
+        e[j] = eps
+        b_matrix[:, j] = (rate(state0[0], torque0[0] + e) - rate(state0[0], torque0[0] - e)) / (2 * eps)
+    return state0[0], torque0[0], a_matrix, b_matrix
