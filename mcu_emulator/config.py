@@ -34,7 +34,7 @@ class ChannelTunables:
     current_ki: float = 4000.0        # % duty per (A s)
     torque_limit_nm: float = 20.0     # joint torque setpoint limit
     pot_zero_counts: float = 2048.0   # pot reading at theta = 0
-    pot_deg_per_count: float = 340.0 / 4095.0  # a 340 deg electrical-angle pot on a 12-bit ADC
+    pot_deg_per_count: float = 340.0 / 4096.0  # 340 deg electrical travel, ratiometric 12-bit ADC
 
 
 @dataclass(frozen=True)
@@ -205,7 +205,7 @@ class FirmwareConfig:
     @property
     def amps_per_current_count(self) -> float:
         """Motor amps per count of the 12-bit current-sense ADC reading."""
-        volts_per_count = self.adc_reference_v / ((1 << ADC_CHANNEL_BITS) - 1)
+        volts_per_count = self.adc_reference_v / (1 << ADC_CHANNEL_BITS)   # LSB = Vref / 2^N
         return volts_per_count / self.current_sense_resistor_ohm / LMD18200_SENSE_A_PER_A
 
     def defaults_for(self, channel: int) -> ChannelTunables:

@@ -21,8 +21,9 @@ Inputs (integer counts, as the ADC gives them):
 - ``pot_counts[c]`` 12-bit joint potentiometer of slot c; theta = (counts - zero) * deg_per_count.
 - ``current_counts[c]`` 12-bit current-sense reading: LMD18200 sense output 377 uA/A (sourcing
   switches only, so the ADC is sampled in the PWM on-time and the recirculation current is not
-  seen) into ``current_sense_resistor_ohm`` = 2.0 kOhm -> 0.754 V/A, on a 5 V ADC: 1.62 mA per
-  count, 6.63 A full scale (above the 6 A peak). The firmware signs it with its DIR output.
+  seen) into ``current_sense_resistor_ohm`` = 2.0 kOhm -> 0.754 V/A, on a 5 V 12-bit ADC
+  (LSB = Vref/4096, as pdu_model.sensors.CurrentSenseParams): 1.62 mA per count, 6.63 A full
+  scale (above the 6 A peak). The firmware signs it with its DIR output.
 - ``thermal_flag[c]`` LMD18200 thermal warning (junction 145 degC).
 - ``foot_counts`` 4 corner strain-gauge readings (counter-clockwise from front-left), if the
   config has a foot sensor; ``board_temperature_counts`` 12-bit board sensor or None.
@@ -519,7 +520,7 @@ class Firmware:
         if self.config.foot is not None:
             self._foot_counts = list(inputs.foot_counts)
         if inputs.board_temperature_counts is not None:
-            volts = inputs.board_temperature_counts * self.config.adc_reference_v / 4095.0
+            volts = inputs.board_temperature_counts * self.config.adc_reference_v / 4096.0
             self.temperature_c = (volts - self.config.temperature_v_at_0c) / self.config.temperature_v_per_c
         if self.state == State.OPERATIONAL and t_ns - self._last_feed_ns >= self._watchdog_ns:
             self._fault(FAULT_WATCHDOG, t_ns)

@@ -374,7 +374,7 @@ def test_corrupt_eeprom_boots_with_defaults_and_flags_it(tmp_path):
 
 def test_status_carries_temperature_and_can_counters():
     rig = Rig()
-    rig.inputs.board_temperature_counts = round((0.5 + 0.01 * 40) / 5.0 * 4095)  # 40 degC
+    rig.inputs.board_temperature_counts = round((0.5 + 0.01 * 40) / 5.0 * 4096)  # 40 degC
     rig.fw.set_can_error_counters(130, 4)
     rig.fw.control_isr(0, rig.inputs)
     rig.tick(100)
@@ -494,3 +494,14 @@ def test_mode_off_brakes_the_pair_while_operational():
     rig.send("LeftLeg_Setpoint0", Mode="OFF")
     out = rig.tick()
     assert out.brake == [True, True] and out.pwm_counts == [PWM_MAX_COUNTS] * 2
+
+
+def test_adc_scaling_agrees_with_the_pdu_model_sensors():
+    sensors = pytest.importorskip("pdu_model.sensors")
+    assert FirmwareConfig().amps_per_current_count == pytest.approx(sensors.CurrentSenseParams().amps_per_lsb)
+    pot = sensors.PotentiometerParams(linearity_error_fraction=0.0)
+    adc = sensors.AdcParams(noise_lsb_rms=0.0, inl_lsb=0.0)
+    tun = ChannelTunables()
+    for deg in (-100.0, -5.0, 0.0, 12.5, 150.0):
+        code = sensors.adc_code(adc, pot.wiper_voltage_v(math.radians(deg)), None)
+        assert (code - tun.pot_zero_counts) * tun.pot_deg_per_count == pytest.approx(deg, abs=tun.pot_deg_per_count)
