@@ -47,8 +47,8 @@ def test_back_drivable_screw_with_spring_settles_inside_the_friction_band():
     p = TestStandParams(actuator=act, load_mass_kg=0.0, spring_stiffness_nm_per_rad=50.0,
                         spring_rest_angle_rad=0.0)
     stand = TestStand(p, theta_rad=0.3)
-    for _ in range(int(1.0 / DT)):
-        out = stand.step(0.0, True, True, 25.0, DT)  # all switches off: the motor floats
+    for _ in range(int(5.0 / 5e-4)):
+        out = stand.step(0.0, True, True, 25.0, 5e-4)  # all switches off: the motor floats
     assert out.stuck
     assert abs(out.theta_rad) < 0.3  # the spring back-drove the screw
     band = act.slide_friction.static_force_n * act.linkage.jacobian_m_per_rad(out.theta_rad)
