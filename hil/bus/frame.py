@@ -166,9 +166,77 @@ def header_bits(can_id: int, is_extended: bool, is_remote: bool, dlc: int) -> tu
     return value, 19
 
 
+def _stuff_table_partial(width: int) -> list[list[int]]:
+    """Stuff bits inserted while shifting in a ``width``-bit chunk MSB first, per FSM state."""
+    table = [[0] * (1 << width) for _ in range(16)]
+    for state in range(16):
+        for chunk in range(1 << width):
+            last, run = state >> 3, state & 7
+            inserted = 0
+            for i in range(width - 1, -1, -1):
+                bit = (chunk >> i) & 1
+                if run and bit == last:
+                    run += 1
+                else:
+                    last, run = bit, 1
+                if run == 5:
+                    inserted += 1
+                    last, run = 1 - bit, 1
+            table[state][chunk] = inserted
+    return table
+
+
+_STUFF_COUNT7 = _stuff_table_partial(7)
+# (can_id, is_extended, is_remote, dlc) -> (CRC register, stuff FSM state, stuff bits so far) after
+# the header (SOF..DLC). Both the CRC and the stuff counter are bit-serial machines, so a frame can
+# continue from its header's state byte by byte through the data and the CRC field.
+_HEADER_STATES: dict[tuple[int, bool, bool, int], tuple[int, int, int]] = {}
+_HEADER_STATES_MAX = 1 << 16
+
+
+def _header_state(can_id: int, is_extended: bool, is_remote: bool, dlc: int) -> tuple[int, int, int]:
+    head, n_head = header_bits(can_id, is_extended, is_remote, dlc)
+    crc = crc15_bits(head, n_head)
+    last = run = inserted = 0
+    for i in range(n_head - 1, -1, -1):
+        bit = (head >> i) & 1
+        if run and bit == last:
+            run += 1
+        else:
+            last, run = bit, 1
+        if run == 5:
+            inserted += 1
+            last, run = 1 - bit, 1
+    return crc, (last << 3) | run, inserted
+
+
 @lru_cache(maxsize=4096)
 def frame_bit_length(can_id: int, is_extended: bool, is_remote: bool, dlc: int, data: bytes) -> int:
-    """Bits on the wire from SOF through intermission, counting the actual stuff bits."""
+    """Bits on the wire from SOF through intermission, counting the actual stuff bits.
+
+    The header's CRC and stuffing state is cached per (ID, format, RTR, DLC); the data bytes and
+    the 15 CRC bits then go through the byte tables (``frame_bit_length_reference`` is the
+    straightforward version over one big integer; the property tests check both).
+    """
+    key = (can_id, is_extended, is_remote, dlc)
+    state_after_header = _HEADER_STATES.get(key)
+    if state_after_header is None:
+        if len(_HEADER_STATES) >= _HEADER_STATES_MAX:
+            _HEADER_STATES.clear()
+        state_after_header = _HEADER_STATES[key] = _header_state(can_id, is_extended, is_remote, dlc)
+    crc, state, inserted = state_after_header
+    table, counts, nexts = _CRC_TABLE, _STUFF_COUNT, _STUFF_NEXT
+    for byte in data:
+        crc = ((crc << 8) & 0x7FFF) ^ table[((crc >> 7) ^ byte) & 0xFF]
+        inserted += counts[state][byte]
+        state = nexts[state][byte]
+    high = crc >> 7
+    inserted += counts[state][high] + _STUFF_COUNT7[nexts[state][high]][crc & 0x7F]
+    return (39 if is_extended else 19) + 8 * len(data) + 15 + inserted + TRAILER_BITS
+
+
+def frame_bit_length_reference(can_id: int, is_extended: bool, is_remote: bool, dlc: int, data: bytes) -> int:
+    """The same count over one integer holding the whole stuffed region (slower, simpler)."""
     head, n_head = header_bits(can_id, is_extended, is_remote, dlc)
     lead = n_head % 8
     crc = crc15_bits(head >> (n_head - lead), lead)
