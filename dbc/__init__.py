@@ -11,7 +11,7 @@ Pure: cantools only; no python-can, no clock.
 """
 from __future__ import annotations
 
-from dbc.load import DEFAULT_DBC_PATH, load
+from dbc.loader import DEFAULT_DBC_PATH, load
 from dbc.busload import BusLoad, MessageLoad, bus_load, unstuffed_frame_bits, worst_case_frame_bits
 from dbc.profiles import PROFILES, profile
 
