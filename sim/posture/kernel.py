@@ -15,7 +15,9 @@
 
 The caller advances its own clock by kernel_params[KP_DT] after each call. The equations and the
 order of operations are those of sim.posture.dynamics.step_numpy (agreement ~1e-15, tested 1e-9).
-`posture_step_inplace.py_func` is the same code as a per-robot pure-Python loop (benchmarks).
+`posture_step_inplace.py_func` is the same code run as plain Python (tested against numpy).
+Signs: positive tau_y drives b (leg leans toward +x), positive tau_x drives a (leg toward -y); the
+foot gets the reaction -tau. Corners 0..3: (+l,+w), (-l,+w), (-l,-w), (+l,-w), l, w half-sizes.
 """
 
 from __future__ import annotations
