@@ -59,6 +59,7 @@ dJ/dtheta omega^2 / 2 term of the angle-dependent reflected inertia in both.
 from __future__ import annotations
 
 import math
+from functools import cached_property
 from dataclasses import dataclass, field
 
 from .lmd18200 import BridgeStepOutput, Lmd18200Params, Lmd18200State, bridge_step
@@ -87,25 +88,25 @@ class LeadScrewActuatorParams:
         if self.motor_polarity not in (1, -1):
             raise ValueError(f"motor_polarity must be +1 or -1, got {self.motor_polarity!r}")
 
-    @property
+    @cached_property  # derived once per frozen instance
     def motor_rad_per_screw_m(self) -> float:
         """Motor rotation per metre of nut travel: N 2 pi / l."""
         return self.gearbox.ratio * self.screw.radians_per_metre
 
-    @property
+    @cached_property  # derived once per frozen instance
     def forward_efficiency(self) -> float:
         return self.gearbox.efficiency * self.screw.forward_efficiency
 
-    @property
+    @cached_property  # derived once per frozen instance
     def back_drive_efficiency(self) -> float:
         """<= 0 when the screw is self-locking (gearbox x screw)."""
         return self.gearbox.efficiency * self.screw.back_drive_efficiency
 
-    @property
+    @cached_property  # derived once per frozen instance
     def is_self_locking(self) -> bool:
         return self.screw.is_self_locking
 
-    @property
+    @cached_property  # derived once per frozen instance
     def motor_side_mass_kg(self) -> float:
         """Rotor + gear + screw inertia as a mass at the nut (the motor side of the thread)."""
         g = self.motor_rad_per_screw_m
@@ -113,7 +114,7 @@ class LeadScrewActuatorParams:
         return ((self.motor.rotor_inertia_kgm2 + self.gearbox.inertia_at_input_kgm2) * g * g
                 + self.screw.screw_inertia_kgm2 * s * s)
 
-    @property
+    @cached_property  # derived once per frozen instance
     def screw_equivalent_mass_kg(self) -> float:
         """Everything that moves with the nut, as a mass at the nut (motor side + carriage)."""
         return self.motor_side_mass_kg + self.screw.nut_carriage_mass_kg

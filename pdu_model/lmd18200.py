@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import enum
 import math
+from functools import cached_property
 from dataclasses import dataclass
 
 from .motor import rl_crossing_time_s, rl_step
@@ -176,7 +177,7 @@ class Lmd18200Params:
         values.update(overrides)
         return cls(**values)
 
-    @property
+    @cached_property  # derived once per frozen instance
     def bridge_resistance_ohm(self) -> float:
         """Resistance of any conducting path: two switches in series."""
         return 2.0 * self.switch_on_resistance_ohm
@@ -189,7 +190,7 @@ class Lmd18200Params:
     def peak_power_w(self) -> float:
         return self.rated_supply_v * self.peak_current_a  # 150 W (paper)
 
-    @property
+    @cached_property  # derived once per frozen instance
     def thermal_release_c(self) -> float:
         return self.thermal_shutdown_c - self.thermal_shutdown_hysteresis_c
 

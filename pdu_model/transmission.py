@@ -22,6 +22,7 @@ F(v) = F_c + (F_s - F_c) exp(-(v / v_s)^2) + b |v|, low static friction (F_s clo
 from __future__ import annotations
 
 import math
+from functools import cached_property
 from dataclasses import dataclass
 
 __all__ = ["GearboxParams", "LeadScrewParams", "SlideFrictionParams"]
@@ -71,42 +72,42 @@ class LeadScrewParams:
         if self.pitch_m >= self.major_diameter_m:
             raise ValueError("pitch_m must be smaller than major_diameter_m")
 
-    @property
+    @cached_property  # derived once per frozen instance
     def lead_m(self) -> float:
         return self.pitch_m * self.starts
 
-    @property
+    @cached_property  # derived once per frozen instance
     def mean_diameter_m(self) -> float:
         return self.major_diameter_m - 0.5 * self.pitch_m  # Shigley: d_m = d - p/2
 
-    @property
+    @cached_property  # derived once per frozen instance
     def lead_angle_rad(self) -> float:
         return math.atan(self.lead_m / (math.pi * self.mean_diameter_m))
 
-    @property
+    @cached_property  # derived once per frozen instance
     def effective_friction_coefficient(self) -> float:
         return self.nut_friction_coefficient / math.cos(self.thread_half_angle_rad)
 
-    @property
+    @cached_property  # derived once per frozen instance
     def friction_angle_rad(self) -> float:
         return math.atan(self.effective_friction_coefficient)
 
-    @property
+    @cached_property  # derived once per frozen instance
     def radians_per_metre(self) -> float:
         """Screw rotation per nut travel, 2 pi / l."""
         return 2.0 * math.pi / self.lead_m
 
-    @property
+    @cached_property  # derived once per frozen instance
     def is_self_locking(self) -> bool:
         # Shigley: self-locking when pi mu' d_m >= l, i.e. mu' >= tan(lambda)
         return self.effective_friction_coefficient >= math.tan(self.lead_angle_rad)
 
-    @property
+    @cached_property  # derived once per frozen instance
     def forward_efficiency(self) -> float:
         lam = self.lead_angle_rad
         return math.tan(lam) / math.tan(lam + self.friction_angle_rad)
 
-    @property
+    @cached_property  # derived once per frozen instance
     def back_drive_efficiency(self) -> float:
         """tan(lambda - phi') / tan(lambda); <= 0 means the screw cannot be back-driven."""
         lam = self.lead_angle_rad
