@@ -149,7 +149,7 @@ class FirmwareConfig:
     # Fault handling
     pot_rail_margin_counts: int = 8
     pot_rail_ms: int = 5
-    pot_stuck_ms: int = 250
+    pot_stuck_ms: int = 250                    # 0 disables the stuck-pot check
     pot_stuck_duty_pct: float = 60.0
     overcurrent_derate: float = 0.5
     overcurrent_fault_ms: int = 20
@@ -191,6 +191,13 @@ class FirmwareConfig:
         for name in ("overcurrent_derate", "thermal_derate"):
             if not 0 <= getattr(self, name) <= 1:
                 raise ValueError(f"{name} must be in [0, 1]")
+        for name in ("pot_rail_ms", "overcurrent_fault_ms", "thermal_fault_ms"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"{name} must be > 0")
+        if self.pot_stuck_ms < 0:
+            raise ValueError("pot_stuck_ms must be >= 0 (0 disables the check)")
+        if not 0 <= self.pot_rail_margin_counts < 2048:
+            raise ValueError("pot_rail_margin_counts must be in [0, 2048)")
         if self.tx_queue_len < 1:
             raise ValueError("tx_queue_len must be >= 1")
 

@@ -122,7 +122,7 @@ class Firmware:
         self._vel_alpha = 1.0 - math.exp(-2.0 * math.pi * config.velocity_filter_hz * self._dt)
         ticks = lambda ms: max(1, math.ceil(ms * 1_000_000 / period))  # noqa: E731
         self._rail_ticks = ticks(config.pot_rail_ms)
-        self._stuck_ticks = ticks(config.pot_stuck_ms)
+        self._stuck_ticks = ticks(config.pot_stuck_ms) if config.pot_stuck_ms > 0 else 1 << 62
         self._oc_ticks_limit = ticks(config.overcurrent_fault_ms)
         self._thermal_ticks_limit = ticks(config.thermal_fault_ms)
         self._amps_per_count = config.amps_per_current_count
@@ -468,6 +468,7 @@ class Firmware:
         zero, dpc = self._pot_zero_counts, self._pot_deg_per_count
         lo_deg, hi_deg = self._position_min_deg, self._position_max_deg
         rail_count, stuck_count, last_pot = self._rail_count, self._stuck_count, self._last_pot
+        stuck_ticks = self._stuck_ticks
         thermal_count, oc_seen, oc_count = self._thermal_count, self._oc_seen, self._oc_count
         applied = self._applied_duty
         alpha = self._vel_alpha
@@ -492,7 +493,7 @@ class Firmware:
                 rail_count[c] = 0
             if counts == last_pot[c] and (applied[c] >= stuck_duty or applied[c] <= -stuck_duty):
                 stuck_count[c] += 1
-                if stuck_count[c] >= self._stuck_ticks:
+                if stuck_count[c] >= stuck_ticks:
                     self._fault(FAULT_POT_STUCK, t_ns, c)
             elif stuck_count[c]:
                 stuck_count[c] = 0
@@ -505,16 +506,22 @@ class Firmware:
                     self._fault(FAULT_THERMAL, t_ns, c)
             elif thermal_count[c]:
                 thermal_count[c] = 0
-            # overcurrent seen by the current ISR during the last period: derate, then fault
+            # overcurrent seen by the current ISR during the last period: derate, then fault.
+            # A leaky bucket (+2 per period with overcurrent, -1 per clean one) so that a drive
+            # that trips the limit every other period also ends in a fault; the duty stays
+            # derated until the bucket is empty.
             if oc_seen[c]:
                 oc_seen[c] = False
                 derating = True
-                oc_count[c] += 1
-                if oc_count[c] >= self._oc_ticks_limit:
+                oc_count[c] += 2
+                if oc_count[c] >= 2 * self._oc_ticks_limit:
                     self._fault(FAULT_OVERCURRENT, t_ns, c)
             elif oc_count[c]:
-                oc_count[c] = 0
-                self._oc_scale[c] = 1.0
+                oc_count[c] -= 1
+                if oc_count[c]:
+                    derating = True
+                else:
+                    self._oc_scale[c] = 1.0
         self._have_sample = True
         self._soft_limit, self._thermal_any, self._derating = soft_limit, thermal_any, derating
         if self.config.foot is not None:

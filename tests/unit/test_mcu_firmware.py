@@ -505,3 +505,26 @@ def test_adc_scaling_agrees_with_the_pdu_model_sensors():
     for deg in (-100.0, -5.0, 0.0, 12.5, 150.0):
         code = sensors.adc_code(adc, pot.wiper_voltage_v(math.radians(deg)), None)
         assert (code - tun.pot_zero_counts) * tun.pot_deg_per_count == pytest.approx(deg, abs=tun.pot_deg_per_count)
+
+
+def test_overcurrent_every_other_period_still_ends_in_a_fault():
+    rig = Rig(overcurrent_fault_ms=5, channel_defaults=(ChannelTunables(current_limit_a=3.0),) * 2)
+    rig.boot_and_start()
+    rig.send("LeftLeg_Setpoint0", Mode="DUTY", AnklePitch_Duty=60, AnkleRoll_Duty=0)
+    high = round(3.5 / rig.config.amps_per_current_count)
+    for k in range(40):
+        rig.inputs.current_counts = [high if k % 2 == 0 else 0, 0]
+        rig.tick()
+        if rig.fw.state == State.FAULT:
+            break
+        assert rig.fw.outputs.pwm_counts[0] == round(30 * 10.23) or k == 0   # held derated
+    assert rig.fw.state == State.FAULT and rig.fw.faults == fwm.FAULT_OVERCURRENT
+    assert 8 <= k <= 20
+
+
+def test_stuck_check_can_be_disabled():
+    rig = Rig(pot_stuck_ms=0)
+    rig.boot_and_start()
+    rig.send("LeftLeg_Setpoint0", Mode="DUTY", AnklePitch_Duty=90, AnkleRoll_Duty=90)
+    rig.tick(1000)
+    assert rig.fw.state == State.OPERATIONAL
