@@ -133,3 +133,13 @@ def load_controller(path: str | Path) -> tuple[Ffnn | Ctrnn, dict]:
     except ValueError as exc:
         msg = str(exc)
         raise ValueError(msg if msg.startswith("controller:") else f"controller: {path}: {msg}") from None
+
+
+BUNDLED_CTRNN = "posture_ctrnn.json"
+
+
+def bundled_champion_path(name: str = BUNDLED_CTRNN) -> Path:
+    """Path of a champion shipped as package data in ``hil/champions/`` (made by ``hil evolve``;
+    the command and seed that made it are in the file)."""
+    from importlib.resources import files
+    return Path(str(files("hil") / "champions" / name))

@@ -8,7 +8,11 @@ hard-code the neuron roles of ``hil.brain.controllers`` (inputs 0-3, outputs 4-5
 """
 from __future__ import annotations
 
+import hashlib
 import math
+import os
+import tempfile
+from pathlib import Path
 
 import numba
 import numpy as np
@@ -16,6 +20,8 @@ import numpy as np
 from hil.brain.evaluate import initial_state
 from hil.brain.fitness import EpisodeConfig
 from hil.brain.genome import CtrnnArch, FfnnArch
+import sim.posture.kernel as _plant_kernel
+import sim.posture.params as _plant_params
 from sim.posture import PostureParams, dynamics
 from sim.posture.kernel import posture_step_inplace
 from sim.posture.params import KP_DT
@@ -189,3 +195,42 @@ def _check_bound(tau_min_s: float, dt_s: float) -> None:
         raise ValueError(f"dt_s: {dt_s} s exceeds the exponential-Euler bound {DT_OVER_TAU_MAX} * "
                          f"tau_min = {DT_OVER_TAU_MAX * tau_min_s} s")
 
+
+# numba's on-disk cache (cache=True) is keyed on this file only: a change to the plant kernel it
+# compiles in would go unnoticed and the fused engine would silently run the old plant. So the
+# cache is stamped with a hash of the plant sources and flushed whenever they change.
+_CACHED = (ctrnn_episodes, ffnn_episodes)
+_STAMP_NAME = "hil_brain_fused.plant-sha256"
+
+
+def _plant_source_hash() -> str:
+    digest = hashlib.sha256()
+    for module in (_plant_kernel, _plant_params):
+        digest.update(Path(module.__file__).read_bytes())
+    return digest.hexdigest()
+
+
+def _guard_cache_against_plant_changes() -> None:
+    try:
+        cache_dir = Path(ctrnn_episodes._cache._cache_path)
+    except AttributeError:  # no on-disk cache in use
+        return
+    stamp = _plant_source_hash()
+    marker = cache_dir / _STAMP_NAME
+    try:
+        if marker.read_text() == stamp:
+            return
+    except OSError:
+        pass
+    for dispatcher in _CACHED:
+        dispatcher._cache.flush()
+    try:
+        fd, tmp = tempfile.mkstemp(dir=cache_dir, prefix=".stamp.")
+        with os.fdopen(fd, "w") as fh:
+            fh.write(stamp)
+        os.replace(tmp, marker)
+    except OSError:
+        pass
+
+
+_guard_cache_against_plant_changes()

@@ -63,6 +63,47 @@ class FullStateLqr:
         return self._u0 - (self._plant().state - self._x0) @ self._k.T
 
 
+class StaticHold:
+    """No feedback: the constant ankle torque that holds the rest posture (a baseline)."""
+
+    def __init__(self, params: PostureParams) -> None:
+        self._u0 = lqr.operating_point(params)[1]
+        self._n = 1
+
+    def reset(self, n: int) -> None:
+        self._n = n
+
+    def select(self, nets) -> "StaticHold":
+        out = StaticHold.__new__(StaticHold)
+        out._u0, out._n = self._u0, len(nets)
+        return out
+
+    def step(self, corner_forces_n, dt_s):
+        return np.tile(self._u0, (self._n, 1))
+
+
+def static_hold_heldout(params: PostureParams, sets: np.ndarray, episode_s: float) -> dict:
+    score, fall, _ = run_episodes_numpy(StaticHold(params), sets, params, EpisodeConfig(episode_s=episode_s))
+    return {"success_rate": float(np.isinf(fall).mean()), "mean_score": float(score.mean()),
+            "mean_time_up_s": float(np.where(np.isinf(fall), episode_s, fall).mean())}
+
+
+def perturbation_oracle_heldout(params: PostureParams, sets: np.ndarray, episode_s: float,
+                                lag_steps: int) -> dict:
+    """An oracle that knows the perturbation torque exactly, ``lag_steps`` plant steps late, and
+    cancels it on top of the static torque (no leg feedback): how precisely a controller would
+    have to infer the perturbation to balance without seeing the leg."""
+    from sim.posture import dynamics
+    u0 = lqr.operating_point(params)[1]
+    plant = PosturePlant(params, n=sets.shape[0], perturbation=sets)
+    fall = np.full(sets.shape[0], np.inf)
+    for s in range(int(round(episode_s / params.dt_s))):
+        plant.step(u0 - dynamics.perturbation_torques(sets, max(s - lag_steps, 0) * params.dt_s))
+        fall[plant.fallen & np.isinf(fall)] = (s + 1) * params.dt_s
+    return {"lag_steps": lag_steps, "success_rate": float(np.isinf(fall).mean()),
+            "mean_time_up_s": float(np.where(np.isinf(fall), episode_s, fall).mean())}
+
+
 def lqr_heldout(params: PostureParams, sets: np.ndarray, episode_s: float) -> dict:
     legs, fallen = lqr.run_full_state(lqr.lqr_gain(params), sets, params, episode_s)
     dev = np.degrees(np.hypot(legs[..., 0] - params.target_leg_angles_rad[0],
@@ -157,19 +198,35 @@ def main(argv: list[str] | None = None) -> int:
     for row in rows:
         row["mean_time_up_s"] = mean_time_up(row["doc"], params)
     first = rows[0]["doc"]
-    ref = lqr_heldout(params, heldout_perturbations(_settings(first), params), first["episode"]["episode_s"])
+    episode_s = first["episode"]["episode_s"]
+    seen, sets = set(), []
+    for row in rows:  # the held-out sets of every seed among the runs
+        if row["seed"] not in seen:
+            seen.add(row["seed"])
+            sets.append(heldout_perturbations(_settings(row["doc"]), params))
+    sets = np.concatenate(sets)
+    ref = lqr_heldout(params, sets, episode_s)
+    hold = static_hold_heldout(params, sets, episode_s)
+    oracles = [perturbation_oracle_heldout(params, sets, episode_s, lag) for lag in (0, 1, 10)]
     falls = plot(rows, params, args.png, args.seconds) if args.png else {}
     table = [{k: v for k, v in row.items() if k != "doc"} for row in rows]
     if args.json:
-        print(json.dumps({"runs": table, "lqr": ref, "plot_falls": falls}, indent=1))
+        print(json.dumps({"runs": table, "lqr": ref, "static_hold": hold, "perturbation_oracles": oracles, "n_reference_sets": int(sets.shape[0]),
+                          "plot_falls": falls}, indent=1))
     else:
         print("| arch | seed | neurons | train fitness | held-out mean | held-out success | mean time up (s) |")
         print("|---|---|---|---|---|---|---|")
         for r in table:
             print(f"| {r['arch']} | {r['seed']} | {r['neurons']} | {r['train']:.4f} | {r['heldout_mean']:.4f} | "
                   f"{r['heldout_success'] * 100:.0f}% | {r['mean_time_up_s']:.2f} |")
-        up = f"{first['episode']['episode_s']:.2f}" if ref["success_rate"] == 1.0 else "-"
+        up = f"{episode_s:.2f}" if ref["success_rate"] == 1.0 else "-"
+        print(f"| constant static torque (no feedback) | - | - | - | {hold['mean_score']:.4f} | "
+              f"{hold['success_rate'] * 100:.0f}% | {hold['mean_time_up_s']:.2f} |")
         print(f"| LQR (full state) | - | - | - | {ref['mean_score']:.4f} | {ref['success_rate'] * 100:.0f}% | {up} |")
+        for o in oracles:
+            print(f"| perturbation oracle, {o['lag_steps']} ms late (no leg feedback) | - | - | - | - | "
+                  f"{o['success_rate'] * 100:.0f}% | {o['mean_time_up_s']:.2f} |")
+        print(f"\nreferences on the {sets.shape[0]} held-out sets of seeds {sorted(seen)}")
         print(f"\nLQR max |deviation| {ref['max_abs_deviation_deg']:.2f} deg, mean {ref['mean_abs_deviation_deg']:.2f} deg")
     return 0
 

@@ -40,7 +40,8 @@ RUN_OPTIONS = (
 
 def add_subparser(subparsers) -> None:
     p = subparsers.add_parser("evolve", help="evolve a posture controller (GA, paper §3.1)",
-                              description=__doc__.split("\n\n")[0])
+                              description="Evolve a posture controller with the paper's GA (tournament "
+                                          "selection, generational replacement) on the posture plant.")
     p.add_argument("--arch", choices=ARCH_NAMES, default=None, help="controller architecture (default ctrnn)")
     p.add_argument("--neurons", type=int, default=None,
                    help="CTRNN neurons (ctrnn, default 8) or the maximum (ctrnn-var, default 12)")

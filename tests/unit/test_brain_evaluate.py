@@ -105,3 +105,22 @@ def test_bad_perturbation_shape():
     with pytest.raises(ValueError, match="perturbations"):
         evaluate_population(InlineExecutor(), arch, _population(arch, 2, 0), np.zeros((2, 7)),
                             EpisodeConfig(episode_s=0.01))
+
+
+def test_fused_cache_is_flushed_when_the_plant_source_changes():
+    from hil.brain import fused
+    marker = __import__("pathlib").Path(fused.ctrnn_episodes._cache._cache_path) / fused._STAMP_NAME
+    marker.write_text("stale")
+    flushed = []
+    original = [d._cache.flush for d in fused._CACHED]
+    try:
+        for d in fused._CACHED:
+            d._cache.flush = lambda d=d: flushed.append(d)
+        fused._guard_cache_against_plant_changes()
+    finally:
+        for d, f in zip(fused._CACHED, original):
+            d._cache.flush = f
+    assert flushed == list(fused._CACHED)
+    assert marker.read_text() == fused._plant_source_hash()
+    fused._guard_cache_against_plant_changes()  # stamp matches now: nothing flushed again
+    assert len(flushed) == 2
