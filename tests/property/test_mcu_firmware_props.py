@@ -16,22 +16,23 @@ KNOWN_IDS = [0x000, 0x001, 0x010, 0x020, 0x021, 0x022, 0x601, 0x028, 0x602, 0x11
 
 raw_frame = st.tuples(st.just("raw"), st.one_of(st.sampled_from(KNOWN_IDS), st.integers(0, 0x7FF)),
                       st.binary(min_size=0, max_size=8))
-setpoint = st.tuples(st.just("setpoint"), st.sampled_from([0x20, 0x21]), st.integers(0, 3),
+setpoint = st.tuples(st.just("setpoint"), st.sampled_from([0x20, 0x21, 0x22]), st.integers(0, 3),
                      st.integers(-32768, 32767), st.integers(-32768, 32767))
 config_value = st.one_of(st.floats(width=32), st.sampled_from([math.nan, math.inf, -1.0, 0.0, 5.0, 50.0, 1e6]))
 config = st.tuples(st.just("config"), st.integers(0, 15), st.integers(0, 15),
                    st.one_of(st.sampled_from(sorted(PARAMETERS)), st.integers(0, 255)), config_value)
 nmt = st.tuples(st.just("nmt"), st.sampled_from([1, 2, 128, 129, 130, 7, 255]), st.sampled_from([0, 1, 2, 3]))
-tick = st.tuples(st.just("tick"), st.integers(1, 30), st.lists(st.integers(0, 4095), min_size=2, max_size=2),
-                 st.lists(st.integers(0, 4095), min_size=2, max_size=2), st.lists(st.booleans(), min_size=2, max_size=2))
+tick = st.tuples(st.just("tick"), st.integers(1, 30), st.lists(st.integers(0, 4095), min_size=6, max_size=6),
+                 st.lists(st.integers(0, 4095), min_size=6, max_size=6), st.lists(st.booleans(), min_size=6, max_size=6))
 actions = st.lists(st.one_of(raw_frame, setpoint, config, nmt, tick), min_size=1, max_size=40)
 
 
-def make_firmware(tmp_path=None):
-    cfg = FirmwareConfig(differential_pairs=(DifferentialPair(0, 1, 0.5),), foot=FootSensorConfig(),
+def make_firmware(n_channels=2):
+    pairs = (DifferentialPair(0, 1, 0.5),) + ((DifferentialPair(2, 3, 2.0),) if n_channels >= 4 else ())
+    cfg = FirmwareConfig(n_channels=n_channels, differential_pairs=pairs, foot=FootSensorConfig(),
                          watchdog_ms=20.0)
-    fw = Firmware(cfg, DB, tmp_path)
-    inputs = Inputs(2)
+    fw = Firmware(cfg, DB)
+    inputs = Inputs(n_channels)
     fw.control_isr(0, inputs)
     fw.on_frame(0x001, bytes([1, 1]), 0)
     assert fw.state == State.OPERATIONAL
@@ -61,9 +62,9 @@ def leaves_fault_explicitly(action):
 
 
 @settings(max_examples=80, deadline=None)
-@given(actions)
-def test_firmware_survives_any_frame_sequence(sequence):
-    fw, inputs = make_firmware()
+@given(st.sampled_from([2, 6]), actions)
+def test_firmware_survives_any_frame_sequence(n_channels, sequence):
+    fw, inputs = make_firmware(n_channels)
     t = 0
     for action in sequence:
         before_state = fw.state
@@ -97,6 +98,7 @@ def test_firmware_survives_any_frame_sequence(sequence):
         elif kind == "config":
             _, command, channel, index, value = action
             data = bytes([command | channel << 4, index]) + struct.pack("<f", value) + b"\x07"
+            fw.poll_tx(t)   # drain earlier responses (raw frames may have been config requests)
             fw.on_frame(0x601, data, t)
             responses = [d for i, d in fw.poll_tx(t) if i == 0x581]
             assert len(responses) == 1
@@ -109,7 +111,8 @@ def test_firmware_survives_any_frame_sequence(sequence):
                 assert fw.malformed_frames == malformed + 1
         else:
             _, n, pots, currents, flags = action
-            inputs.pot_counts, inputs.current_counts, inputs.thermal_flag = list(pots), list(currents), list(flags)
+            k = fw.n
+            inputs.pot_counts, inputs.current_counts, inputs.thermal_flag = pots[:k], currents[:k], flags[:k]
             for _ in range(n):
                 t += MS
                 fw.control_isr(t, inputs)
@@ -136,4 +139,4 @@ def test_random_frames_in_fault_never_leave_fault(frames):
         fw.on_frame(can_id, data, k * MS)
         fw.control_isr(k * MS, inputs)
         assert fw.state == State.FAULT
-        assert fw.outputs.brake == [True, True]
+        assert all(fw.outputs.brake)
