@@ -11,6 +11,19 @@ API the wiring calls (all times are simulated integer nanoseconds; nothing here 
     fw.set_can_error_counters(tec, rec)           # from the bus model's node state
     fw.next_tx_due_ns()                           # earliest periodic transmission (for a scheduler)
 
+A control period as the wiring should run it (t = k * control_period_ns)::
+
+    deliver every frame whose end-of-frame time is <= t      -> fw.on_frame(...)
+    fill inputs.pot_counts / thermal_flag / foot_counts      (sampled at t)
+    out = fw.control_isr(t, inputs)
+    for j in range(divider):                                 # sub = current_period_ns
+        step the PDU/actuator over [t + j*sub, t + (j+1)*sub) with out
+        inputs.current_counts = sensed current codes          -> fw.current_isr(t + (j+1)*sub, inputs)
+    queue fw.poll_tx(t) on the bus                           (and set_can_error_counters)
+
+Keep the ``Inputs`` fields plain Python lists of ints/bools (assign ``array.tolist()``):
+indexing numpy arrays element by element is several times slower in these loops.
+
 ``out`` is the same ``Outputs`` object every call (the PWM registers): per channel
 ``pwm_counts`` 0..1023, ``direction`` (True = forward, LMD18200 DIR high), ``brake``.
 Sign-magnitude drive: |duty| on PWM, sign on DIR, BRAKE low. Safe state "braked" is

@@ -59,6 +59,11 @@ class NodeProtocol:
         if attr is None:
             raise ValueError(f"node_name: DBC node {node_name!r} has no NodeId attribute")
         by_name = {m.name: m for m in db.messages}
+        for name, cycle in overrides.items():
+            if name not in by_name:
+                raise ValueError(f"tx_cycle_ms: unknown message {name!r}")
+            if not (isinstance(cycle, (int, float)) and cycle > 0):
+                raise ValueError(f"tx_cycle_ms: cycle time of {name!r} must be > 0 ms, got {cycle!r}")
         for name in ("EStop", "Nmt", "Sync"):
             if name not in by_name:
                 raise ValueError(f"db: message {name!r} missing")

@@ -112,3 +112,10 @@ def test_setpoint_scaling_matches_the_dbc():
         data = m.encode({"Mode": mode, f"HipPitch_{suffix}": sig.maximum / 2, f"HipRoll_{suffix}": 0})
         raw = struct.unpack_from("<h", data, 1)[0]
         assert math.isclose(raw * p.SETPOINT_SCALE[mode], sig.maximum / 2)
+
+
+def test_unknown_cycle_override_is_rejected():
+    with pytest.raises(ValueError, match="tx_cycle_ms: unknown message 'Nope'"):
+        p.NodeProtocol.from_db(DB, "MCU_LEFT_LEG", {"Nope": 1})
+    with pytest.raises(ValueError, match="must be > 0"):
+        p.NodeProtocol.from_db(DB, "MCU_LEFT_LEG", {"LeftLeg_Status": 0})
