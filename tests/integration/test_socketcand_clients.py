@@ -141,3 +141,41 @@ def test_can_logger_records_through_the_server(tmp_path):
     starts = [round(m.timestamp * 1e6) - (Frame(m.arbitration_id, bytes(m.data)).bit_length() - 3)
               for m in messages if m.arbitration_id == HEARTBEAT_ID]
     assert all(s % 100_000 == 0 for s in starts), starts
+
+
+def _babbler(world):
+    world.bus.start_babbling(world.bus.attach("babbler"), Frame(0x600, bytes(8)))
+
+
+def test_python_can_handshake_holds_on_a_fully_loaded_bus():
+    """The rawmode ``< ok >`` must reach python-can's client alone even at 100 % bus load."""
+    with served(setup=_babbler) as ts:
+        for _ in range(3):
+            bus = _socketcand_bus(ts.port)   # raises CanError if a frame got glued to the ok
+            try:
+                msg = _recv_until(bus, lambda m: m.arbitration_id == 0x600)
+                assert msg.dlc == 8
+            finally:
+                bus.shutdown()
+
+
+def test_many_clients_each_frame_reaches_every_other_client():
+    with served() as ts:
+        raws = [RawClient(ts.port) for _ in range(6)]
+        for raw in raws:
+            raw.handshake()
+        pycan = _socketcand_bus(ts.port)
+        try:
+            raws[0].send(b"< send 1F0 1 5A >")
+            for raw in raws[1:]:
+                assert raw.until(lambda e: e.startswith("< frame 1F0 "), timeout_s=3).endswith(" 5A >")
+            assert bytes(_recv_until(pycan, lambda m: m.arbitration_id == 0x1F0).data) == b"\x5a"
+            pycan.send(can.Message(arbitration_id=0x1F1, data=[1], is_extended_id=False))
+            for raw in raws:
+                raw.until(lambda e: e.startswith("< frame 1F1 "), timeout_s=3)
+        finally:
+            pycan.shutdown()
+            for raw in raws:
+                raw.close()
+        status = ts.call(ts.service.server.status)
+    assert status["connections"] == 7 and status["dropped_to_clients"] == 0
