@@ -10,6 +10,7 @@ scalar reference `bridge_step` for that sub-step, so both paths give the same nu
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -58,9 +59,18 @@ class BankOutput:
 class ActuatorBank:
     """n actuators stepped together. Parameters are frozen at construction (arrays derived once)."""
 
-    def __init__(self, params: Sequence[LeadScrewActuatorParams]) -> None:
+    def __init__(self, params: Sequence[LeadScrewActuatorParams], backend: str = "numpy") -> None:
+        """backend: "numpy" (array operations) or "numba" (compiled loops, pdu_model/_bank_numba.py;
+        needs numba, compiles on first use and caches the machine code)."""
         if len(params) == 0:
             raise ValueError("params must hold at least one LeadScrewActuatorParams")
+        if backend not in ("numpy", "numba"):
+            raise ValueError(f"backend must be 'numpy' or 'numba', got {backend!r}")
+        self.backend = backend
+        self._kernels = None
+        if backend == "numba":
+            from . import _bank_numba
+            self._kernels = _bank_numba
         self.params = tuple(params)
         P = self.params
 
@@ -103,6 +113,12 @@ class ActuatorBank:
         self._c_c = np.array([x.case_heat_capacity_j_per_c for x in b])
         self._r_jc = np.array([x.thermal_resistance_junction_case_c_per_w for x in b])
         self._r_ca = np.array([x.thermal_resistance_case_ambient_c_per_w for x in b])
+        self._lap_b = self._lap.astype(bool)
+        if self._kernels is not None:
+            names = {"vstr": "_vs", "k_st": "_k", "c_st": "_c"}
+            self._P = np.ascontiguousarray(np.stack(
+                [getattr(self, names.get(row, "_" + row)).astype(float)
+                 for row in self._kernels.PARAM_ROWS]))
 
     def initial_state(self) -> BankState:
         n = self.n
@@ -124,19 +140,26 @@ class ActuatorBank:
     def step(self, state: BankState, pwm_duty, dir_high, brake_high, supply_v, theta_rad,
              omega_rad_s, dt_s: float) -> tuple[BankState, BankOutput]:
         """Arrays of shape (n,) (supply_v may be a scalar); semantics as `actuator_step`."""
-        if not (dt_s > 0.0 and np.isfinite(dt_s)):
+        if not (dt_s > 0.0 and dt_s < math.inf):
             raise ValueError(f"dt_s must be positive and finite, got {dt_s!r}")
         n = self.n
         duty = np.asarray(pwm_duty, float)
-        if duty.shape != (n,) or np.any((duty < 0.0) | (duty > 1.0)):
+        if duty.shape != (n,) or not (duty.min() >= 0.0 and duty.max() <= 1.0):
             raise ValueError(f"pwm_duty must be {n} values in [0, 1]")
         dir_b = np.asarray(dir_high, bool)
         brake = np.asarray(brake_high, bool)
-        vs = np.broadcast_to(np.asarray(supply_v, float), (n,))
-        if np.any(~(vs >= 0.0)):
-            raise ValueError("supply_v must be >= 0")
+        if np.ndim(supply_v) == 0:
+            if not (supply_v >= 0.0):
+                raise ValueError("supply_v must be >= 0")
+            vs = np.full(n, float(supply_v))
+        else:
+            vs = np.asarray(supply_v, float)
+            if vs.shape != (n,) or not (vs.min() >= 0.0):
+                raise ValueError("supply_v must be >= 0")
         theta = np.asarray(theta_rad, float)
         omega = np.asarray(omega_rad_s, float)
+        if self._kernels is not None:
+            return self._step_numba(state, duty, dir_b, brake, vs, theta, omega, dt_s)
 
         phi = theta + self._phi0
         dd, rr = self._d, self._r
@@ -190,28 +213,8 @@ class ActuatorBank:
         tripped = np.zeros(n, bool)
 
         slow = np.flatnonzero(~fast)
-        for k in slow:  # rare path: the scalar reference, element by element
-            bs = Lmd18200State(
-                junction_temperature_c=float(state.junction_temperature_c[k]),
-                case_temperature_c=float(state.case_temperature_c[k]),
-                thermal_shutdown=bool(state.thermal_shutdown[k]),
-                undervoltage_lockout=bool(state.undervoltage_lockout[k]),
-                overcurrent_off_remaining_s=float(state.overcurrent_off_remaining_s[k]),
-                overcurrent_trip_count=int(state.overcurrent_trip_count[k]))
-            ns, out = bridge_step(self.params[k].bridge, bs, float(i0[k]), float(duty[k]),
-                                  bool(dir_b[k]), bool(brake[k]), float(vs[k]),
-                                  float(self._r_m[k]), float(self._l[k]), float(emf[k]), dt_s)
-            i_end[k] = out.current_end_a
-            i_mean[k] = out.current_mean_a
-            sense[k] = out.sense_current_a
-            supply_e[k] = out.supply_energy_j
-            t_j[k] = ns.junction_temperature_c
-            t_c[k] = ns.case_temperature_c
-            shutdown[k] = ns.thermal_shutdown
-            uvlo[k] = ns.undervoltage_lockout
-            oc_off[k] = ns.overcurrent_off_remaining_s
-            trips[k] = ns.overcurrent_trip_count
-            tripped[k] = out.overcurrent_tripped
+        self._scalar_fallback(slow, state, i0, duty, dir_b, brake, vs, emf, dt_s, i_end, i_mean,
+                              sense, supply_e, t_j, t_c, shutdown, uvlo, oc_off, trips, tripped)
 
         # transmission: hold set of the motor force, stick spring (see actuator.py, hold_force_n)
         fm = self._pol * self._kt * i_mean * self._g
@@ -250,6 +253,67 @@ class ActuatorBank:
             dry_friction_n=dry, jacobian_m_per_rad=jac, holding=holding, motor_current_a=i_mean, motor_current_end_a=i_end,
             motor_speed_rad_s=motor_speed, sense_current_a=sense, junction_temperature_c=t_j,
             thermal_flag=t_j >= self._t_flag, thermal_shutdown=shutdown,
+            overcurrent_tripped=tripped, undervoltage_lockout=uvlo, supply_energy_j=supply_e,
+            scalar_fallbacks=int(slow.size))
+        return new_state, out
+
+    def _scalar_fallback(self, slow, state, i0, duty, dir_b, brake, vs, emf, dt_s, i_end, i_mean,
+                         sense, supply_e, t_j, t_c, shutdown, uvlo, oc_off, trips, tripped):
+        for k in slow:  # rare path: the scalar reference, element by element
+            bs = Lmd18200State(
+                junction_temperature_c=float(state.junction_temperature_c[k]),
+                case_temperature_c=float(state.case_temperature_c[k]),
+                thermal_shutdown=bool(state.thermal_shutdown[k]),
+                undervoltage_lockout=bool(state.undervoltage_lockout[k]),
+                overcurrent_off_remaining_s=float(state.overcurrent_off_remaining_s[k]),
+                overcurrent_trip_count=int(state.overcurrent_trip_count[k]))
+            ns, out = bridge_step(self.params[k].bridge, bs, float(i0[k]), float(duty[k]),
+                                  bool(dir_b[k]), bool(brake[k]), float(vs[k]),
+                                  float(self._r_m[k]), float(self._l[k]), float(emf[k]), dt_s)
+            i_end[k] = out.current_end_a
+            i_mean[k] = out.current_mean_a
+            sense[k] = out.sense_current_a
+            supply_e[k] = out.supply_energy_j
+            t_j[k] = ns.junction_temperature_c
+            t_c[k] = ns.case_temperature_c
+            shutdown[k] = ns.thermal_shutdown
+            uvlo[k] = ns.undervoltage_lockout
+            oc_off[k] = ns.overcurrent_off_remaining_s
+            trips[k] = ns.overcurrent_trip_count
+            tripped[k] = out.overcurrent_tripped
+
+    def _step_numba(self, state, duty, dir_b, brake, vs, theta, omega, dt_s):
+        kern = self._kernels
+        n = self.n
+        buf = np.empty((16, n))
+        bbuf = np.empty((4, n), bool)
+        i0 = state.motor_current_a
+        kern.electrical(duty, dir_b, brake, vs, theta, omega, dt_s, i0,
+                        state.junction_temperature_c, state.case_temperature_c,
+                        state.thermal_shutdown, state.undervoltage_lockout,
+                        state.overcurrent_off_remaining_s, self._P, buf, bbuf)
+        x, jac, v, ms, emf, i_end, i_mean, sense, supply_e, t_j, t_c, torque, force, fm, dry, \
+            anchor = buf
+        shutdown, uvlo, fast, holding = bbuf
+        oc_off = state.overcurrent_off_remaining_s.copy()
+        trips = state.overcurrent_trip_count.copy()
+        tripped = np.zeros(n, bool)
+        slow = np.flatnonzero(~fast)
+        if slow.size:
+            self._scalar_fallback(slow, state, i0, duty, dir_b, brake, vs, emf, dt_s, i_end,
+                                  i_mean, sense, supply_e, t_j, t_c, shutdown, uvlo, oc_off,
+                                  trips, tripped)
+        kern.mechanics(state.stick_anchor_m, self._P, buf, bbuf)
+        new_state = BankState(
+            motor_current_a=i_end, junction_temperature_c=t_j, case_temperature_c=t_c,
+            thermal_shutdown=shutdown, undervoltage_lockout=uvlo,
+            overcurrent_off_remaining_s=oc_off, overcurrent_trip_count=trips,
+            stick_anchor_m=anchor)
+        out = BankOutput(
+            joint_torque_nm=torque, screw_force_n=force, motor_force_n=fm, dry_friction_n=dry,
+            jacobian_m_per_rad=jac, holding=holding, motor_current_a=i_mean,
+            motor_current_end_a=i_end, motor_speed_rad_s=ms, sense_current_a=sense,
+            junction_temperature_c=t_j, thermal_flag=t_j >= self._t_flag, thermal_shutdown=shutdown,
             overcurrent_tripped=tripped, undervoltage_lockout=uvlo, supply_energy_j=supply_e,
             scalar_fallbacks=int(slow.size))
         return new_state, out

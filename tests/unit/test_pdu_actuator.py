@@ -191,3 +191,26 @@ def test_rigid_step_forward_drive_against_a_resisting_load():
     f_t = (upd.actuator_torque_nm) / jac
     assert f_in == pytest.approx(f_t / p.forward_efficiency, rel=1e-9)
     assert 0 < acc < tau_m / j_total
+
+
+def test_numba_bank_matches_numpy_bank():
+    pytest.importorskip("numba")
+    rng = np.random.default_rng(5)
+    n = 6
+    ps = [_random_params(k) for k in range(n)]
+    a, b = ActuatorBank(ps), ActuatorBank(ps, backend="numba")
+    sa, sb = a.initial_state(), b.initial_state()
+    for _ in range(300):
+        duty = rng.uniform(0, 1, n)
+        dr, br = rng.random(n) < 0.5, rng.random(n) < 0.2
+        theta, omega = rng.uniform(-0.3, 0.3, n), rng.uniform(-1.5, 1.5, n)
+        vs = rng.choice([25.0, 8.0, 30.0], n)
+        sa, oa = a.step(sa, duty, dr, br, vs, theta, omega, 125e-6)
+        sb, ob = b.step(sb, duty, dr, br, vs, theta, omega, 125e-6)
+        for name in ("joint_torque_nm", "motor_current_a", "sense_current_a", "junction_temperature_c",
+                     "screw_force_n", "motor_force_n"):
+            np.testing.assert_allclose(getattr(ob, name), getattr(oa, name), rtol=1e-12, atol=1e-15)
+        assert np.array_equal(oa.holding, ob.holding) and oa.scalar_fallbacks == ob.scalar_fallbacks
+        np.testing.assert_allclose(sb.stick_anchor_m, sa.stick_anchor_m, rtol=1e-12)
+    with pytest.raises(ValueError, match="backend"):
+        ActuatorBank(ps, backend="cuda")
