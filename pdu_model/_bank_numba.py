@@ -149,3 +149,27 @@ def mechanics(anchor0, P, out, outb):
         torque[k] = ft * jac[k]
         fm_out[k] = fm
         dry_out[k] = dry
+
+
+@numba.njit(cache=True)
+def step_inplace(duty, dir_b, brake, vs, theta, omega, dt, i0, tj0, tc0, tsd0, uvlo0, ocoff,
+                 anchor0, P, out, outb):
+    """electrical + mechanics with the new state written back into the state arrays.
+
+    Returns False (nothing committed, ``out`` holds the electrical results) when an actuator
+    needs the scalar reference path (``outb[2]`` false somewhere); the caller finishes that step.
+    """
+    electrical(duty, dir_b, brake, vs, theta, omega, dt, i0, tj0, tc0, tsd0, uvlo0, ocoff, P,
+               out, outb)
+    fast = outb[2]
+    for k in range(fast.shape[0]):
+        if not fast[k]:
+            return False
+    mechanics(anchor0, P, out, outb)
+    i0[:] = out[5]
+    tj0[:] = out[9]
+    tc0[:] = out[10]
+    tsd0[:] = outb[0]
+    uvlo0[:] = outb[1]
+    anchor0[:] = out[15]
+    return True

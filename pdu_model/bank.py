@@ -56,6 +56,14 @@ class BankOutput:
     scalar_fallbacks: int  # how many actuators took the scalar path this step
 
 
+# Rows of `step_inplace`'s work arrays (the order _bank_numba writes them).
+BANK_ROWS = ("screw_length_m", "jacobian_m_per_rad", "screw_speed_m_s", "motor_speed_rad_s", "emf_v",
+             "motor_current_end_a", "motor_current_a", "sense_current_a", "supply_energy_j",
+             "junction_temperature_c", "case_temperature_c", "joint_torque_nm", "screw_force_n",
+             "motor_force_n", "dry_friction_n", "stick_anchor_m")
+BANK_FLAG_ROWS = ("thermal_shutdown", "undervoltage_lockout", "fast_path", "holding")
+
+
 class ActuatorBank:
     """n actuators stepped together. Parameters are frozen at construction (arrays derived once)."""
 
@@ -256,6 +264,49 @@ class ActuatorBank:
             overcurrent_tripped=tripped, undervoltage_lockout=uvlo, supply_energy_j=supply_e,
             scalar_fallbacks=int(slow.size))
         return new_state, out
+
+    @property
+    def thermal_flag_c(self) -> np.ndarray:
+        """(n,) junction temperature at which each bridge raises its thermal flag."""
+        return self._t_flag
+
+    def new_buffers(self) -> tuple[np.ndarray, np.ndarray]:
+        """Work arrays for `step_inplace`: (16, n) floats and (4, n) bools (rows as BANK_ROWS)."""
+        return np.zeros((16, self.n)), np.zeros((4, self.n), bool)
+
+    def step_inplace(self, state: BankState, duty: np.ndarray, dir_high: np.ndarray,
+                     brake_high: np.ndarray, supply_v: np.ndarray, theta_rad: np.ndarray,
+                     omega_rad_s: np.ndarray, dt_s: float, buf: np.ndarray, bbuf: np.ndarray) -> None:
+        """`step` without allocation or input checks, for a hot loop that owns its inputs (float
+        arrays of shape (n,), duty in [0, 1]): the state arrays are updated in place and the
+        outputs left in ``buf``/``bbuf`` rows (BANK_ROWS / BANK_FLAG_ROWS). numba backend only."""
+        kern = self._kernels
+        if kern is None:
+            raise ValueError("step_inplace needs backend='numba'")
+        if kern.step_inplace(duty, dir_high, brake_high, supply_v, theta_rad, omega_rad_s, dt_s,
+                             state.motor_current_a, state.junction_temperature_c,
+                             state.case_temperature_c, state.thermal_shutdown,
+                             state.undervoltage_lockout, state.overcurrent_off_remaining_s,
+                             state.stick_anchor_m, self._P, buf, bbuf):
+            return
+        # the rare path: finish through the scalar reference, then commit (as _step_numba)
+        emf, i_end, i_mean, sense, supply_e, t_j, t_c = buf[4], buf[5], buf[6], buf[7], buf[8], buf[9], buf[10]
+        shutdown, uvlo, fast = bbuf[0], bbuf[1], bbuf[2]
+        oc_off = state.overcurrent_off_remaining_s.copy()
+        trips = state.overcurrent_trip_count.copy()
+        tripped = np.zeros(self.n, bool)
+        self._scalar_fallback(np.flatnonzero(~fast), state, state.motor_current_a, duty, dir_high,
+                              brake_high, supply_v, emf, dt_s, i_end, i_mean, sense, supply_e, t_j,
+                              t_c, shutdown, uvlo, oc_off, trips, tripped)
+        kern.mechanics(state.stick_anchor_m, self._P, buf, bbuf)
+        state.motor_current_a[:] = i_end
+        state.junction_temperature_c[:] = t_j
+        state.case_temperature_c[:] = t_c
+        state.thermal_shutdown[:] = shutdown
+        state.undervoltage_lockout[:] = uvlo
+        state.overcurrent_off_remaining_s[:] = oc_off
+        state.overcurrent_trip_count[:] = trips
+        state.stick_anchor_m[:] = buf[15]
 
     def _scalar_fallback(self, slow, state, i0, duty, dir_b, brake, vs, emf, dt_s, i_end, i_mean,
                          sense, supply_e, t_j, t_c, shutdown, uvlo, oc_off, trips, tripped):

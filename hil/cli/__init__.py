@@ -11,10 +11,12 @@ import sys
 
 # Subcommand modules, in the order ``hil --help`` lists them.
 COMMANDS: list[str] = [
+    "hil.cli.run",
     "hil.cli.foot",
     "hil.cli.bus_load",
     "hil.cli.evolve",
     "hil.cli.serve",
+    "hil.cli.bench",
 ]
 
 

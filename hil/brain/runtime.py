@@ -1,0 +1,188 @@
+"""The Brain runtime: the posture controller as a python-can program.
+
+It depends on ``can.BusABC`` and a clock (a function returning seconds) and nothing else, so the
+same code runs on the in-process simulated bus (lockstep: ``recv`` advances simulated time), over
+socketcand, on vcan0, or against the real robot's adapter.
+
+Loop (event-driven on the foot sensor, as the paper's controller reads only the corner forces):
+
+- at start: NMT START to the ankle MCU;
+- each ``<Foot>_Corners`` frame -> one controller step of ``period_s`` -> a ``Sync`` and a TORQUE
+  ``<Leg>_Setpoint0`` (ankle pitch = tau_y, ankle roll = tau_x) sent at once;
+- a Corners frame that does not come within ``period_s * (1 + late_fraction)`` of the previous one
+  is *missing*: the controller steps on the last forces (its clock keeps running) and the setpoint
+  goes out anyway, so the MCU's watchdog stays fed; frames that arrive with a timestamp older than
+  the last one are counted as out of order and dropped.
+
+Frames are packed and unpacked with the layouts read from the DBC (scale, offset, start bit,
+length, sign); byte-aligned little-endian fields go through ``struct``, anything else through
+cantools.
+"""
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass, field
+from typing import Callable
+
+import can
+import numpy as np
+
+NMT_START = 1
+
+
+def _fast_layout(message, names: list[str]):
+    """struct format and scales for the named signals if they are byte-aligned little-endian
+    8/16-bit fields in that order after an optional leading byte, else None."""
+    fmt, scales, offsets, pos = "<", [], [], None
+    sigs = [message.get_signal_by_name(n) for n in names]
+    for s in sigs:
+        if s.byte_order != "little_endian" or s.start % 8 or s.length not in (8, 16):
+            return None
+        if pos is not None and s.start != pos:
+            return None
+        pos = s.start + s.length
+        fmt += {8: "b", 16: "h"}[s.length] if s.is_signed else {8: "B", 16: "H"}[s.length]
+        scales.append(s.scale)
+        offsets.append(s.offset)
+    return sigs[0].start // 8, struct.Struct(fmt), scales, offsets
+
+
+@dataclass
+class BrainStats:
+    steps: int = 0
+    corner_frames: int = 0
+    missing_frames: int = 0
+    out_of_order_frames: int = 0
+    setpoints_sent: int = 0
+    send_errors: int = 0
+    mcu_state: int | None = None
+    mcu_faults: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+class PostureBrain:
+    """Runs a posture controller (``reset(1)``, ``step(forces (1, 4), dt_s) -> (1, 2)``) on a bus."""
+
+    def __init__(self, bus: can.BusABC, controller, db, clock: Callable[[], float], *,
+                 leg: str = "LeftLeg", foot: str = "LeftFoot", node_id: int = 1,
+                 period_s: float = 0.001, late_fraction: float = 0.5,
+                 on_step: Callable | None = None) -> None:
+        if not (math.isfinite(period_s) and period_s > 0):
+            raise ValueError(f"period_s must be positive, got {period_s!r}")
+        self.bus, self.controller, self.db, self.clock = bus, controller, db, clock
+        self.period_s = period_s
+        self.late_s = period_s * (1.0 + late_fraction)
+        self.node_id = node_id
+        self.on_step = on_step
+        self.stats = BrainStats()
+        self._nmt = db.get_message_by_name("Nmt")
+        self._sync = db.get_message_by_name("Sync")
+        self._setpoint = db.get_message_by_name(f"{leg}_Setpoint0")
+        self._corners = db.get_message_by_name(f"{foot}_Corners")
+        self._status = db.get_message_by_name(f"{leg}_Status")
+        self._corner_names = [s.name for s in self._corners.signals]
+        self._corner_fast = _fast_layout(self._corners, self._corner_names)
+        torque = [f"{j}_Torque" for j in ("AnklePitch", "AnkleRoll")]
+        self._torque_fast = _fast_layout(self._setpoint, torque)
+        self._torque_names = torque
+        mode = self._setpoint.get_signal_by_name("Mode")
+        choices = mode.choices or {}
+        self._torque_mode = next((int(k) for k, v in choices.items() if str(v) == "TORQUE"), 3)
+        self._torque_limits = [(self._setpoint.get_signal_by_name(n).minimum,
+                                self._setpoint.get_signal_by_name(n).maximum) for n in torque]
+        self.forces_n = np.zeros((1, 4))
+        self.torques_nm = np.zeros(2)      # (tau_x, tau_y) last sent
+        self._sync_counter = 0
+        self._last_corner_t: float | None = None
+
+    # --------------------------------------------------------------- frames
+    def _send(self, can_id: int, data: bytes) -> None:
+        try:
+            self.bus.send(can.Message(arbitration_id=can_id, data=data, is_extended_id=False))
+        except can.CanError:
+            self.stats.send_errors += 1     # a full queue or a bus-off adapter: try again next step
+
+    def start(self) -> None:
+        self.controller.reset(1)
+        self._send(self._nmt.frame_id, self._nmt.encode({"Command": NMT_START, "NodeId": self.node_id}))
+
+    def _decode_corners(self, data: bytes) -> np.ndarray | None:
+        if len(data) != self._corners.length:
+            return None
+        fast = self._corner_fast
+        if fast is not None:
+            first, st, scales, offsets = fast
+            raw = st.unpack_from(data, first)
+            return np.array([[r * s + o for r, s, o in zip(raw, scales, offsets)]])
+        values = self._corners.decode(data, decode_choices=False)
+        return np.array([[values[n] for n in self._corner_names]])
+
+    def _encode_setpoint(self, tau_pitch: float, tau_roll: float) -> bytes:
+        values = []
+        for v, (lo, hi) in zip((tau_pitch, tau_roll), self._torque_limits):
+            values.append(min(max(v, lo), hi))
+        fast = self._torque_fast
+        if fast is not None and fast[0] == 1:
+            _first, st, scales, offsets = fast
+            raw = [int(round((v - o) / s)) for v, s, o in zip(values, scales, offsets)]
+            return bytes([self._torque_mode]) + st.pack(*raw)
+        return self._setpoint.encode({"Mode": self._torque_mode, **dict(zip(self._torque_names, values))})
+
+    # --------------------------------------------------------------- control
+    def _step(self, t_s: float) -> None:
+        out = self.controller.step(self.forces_n, self.period_s)
+        tau_x, tau_y = float(out[0, 0]), float(out[0, 1])
+        self.torques_nm[0], self.torques_nm[1] = tau_x, tau_y
+        self._send(self._sync.frame_id, bytes([self._sync_counter]))
+        self._sync_counter = (self._sync_counter + 1) & 0xFF
+        self._send(self._setpoint.frame_id, self._encode_setpoint(tau_y, tau_x))
+        self.stats.setpoints_sent += 1
+        self.stats.steps += 1
+        if self.on_step is not None:
+            self.on_step(t_s, self.forces_n[0], self.torques_nm)
+
+    def _handle(self, msg: can.Message) -> bool:
+        """True if the frame was a usable Corners frame (the controller stepped)."""
+        if msg.is_error_frame or msg.is_remote_frame:
+            return False
+        if msg.arbitration_id == self._corners.frame_id:
+            if self._last_corner_t is not None and msg.timestamp < self._last_corner_t:
+                self.stats.out_of_order_frames += 1
+                return False
+            forces = self._decode_corners(bytes(msg.data))
+            if forces is None:
+                return False
+            self.forces_n = forces
+            self.stats.corner_frames += 1
+            self._last_corner_t = msg.timestamp
+            self._step(msg.timestamp)
+            return True
+        if msg.arbitration_id == self._status.frame_id and len(msg.data) == self._status.length:
+            values = self._status.decode(bytes(msg.data), decode_choices=False)
+            self.stats.mcu_state = int(values.get("State", -1))
+            self.stats.mcu_faults = {k: int(v) for k, v in values.items() if k.startswith("Fault_") and v}
+        return False
+
+    def run(self, duration_s: float) -> BrainStats:
+        """Run for ``duration_s`` seconds of the clock (simulated or wall)."""
+        clock = self.clock
+        t_end = clock() + duration_s
+        deadline = clock() + self.late_s
+        while True:
+            now = clock()
+            if now >= t_end:
+                break
+            msg = self.bus.recv(max(0.0, min(deadline, t_end) - now))
+            if msg is not None:
+                if self._handle(msg):
+                    deadline = clock() + self.late_s
+                continue
+            now = clock()
+            if now >= deadline and now < t_end:
+                self.stats.missing_frames += 1
+                self._step(now)
+                deadline += self.period_s
+        return self.stats

@@ -1,0 +1,209 @@
+"""``hil run``: the whole HIL posture experiment (paper §3.1) over the simulated CAN bus, lockstep.
+
+    hil run [--controller FILE] [--duration S] [--seed N] [--json] [--log FILE] [--plot PNG]
+
+The Brain (``hil.brain.runtime``, a python-can program on the in-process ``hilsim`` bus) reads the
+foot's corner forces, steps the evolved controller and sends ankle torque setpoints; the emulated
+MCU firmware turns them into motor currents through its 10 kHz current loop, the LMD18200 PDUs
+drive the two lead-screw actuators of the differential ankle, the load cells and pots are read
+through their ADCs, and the paper's posture model moves. Default controller: the bundled CTRNN
+champion (made by ``hil evolve``; the file records the command).
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+import uuid
+from pathlib import Path
+
+import numpy as np
+
+from hil.cli import CliError
+
+DEFAULT_DURATION_S = 20.0
+
+
+def add_subparser(subparsers) -> None:
+    p = subparsers.add_parser("run", help="run the HIL posture experiment (the main job)",
+                              description=__doc__.split("\n\n")[0])
+    p.add_argument("--controller", metavar="FILE", help="controller JSON (default: the bundled CTRNN champion)")
+    p.add_argument("--duration", metavar="S", type=float, default=DEFAULT_DURATION_S,
+                   help=f"simulated seconds (default {DEFAULT_DURATION_S:g})")
+    p.add_argument("--seed", type=int, default=0, help="seed of the perturbation and sensor noise (default 0)")
+    p.add_argument("--robot", default="posture_leg", help="robot file (default posture_leg)")
+    p.add_argument("--log", metavar="FILE", help="write every CAN frame (.asc, .blf, .log)")
+    p.add_argument("--plot", metavar="PNG", help="leg angles, ankle torques and corner forces")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=_do_run)
+
+
+class _Trace:
+    """Per plant step: leg angles, delivered and commanded ankle torques, corner forces."""
+
+    def __init__(self, robot, brain_torques: np.ndarray, steps: int) -> None:
+        self.robot, self.brain_torques = robot, brain_torques
+        self.t = np.zeros(steps)
+        self.leg_deg = np.full((steps, 2), np.nan)
+        self.tau_joint = np.zeros((steps, 2))
+        self.tau_cmd = np.zeros((steps, 2))
+        self.forces = np.zeros((steps, 4))
+        self.n = 0
+        self.fell_at_s: float | None = None
+
+    def __call__(self, t_ns: int) -> None:
+        i = self.n
+        if i >= len(self.t):
+            return
+        plant = self.robot.plant.plant
+        self.t[i] = plant.t_s
+        self.leg_deg[i] = np.degrees(plant.leg_angles_rad[0])
+        self.tau_joint[i] = self.robot.plant._torques_2d[0]
+        self.tau_cmd[i] = self.brain_torques
+        self.forces[i] = plant.corner_forces_n[0]
+        if self.fell_at_s is None and plant.fallen[0]:
+            self.fell_at_s = plant.t_s
+        self.n = i + 1
+
+
+def _summary(trace: _Trace, target_deg: tuple[float, float], duration_s: float, bus_status: dict,
+             wall_s: float, brain, controller_path: str, seed: int) -> dict:
+    n = trace.n
+    up = n if trace.fell_at_s is None else int(np.searchsorted(trace.t[:n], trace.fell_at_s))
+    leg = trace.leg_deg[:max(up, 1)]
+    dev = np.hypot(leg[:, 0] - target_deg[0], leg[:, 1] - target_deg[1])
+    # the paper's fitness (hil.brain.fitness): integrated d_ref / (d_ref + d), d_ref = 1 deg, to the fall
+    score = float((1.0 / (1.0 + dev)).sum() / max(n, 1))
+    return {
+        "balanced": trace.fell_at_s is None,
+        "duration_s": round(float(trace.t[n - 1]) if n else 0.0, 9),
+        "fell_at_s": trace.fell_at_s,
+        "mean_abs_deviation_deg": float(dev.mean()),
+        "max_abs_deviation_deg": float(dev.max()),
+        "fitness": score,
+        "bus_load_percent": float(bus_status["load_percent"]),
+        "frames": int(bus_status["frames"]),
+        "error_frames": int(bus_status["error_frames"]),
+        "realtime_factor": float(duration_s / wall_s) if wall_s > 0 else math.inf,
+        "wall_s": wall_s,
+        "brain": brain.stats.to_dict(),
+        "controller": controller_path,
+        "seed": seed,
+    }
+
+
+def _plot(trace: _Trace, target_deg, path: str, title: str) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    n = trace.n
+    t = trace.t[:n]
+    fig, ax = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
+    ax[0].plot(t, trace.leg_deg[:n, 1], label="leg about y")
+    ax[0].plot(t, trace.leg_deg[:n, 0], label="leg about x")
+    ax[0].axhline(target_deg[1], color="k", lw=0.6, ls=":", label="target 10 deg")
+    ax[0].set_ylabel("leg angle, deg")
+    ax[1].plot(t, trace.tau_cmd[:n, 1], lw=0.8, label="tau_y commanded (Brain)")
+    ax[1].plot(t, trace.tau_joint[:n, 1], lw=0.8, label="tau_y at the ankle")
+    ax[1].plot(t, trace.tau_cmd[:n, 0], lw=0.8, label="tau_x commanded")
+    ax[1].plot(t, trace.tau_joint[:n, 0], lw=0.8, label="tau_x at the ankle")
+    ax[1].set_ylabel("ankle torque, Nm")
+    for k, name in enumerate(("front-left", "rear-left", "rear-right", "front-right")):
+        ax[2].plot(t, trace.forces[:n, k], lw=0.8, label=name)
+    ax[2].set_ylabel("corner force, N")
+    ax[2].set_xlabel("simulated time, s")
+    for a in ax:
+        a.grid(alpha=0.3)
+        a.legend(fontsize=7, loc="upper right")
+    ax[0].set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def _do_run(args) -> int:
+    import can
+    import dbc
+    from hil.brain.champion import bundled_champion_path, load_controller
+    from hil.brain.runtime import PostureBrain
+    from hil.record import Recorder
+    from hil.robot import build_robot, load_robot_spec
+    from hil.world import drop_world, get_world
+
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        raise CliError(f"--duration must be a positive number of seconds, got {args.duration!r}")
+    path = args.controller or str(bundled_champion_path())
+    try:
+        controller, doc = load_controller(path)
+    except (ValueError, OSError, KeyError) as exc:
+        raise CliError(f"--controller {path}: {exc}") from None
+    spec = load_robot_spec(args.robot)
+    if spec.plant.kind != "posture":
+        raise CliError(f"--robot {args.robot}: hil run needs a posture plant (the paper's experiment)")
+    for suffix_path in (args.log, args.plot):
+        if suffix_path and not Path(suffix_path).parent.exists():
+            raise CliError(f"{suffix_path}: directory does not exist")
+    if args.plot and not args.plot.lower().endswith(".png"):
+        raise CliError(f"--plot {args.plot}: expected a .png file")
+
+    channel = f"hil-run-{uuid.uuid4().hex[:8]}"
+    world = get_world(channel, 1_000_000, args.seed)
+    recorder = None
+    try:
+        robot = build_robot(world, spec, seed=args.seed)
+        if args.log:
+            try:
+                recorder = Recorder(args.log).attach(world.bus)
+            except ValueError as exc:
+                raise CliError(f"--log {args.log}: {exc}") from None
+        bus = can.Bus(interface="hilsim", channel=channel, bitrate=1_000_000)
+        steps = int(round(args.duration / (spec.plant.step_us * 1e-6)))
+        brain = PostureBrain(bus, controller, dbc.load(), clock=lambda: bus.sim_time_s)
+        trace = _Trace(robot, brain.torques_nm, steps)
+        robot.on_step.append(trace)
+        target = tuple(math.degrees(v) for v in robot.plant.plant.params.target_leg_angles_rad)
+        from tqdm import tqdm
+        wall0 = time.perf_counter()
+        brain.start()
+        chunk = 1.0
+        with tqdm(total=args.duration, unit="sim s", desc="hil run", file=sys.stderr,
+                  disable=None, bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} sim s [{elapsed}<{remaining}]") as bar:
+            done = 0.0
+            while done < args.duration - 1e-12:
+                step_s = min(chunk, args.duration - done)
+                brain.run(step_s)
+                done += step_s
+                bar.update(step_s)
+        # let the last control period finish so the trace holds `steps` plant steps
+        world.scheduler.run_until(steps * spec.plant.step_us * 1000)
+        wall = time.perf_counter() - wall0
+        bus.shutdown()
+        summary = _summary(trace, target, args.duration, world.bus.status(), wall, brain, path, args.seed)
+        summary["controller_arch"] = doc.get("arch")
+        summary["tx_dropped"] = sum(u.tx_dropped for u in robot.mcus)
+        if recorder is not None:
+            recorder.close()
+            summary["log"] = args.log
+            recorder = None
+        if args.plot:
+            _plot(trace, target, args.plot, f"hil run: {doc.get('arch')} champion, seed {args.seed}, "
+                  f"{'balanced' if summary['balanced'] else 'fell at %.3f s' % summary['fell_at_s']}")
+            summary["plot"] = args.plot
+    finally:
+        if recorder is not None:
+            recorder.close()
+        drop_world(channel)
+    if args.json:
+        print(json.dumps(summary, indent=1))
+    else:
+        state = "balanced the whole run" if summary["balanced"] else f"FELL at {summary['fell_at_s']:.3f} s"
+        print(f"hil run: {summary['controller_arch']} controller {state} "
+              f"({summary['duration_s']:.3f} s simulated, seed {args.seed})")
+        print(f"  deviation from the 10 deg posture: mean {summary['mean_abs_deviation_deg']:.3f} deg, "
+              f"max {summary['max_abs_deviation_deg']:.3f} deg; fitness {summary['fitness']:.4f}")
+        print(f"  bus: {summary['frames']} frames, load {summary['bus_load_percent']:.1f} %, "
+              f"{summary['error_frames']} error frames; Brain missed {summary['brain']['missing_frames']} "
+              f"corner frames")
+        print(f"  {summary['realtime_factor']:.1f}x real time ({wall:.1f} s wall)")
+    return 0

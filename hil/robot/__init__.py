@@ -1,0 +1,12 @@
+"""Robot wiring: robot files (TOML) -> MCU firmware, PDUs, actuators, sensors and plant on a bus.
+
+    from hil.world import get_world
+    from hil.robot import build_robot, load_robot_spec
+    robot = build_robot(get_world("hil0"), "posture_leg", seed=0)
+"""
+from hil.robot.spec import (ChannelSpec, McuSpec, PairSpec, PlantSpec, RobotSpec, bundled_robots,
+                            load_robot_spec, parse_robot, robot_path)
+from hil.robot.wiring import McuUnit, Robot, build_robot
+
+__all__ = ["ChannelSpec", "McuSpec", "PairSpec", "PlantSpec", "RobotSpec", "bundled_robots",
+           "load_robot_spec", "parse_robot", "robot_path", "McuUnit", "Robot", "build_robot"]

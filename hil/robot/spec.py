@@ -1,0 +1,228 @@
+"""Robot descriptions as data: a TOML file -> ``RobotSpec`` (validated, one-line errors).
+
+A robot file lists its MCUs (DBC node, channels and the joints they drive, differential pairs,
+firmware tunables), the actuators (overrides of ``pdu_model.LeadScrewActuatorParams``), the plant
+and the bus traffic (message -> cycle time in ms, what ``hil bus-load --robot`` counts and what the
+Brain and the MCUs send). Bundled robots live in ``hil/robots/NAME.toml``; any path works too.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+
+from pdu_model import LeadScrewActuatorParams
+
+PLANT_KINDS = ("posture", "biped")
+
+
+@dataclass(frozen=True)
+class ChannelSpec:
+    joint: str                   # DBC joint name: message prefix + signal prefix, "LeftLeg_AnklePitch"
+    plant_joint: str             # the plant's joint: "ankle_pitch"/"ankle_roll" (posture), sim.biped names
+    actuator: str                # key of [actuator.NAME]
+    tunables: dict = field(default_factory=dict)   # mcu_emulator.config.ChannelTunables overrides
+
+
+@dataclass(frozen=True)
+class PairSpec:
+    pitch: str                   # joint names (of this MCU's channels)
+    roll: str
+    roll_ratio: float = 1.0      # k = b / a: roll offset over pitch lever (pdu_model.DifferentialPairParams)
+
+
+@dataclass(frozen=True)
+class McuSpec:
+    node: str                    # DBC node name, "MCU_LEFT_LEG"
+    channels: tuple[ChannelSpec, ...]
+    differential: tuple[PairSpec, ...] = ()
+    foot: str | None = None      # "left"/"right": the plant foot whose corner forces this MCU reads
+    watchdog_ms: float = 50.0
+    control_period_us: int = 1000
+    current_loop_divider: int = 10
+    supply_v: float = 24.0
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return tuple(c.joint for c in self.channels)
+
+
+@dataclass(frozen=True)
+class PlantSpec:
+    kind: str                    # "posture" (sim.posture, the paper's one-leg model) or "biped"
+    step_us: int = 1000
+    options: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    name: str
+    description: str
+    plant: PlantSpec
+    mcus: tuple[McuSpec, ...]
+    actuators: dict              # name -> LeadScrewActuatorParams
+    traffic_ms: dict             # DBC message name -> cycle time (ms)
+    source: str                  # the file it came from
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return tuple(j for m in self.mcus for j in m.joint_names)
+
+    def mcu_of(self, joint: str) -> McuSpec:
+        for m in self.mcus:
+            if joint in m.joint_names:
+                return m
+        raise KeyError(joint)
+
+
+def bundled_robots() -> list[str]:
+    folder = resources.files("hil") / "robots"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def robot_path(name_or_path: str | Path) -> Path:
+    """A bundled robot's file (by name) or the given path; ValueError when neither exists."""
+    text = str(name_or_path)
+    if text in bundled_robots():
+        return Path(str(resources.files("hil") / "robots" / f"{text}.toml"))
+    path = Path(text)
+    if path.suffix == ".toml" and path.is_file():
+        return path
+    raise ValueError(f"robot {text!r}: not a bundled robot ({', '.join(bundled_robots())}) "
+                     "and not a .toml file")
+
+
+def _dataclass_with(obj, overrides: dict, where: str):
+    """``obj`` (a frozen dataclass) with fields replaced from a nested dict, recursively."""
+    names = {f.name: f for f in dataclasses.fields(obj)}
+    changes = {}
+    for key, value in overrides.items():
+        if key not in names:
+            raise ValueError(f"{where}: unknown field {key!r} (known: {', '.join(names)})")
+        current = getattr(obj, key)
+        if dataclasses.is_dataclass(current):
+            if not isinstance(value, dict):
+                raise ValueError(f"{where}.{key}: expected a table")
+            changes[key] = _dataclass_with(current, value, f"{where}.{key}")
+        else:
+            if isinstance(current, float) and isinstance(value, int) and not isinstance(value, bool):
+                value = float(value)
+            if type(value) is not type(current) and not (
+                    isinstance(current, float) and isinstance(value, float)):
+                raise ValueError(f"{where}.{key}: expected {type(current).__name__}, got {value!r}")
+            changes[key] = value
+    try:
+        return dataclasses.replace(obj, **changes)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where}: {exc}") from None
+
+
+def _actuator(name: str, table: dict) -> LeadScrewActuatorParams:
+    table = dict(table)
+    # Degrees are friendlier in a file; the model takes radians.
+    linkage = dict(table.get("linkage", {}))
+    if "angle_offset_deg" in linkage:
+        linkage["angle_offset_rad"] = math.radians(float(linkage.pop("angle_offset_deg")))
+    screw = dict(table.get("screw", {}))
+    if "thread_half_angle_deg" in screw:
+        screw["thread_half_angle_rad"] = math.radians(float(screw.pop("thread_half_angle_deg")))
+    if linkage:
+        table["linkage"] = linkage
+    if screw:
+        table["screw"] = screw
+    return _dataclass_with(LeadScrewActuatorParams(), table, f"actuator.{name}")
+
+
+def _require(table: dict, key: str, kind, where: str):
+    if key not in table:
+        raise ValueError(f"{where}: missing {key!r}")
+    value = table[key]
+    if kind is float and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    if not isinstance(value, kind):
+        raise ValueError(f"{where}.{key}: expected {kind.__name__}, got {value!r}")
+    return value
+
+
+def parse_robot(doc: dict, source: str = "<dict>") -> RobotSpec:
+    where = Path(source).name
+    name = _require(doc, "name", str, where)
+    actuators = {k: _actuator(k, v) for k, v in doc.get("actuator", {}).items()}
+    if not actuators:
+        raise ValueError(f"{where}: no [actuator.NAME] table")
+    plant_doc = dict(doc.get("plant", {}))
+    kind = _require(plant_doc, "kind", str, f"{where}: plant")
+    if kind not in PLANT_KINDS:
+        raise ValueError(f"{where}: plant.kind must be one of {', '.join(PLANT_KINDS)}, got {kind!r}")
+    step_us = plant_doc.pop("step_us", 1000)
+    plant_doc.pop("kind")
+    if not isinstance(step_us, int) or step_us <= 0:
+        raise ValueError(f"{where}: plant.step_us must be a positive integer")
+    mcus = []
+    seen_joints: set[str] = set()
+    for i, m in enumerate(doc.get("mcu", [])):
+        w = f"{where}: mcu[{i}]"
+        node = _require(m, "node", str, w)
+        channels = []
+        for j, c in enumerate(m.get("channel", [])):
+            wc = f"{w}.channel[{j}]"
+            joint = _require(c, "joint", str, wc)
+            if joint in seen_joints:
+                raise ValueError(f"{wc}: joint {joint!r} listed twice")
+            seen_joints.add(joint)
+            act = _require(c, "actuator", str, wc)
+            if act not in actuators:
+                raise ValueError(f"{wc}: unknown actuator {act!r} (defined: {', '.join(actuators)})")
+            channels.append(ChannelSpec(joint=joint, plant_joint=_require(c, "plant_joint", str, wc),
+                                        actuator=act, tunables=dict(c.get("tunables", {}))))
+        if not 1 <= len(channels) <= 16:
+            raise ValueError(f"{w}: needs 1..16 channels, got {len(channels)}")
+        pairs = []
+        names = [c.joint for c in channels]
+        for p in m.get("differential", []):
+            pair = PairSpec(pitch=_require(p, "pitch", str, w), roll=_require(p, "roll", str, w),
+                            roll_ratio=float(p.get("roll_ratio", 1.0)))
+            if not (math.isfinite(pair.roll_ratio) and pair.roll_ratio > 0):
+                raise ValueError(f"{w}: differential roll_ratio must be > 0")
+            for joint in (pair.pitch, pair.roll):
+                if joint not in names:
+                    raise ValueError(f"{w}: differential pair joint {joint!r} is not a channel of this MCU")
+            pairs.append(pair)
+        foot = m.get("foot")
+        if foot not in (None, "left", "right"):
+            raise ValueError(f"{w}.foot: expected 'left' or 'right', got {foot!r}")
+        mcu = McuSpec(node=node, channels=tuple(channels), differential=tuple(pairs), foot=foot,
+                      watchdog_ms=float(m.get("watchdog_ms", 50.0)),
+                      control_period_us=int(m.get("control_period_us", 1000)),
+                      current_loop_divider=int(m.get("current_loop_divider", 10)),
+                      supply_v=float(m.get("supply_v", 24.0)))
+        if mcu.control_period_us * 1000 % mcu.current_loop_divider:
+            raise ValueError(f"{w}: control period must split evenly into current_loop_divider sub-steps")
+        if mcu.control_period_us % step_us and step_us % mcu.control_period_us:
+            raise ValueError(f"{w}: control period and plant step must be multiples of each other")
+        mcus.append(mcu)
+    if not mcus:
+        raise ValueError(f"{where}: no [[mcu]] entries")
+    traffic = doc.get("traffic", {})
+    for msg, ms in traffic.items():
+        if isinstance(ms, bool) or not isinstance(ms, (int, float)) or not ms > 0:
+            raise ValueError(f"{where}: traffic.{msg} must be a positive cycle time in ms")
+    return RobotSpec(name=name, description=str(doc.get("description", "")),
+                     plant=PlantSpec(kind=kind, step_us=step_us, options=plant_doc),
+                     mcus=tuple(mcus), actuators=actuators,
+                     traffic_ms={k: float(v) for k, v in traffic.items()}, source=source)
+
+
+def load_robot_spec(name_or_path: str | Path) -> RobotSpec:
+    """Parse a bundled robot (``posture_leg``, ``biped15``) or a robot TOML file."""
+    if isinstance(name_or_path, RobotSpec):
+        return name_or_path
+    path = robot_path(name_or_path)
+    try:
+        doc = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{path}: not valid TOML: {exc}") from None
+    return parse_robot(doc, str(path))

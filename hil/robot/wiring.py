@@ -1,0 +1,364 @@
+"""Build a robot from its description on a simulated bus: MCU firmware, PDUs and actuators, sensors,
+and the plant, all stepped by the world's scheduler.
+
+Per control period (1 ms by default; every MCU of a robot runs on the same period, phase 0), one
+hardware event at ``PRIORITY_HARDWARE`` does, at t = k * period:
+
+1. sample the sensors at t: joint pots (12-bit ADC, pdu_model.sensors: INL, noise), the foot load
+   cells (sim.foot_sensor.LoadCellArray), the board temperature;
+2. each MCU's ``control_isr(t)``;
+3. ``current_loop_divider`` electrical sub-steps over [t, t + period): the actuator bank (LMD18200,
+   motor, gearbox, lead screw, lever; all channels of the robot in one ``ActuatorBank``) with the
+   PWM/DIR/BRAKE registers, then the current-sense ADC and each MCU's ``current_isr``;
+4. the plant advances one step over [t, t + period) with the sub-step mean of the joint torques;
+5. each MCU's due frames (``poll_tx(t)``) go into its bus node's transmit queue.
+
+Frames reach the firmware (``on_frame``) at their end-of-frame time through the node's listener,
+so a setpoint acts at the next control ISR, as on the real MCU.
+
+Differential pairs (paper: ankle and hip pitch/roll): the two actuators of a pair work on the
+coordinates q1 = pitch + k roll and q2 = pitch - k roll (k = roll_ratio, the firmware's
+``DifferentialPair``); each actuator is a lever linkage on its q. By virtual work the joint torques
+are tau_pitch = tau_q1 + tau_q2 and tau_roll = k (tau_q1 - tau_q2).
+
+The actuators take the torque-only path of ``pdu_model.actuator`` (stick spring), which needs the
+plant to carry the transmission's reflected inertia (``reflected_inertia_kgm2``, m_eq (dx/dq)^2:
+~0.48 kg m^2 per default actuator, against the foot plate's 0.0075). The biped model has it as its
+MuJoCo armature; the posture plant gets the joint-space matrix sum_i J_i m_i m_i^T (m_i the row of
+actuator i in the q map) each period and solves it into the ankle torque within the step
+(``PosturePlantAdapter``).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from hil.bus import Frame
+from hil.clock import PRIORITY_HARDWARE
+from hil.robot.plants import make_plant
+from hil.robot.spec import McuSpec, RobotSpec, load_robot_spec
+
+BOARD_TEMPERATURE_C = 25.0     # MCP9700-class sensor on the MCU board (firmware's default scaling)
+NOISE_BLOCK = 8192             # Gaussian samples drawn per refill (one seeded Generator)
+
+
+@dataclass
+class McuUnit:
+    """One MCU: its firmware, bus node, ADC registers and where its channels sit in the bank."""
+    spec: McuSpec
+    firmware: object
+    node: object
+    inputs: object
+    bank_slots: list[int]                    # bank index of each channel
+    foot_cells: object | None = None
+    tx_dropped: int = 0
+
+    @property
+    def name(self) -> str:
+        return self.spec.node
+
+
+@dataclass
+class Robot:
+    spec: RobotSpec
+    world: object
+    plant: object
+    mcus: list[McuUnit]
+    bank: object
+    bank_state: object
+    bank_out: object = None
+    on_step: list = field(default_factory=list)    # callbacks(t_ns) after each plant step
+    steps: int = 0
+    task: object = None
+
+    def mcu(self, node: str) -> McuUnit:
+        for m in self.mcus:
+            if m.name == node:
+                return m
+        raise KeyError(node)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        return self.spec.joint_names
+
+    def stop(self) -> None:
+        if self.task is not None:
+            self.task.cancel()
+            self.task = None
+
+
+def _dbc_layout_check(db, mcu: McuSpec) -> None:
+    """Channel c must be slot c % 2 of the MCU's Setpoint pair frame c // 2 (docs/protocol.md)."""
+    for c, ch in enumerate(mcu.channels):
+        prefix, _, joint = ch.joint.partition("_")
+        name = f"{prefix}_Setpoint{c // 2}"
+        try:
+            msg = db.get_message_by_name(name)
+        except KeyError:
+            raise ValueError(f"robot {mcu.node}: channel {c} ({ch.joint}) needs message {name} in the DBC") from None
+        signals = [s.name for s in msg.signals if s.name.endswith("_Position")]
+        if c % 2 >= len(signals) or signals[c % 2] != f"{joint}_Position":
+            raise ValueError(f"robot {mcu.node}: channel {c} is {ch.joint} but {name} carries "
+                             f"{', '.join(s[:-9] for s in signals)} in that order")
+
+
+def _firmware_config(mcu: McuSpec, actuators: list, pair_ratio: dict, foot_params, tx_cycle_ms: dict):
+    from mcu_emulator.config import (ChannelTunables, DifferentialPair, FirmwareConfig,
+                                     FootSensorConfig, TorquePerAmp)
+    names = list(mcu.joint_names)
+    tunables = []
+    for ch in mcu.channels:
+        try:
+            tunables.append(ChannelTunables(**ch.tunables))
+        except TypeError as exc:
+            raise ValueError(f"robot {mcu.node}: channel {ch.joint} tunables: {exc}") from None
+    pairs = tuple(DifferentialPair(names.index(p), names.index(r), k) for (p, r), k in pair_ratio.items())
+    grid = np.linspace(-60.0, 60.0, 25)
+    tpa = tuple(TorquePerAmp(tuple(grid.tolist()),
+                             tuple(abs(a.joint_torque_from_current_nm(1.0, math.radians(q))) for q in grid))
+                for a in actuators)
+    foot = None
+    if mcu.foot is not None:
+        cpn, off = foot_params.counts_per_newton, foot_params.offset_counts
+        foot = FootSensorConfig(
+            adc_bits=foot_params.chain.adc_bits,
+            calibration_n_per_count=tuple(tuple(1.0 / cpn if i == j else 0.0 for j in range(4)) for i in range(4)),
+            offset_n=(-off / cpn,) * 4)
+    return FirmwareConfig(
+        node_name=mcu.node, n_channels=len(mcu.channels), channel_defaults=tuple(tunables),
+        differential_pairs=pairs, torque_per_amp=tpa, watchdog_ms=mcu.watchdog_ms,
+        control_period_ns=mcu.control_period_us * 1000, current_loop_divider=mcu.current_loop_divider,
+        foot=foot, tx_cycle_ms=tx_cycle_ms)
+
+
+def build_robot(world, robot: str | Path | RobotSpec, seed: int = 0,
+                eeprom_dir: str | Path | None = None) -> Robot:
+    """Attach the robot's MCUs to ``world.bus`` and schedule firmware, drive and plant.
+
+    ``seed`` fixes every random draw (sensor noise, the plant's perturbation); ``eeprom_dir`` keeps
+    each MCU's EEPROM in ``DIR/<node>.eeprom`` so a rebuilt robot keeps its configuration.
+    """
+    import dbc
+    from mcu_emulator.firmware import Firmware, Inputs
+    from pdu_model import ActuatorBank
+    from sim.foot_sensor import LoadCellArray, LoadCellParams
+
+    spec = load_robot_spec(robot)
+    db = dbc.load()
+    rng = np.random.default_rng([seed, 0x48494C])
+    plant_rng_seed = int(np.random.default_rng([seed, 1]).integers(2**31))
+    periods = {m.control_period_us for m in spec.mcus}
+    if periods != {spec.plant.step_us}:
+        raise ValueError(f"robot {spec.name}: every MCU's control period must equal the plant step "
+                         f"({spec.plant.step_us} us), got {sorted(periods)}")
+    dividers = {m.current_loop_divider for m in spec.mcus}
+    if len(dividers) != 1:
+        raise ValueError(f"robot {spec.name}: all MCUs need the same current_loop_divider")
+    plant = make_plant(spec.plant.kind, spec.plant.options, spec.plant.step_us * 1e-6, plant_rng_seed)
+    db_messages = {m.name for m in db.messages}
+    for msg in spec.traffic_ms:
+        if msg not in db_messages:
+            raise ValueError(f"robot {spec.name}: traffic names {msg!r}, which is not in the DBC")
+
+    foot_params = LoadCellParams()
+    all_params, joint_of_slot = [], []
+    mcus = []
+    mixes = []    # per MCU: list of (slot_a, slot_b, plant_a, plant_b, k, kind)
+    for mspec in spec.mcus:
+        _dbc_layout_check(db, mspec)
+        names = list(mspec.joint_names)
+        pair_ratio = {(p.pitch, p.roll): p.roll_ratio for p in mspec.differential}
+        acts = [spec.actuators[c.actuator] for c in mspec.channels]
+        slots = list(range(len(all_params), len(all_params) + len(acts)))
+        all_params.extend(acts)
+        plant_idx = [plant.joint_index(c.plant_joint) for c in mspec.channels]
+        joint_of_slot.extend(plant_idx)
+        paired = set()
+        for (p, r), k in pair_ratio.items():
+            ip, ir = names.index(p), names.index(r)
+            mixes.append((slots[ip], slots[ir], plant_idx[ip], plant_idx[ir], k))
+            paired.update((ip, ir))
+        for i in range(len(names)):
+            if i not in paired:
+                mixes.append((slots[i], -1, plant_idx[i], -1, 0.0))
+        own = {msg: ms for msg, ms in spec.traffic_ms.items() if _sent_by(db, msg) == mspec.node}
+        config = _firmware_config(mspec, acts, pair_ratio, foot_params, own)
+        eeprom = None if eeprom_dir is None else Path(eeprom_dir) / f"{mspec.node}.eeprom"
+        fw = Firmware(config, db, eeprom_path=eeprom)
+        node = world.bus.attach(mspec.node, queue_size=64)
+        inputs = Inputs(config.n_channels)
+        inputs.board_temperature_counts = int(round(
+            (config.temperature_v_at_0c + config.temperature_v_per_c * BOARD_TEMPERATURE_C)
+            / config.adc_reference_v * 4096))
+        cells = None
+        if mspec.foot is not None:
+            cells = LoadCellArray(foot_params, np.random.default_rng([seed, 2, len(mcus)]))
+        unit = McuUnit(spec=mspec, firmware=fw, node=node, inputs=inputs, bank_slots=slots, foot_cells=cells)
+        node.listeners.append(_receiver(fw))
+        mcus.append(unit)
+
+    bank = ActuatorBank(all_params, backend="numba")
+    robot = Robot(spec=spec, world=world, plant=plant, mcus=mcus, bank=bank,
+                  bank_state=bank.initial_state())
+    stepper = _Stepper(robot, mixes, np.array(joint_of_slot), rng)
+    period_ns = spec.plant.step_us * 1000
+    now = world.scheduler.now_ns
+    start = -(-now // period_ns) * period_ns
+    robot.task = world.scheduler.every(period_ns, stepper.tick, start_ns=start, priority=PRIORITY_HARDWARE)
+    return robot
+
+
+def _sent_by(db, message_name: str) -> str | None:
+    msg = db.get_message_by_name(message_name)
+    return msg.senders[0] if msg.senders else None
+
+
+def _receiver(fw):
+    on_frame = fw.on_frame
+
+    def deliver(frame, t_ns):
+        on_frame(frame.can_id, frame.data, t_ns)
+    return deliver
+
+
+class _Stepper:
+    """The hardware event of one control period (see the module docstring)."""
+
+    def __init__(self, robot: Robot, mixes, joint_of_slot: np.ndarray, rng: np.random.Generator) -> None:
+        from pdu_model import AdcParams, CurrentSenseParams, PotentiometerParams
+        self.robot = robot
+        self.mixes = mixes
+        n = self.n = robot.bank.n
+        self.rng = rng
+        self.pot = PotentiometerParams()
+        self.pot_adc = AdcParams()
+        self.sense = CurrentSenseParams()
+        spec0 = robot.spec.mcus[0]
+        self.divider = spec0.current_loop_divider
+        self.period_ns = spec0.control_period_us * 1000
+        self.sub_ns = self.period_ns // self.divider
+        self.sub_s = self.sub_ns * 1e-9
+        self.slices = [(u.bank_slots[0], u.bank_slots[-1] + 1) for u in robot.mcus]
+        self.supply_v = np.array([m.spec.supply_v for m in robot.mcus for _ in m.bank_slots])
+        self.q = np.zeros(n)
+        self.qd = np.zeros(n)
+        self.duty = np.zeros(n)
+        self.dir = np.zeros(n, bool)
+        self.brake = np.ones(n, bool)
+        self.tau_q = np.zeros(n)
+        self.volts = np.zeros(n)
+        self.codes = np.zeros(n, np.int64)
+        self.buf, self.bbuf = robot.bank.new_buffers()
+        self.joint_of_slot = joint_of_slot
+        self.slot_angles = np.zeros(n)
+        self._noise = np.empty((0, n))
+        self._noise_row = 0
+        n_joints = len(robot.plant.torques_nm)
+        # q = q_map @ joint angles (rows: actuators); by virtual work joint torques = q_map^T tau_q
+        self.q_map = np.zeros((n, n_joints))
+        for a, b, pa, pb, k in mixes:
+            if b < 0:
+                self.q_map[a, pa] = 1.0
+            else:
+                self.q_map[a, pa], self.q_map[a, pb] = 1.0, k
+                self.q_map[b, pa], self.q_map[b, pb] = 1.0, -k
+        self.q_map_t = np.ascontiguousarray(self.q_map.T)
+        self._has_inertia_hook = hasattr(robot.plant, "reflected_inertia_kgm2")
+        self._m_eq = None
+
+    def _noise_rows(self, k: int) -> np.ndarray:
+        """k rows of standard normal noise (one per ADC sampling), drawn in blocks."""
+        if self._noise_row + k > self._noise.shape[0]:
+            self._noise = self.rng.standard_normal((max(NOISE_BLOCK // self.n, k), self.n))
+            self._noise_row = 0
+        rows = self._noise[self._noise_row:self._noise_row + k]
+        self._noise_row += k
+        return rows
+
+    def _coordinates(self) -> None:
+        plant = self.robot.plant
+        np.dot(self.q_map, plant.joint_angles_rad, out=self.q)
+        np.dot(self.q_map, plant.joint_velocities_rad_s, out=self.qd)
+
+    def _drive_inertia(self) -> None:
+        """Joint-space reflected inertia sum_i J_i m_i m_i^T, J_i = m_eq,i (dx/dq)^2 at the present q."""
+        jac = self.robot.bank.params
+        if self._m_eq is None:
+            self._m_eq = np.array([p.screw_equivalent_mass_kg for p in jac])
+            self._jac = np.array([p.linkage.jacobian_m_per_rad(0.0) for p in jac])
+        elif self.robot.steps:
+            self._jac = self.buf[1]
+        j_q = self._m_eq * self._jac * self._jac
+        self.robot.plant.reflected_inertia_kgm2 = (self.q_map.T * j_q) @ self.q_map
+
+    def _sample(self) -> None:
+        """Joint pots (each channel's pot reads its own joint), foot load cells, thermal flags."""
+        from hil.robot._fast import adc_codes_into, pot_volts_into
+        robot = self.robot
+        p, adc = self.pot, self.pot_adc
+        np.take(robot.plant.joint_angles_rad, self.joint_of_slot, out=self.slot_angles)
+        pot_volts_into(self.slot_angles, p.angle_at_mid_rad, p.electrical_travel_rad,
+                       p.linearity_error_fraction, p.reference_v, self.volts)
+        adc_codes_into(self.volts, self._noise_rows(1)[0] * adc.noise_lsb_rms, adc.lsb_v,
+                       adc.reference_v, adc.inl_lsb, float(adc.full_scale_code), self.codes)
+        flags = None
+        if robot.steps:
+            flags = (self.buf[9] >= robot.bank.thermal_flag_c).tolist()
+        for unit, (s0, s1) in zip(robot.mcus, self.slices):
+            unit.inputs.pot_counts = self.codes[s0:s1].tolist()
+            if flags is not None:
+                unit.inputs.thermal_flag = flags[s0:s1]
+            if unit.foot_cells is not None:
+                unit.inputs.foot_counts = unit.foot_cells.counts(
+                    robot.plant.corner_forces_n(unit.spec.foot)).tolist()
+
+    def tick(self, t_ns: int) -> None:
+        from hil.robot._fast import adc_codes_into
+        robot = self.robot
+        self._sample()
+        self._coordinates()
+        if self._has_inertia_hook:
+            self._drive_inertia()
+        units, slices = robot.mcus, self.slices
+        for unit in units:
+            unit.firmware.control_isr(t_ns, unit.inputs)
+        bank, state, buf, bbuf = robot.bank, robot.bank_state, self.buf, self.bbuf
+        duty, dirs, brake, tau = self.duty, self.dir, self.brake, self.tau_q
+        supply_v, q, qd, sub_s, volts, codes = self.supply_v, self.q, self.qd, self.sub_s, self.volts, self.codes
+        tau[:] = 0.0
+        adc = self.sense.adc
+        lsb, ref, inl, fs = adc.lsb_v, adc.reference_v, adc.inl_lsb, float(adc.full_scale_code)
+        r_sense = self.sense.sense_resistor_ohm
+        noise = self._noise_rows(self.divider) * adc.noise_lsb_rms
+        sense, torque = buf[7], buf[11]
+        for j in range(self.divider):
+            for unit, (s0, s1) in zip(units, slices):
+                o = unit.firmware.outputs
+                duty[s0:s1] = o.pwm_counts
+                dirs[s0:s1] = o.direction
+                brake[s0:s1] = o.brake
+            duty *= 1.0 / 1023.0            # 10-bit PWM register -> duty (mcu_emulator PWM_MAX_COUNTS)
+            bank.step_inplace(state, duty, dirs, brake, supply_v, q, qd, sub_s, buf, bbuf)
+            tau += torque
+            np.multiply(sense, r_sense, out=volts)
+            adc_codes_into(volts, noise[j], lsb, ref, inl, fs, codes)
+            t_sub = t_ns + (j + 1) * self.sub_ns
+            for unit, (s0, s1) in zip(units, slices):
+                unit.inputs.current_counts = codes[s0:s1].tolist()
+                unit.firmware.current_isr(t_sub, unit.inputs)
+        tau *= 1.0 / self.divider
+        np.dot(self.q_map_t, tau, out=robot.plant.torques_nm)
+        robot.plant.step()
+        robot.steps += 1
+        for unit in units:
+            fw = unit.firmware
+            node = unit.node
+            fw.set_can_error_counters(node.counters.tec, node.counters.rec)
+            for can_id, data in fw.poll_tx(t_ns):
+                if not node.send(Frame(can_id, data)):
+                    unit.tx_dropped += 1
+        for callback in robot.on_step:
+            callback(t_ns)
