@@ -1,0 +1,202 @@
+"""Joints, frames and decoding for the bench, all found in the DBC (``dbc/robot.dbc``).
+
+Pure: cantools only (frames are ``(frame_id, bytes)``), no python-can, no clock.
+
+The naming plan (docs/protocol.md): a joint pair p of an MCU travels in ``<Prefix>_Setpoint<p>``
+(BRAIN -> MCU, multiplexed on ``Mode``; ``<Joint>_Position`` under Mode 2) and
+``<Prefix>_JointState<p>`` (MCU -> BRAIN; ``<Joint>_Position/_Velocity/_Current``). A joint's bench
+name is ``<Prefix>_<Joint>``, e.g. ``LeftLeg_AnklePitch``.
+"""
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+
+MODE_OFF, MODE_DUTY, MODE_POSITION, MODE_TORQUE = 0, 1, 2, 3
+NMT_START, NMT_STOP, NMT_ENTER_PRE_OPERATIONAL, NMT_RESET_NODE, NMT_CLEAR_FAULT = 1, 2, 128, 129, 130
+NMT_ALL_NODES = 0
+STATE_NAMES = {0: "BOOT", 1: "PRE_OPERATIONAL", 2: "OPERATIONAL", 3: "FAULT"}
+CONFIG_WRITE = 1
+CONFIG_RESULTS = {0: "OK", 1: "UNKNOWN_PARAMETER", 2: "BAD_CHANNEL", 3: "OUT_OF_RANGE",
+                  4: "NOT_A_NUMBER", 5: "INCONSISTENT", 6: "BAD_COMMAND", 7: "WRONG_STATE",
+                  8: "EEPROM_ERROR"}
+
+_SETPOINT_RE = re.compile(r"^(?P<prefix>\w+?)_Setpoint(?P<pair>\d+)$")
+
+
+@dataclass(frozen=True)
+class Joint:
+    """One joint of the DBC and the frames that carry it."""
+    name: str                 # bench name, "<Prefix>_<Joint>"
+    prefix: str               # message prefix, "LeftLeg"
+    signal: str               # signal prefix, "AnklePitch"
+    pair: int
+    slot: int                 # index within the pair's frame (0 or 1)
+    pair_signals: tuple[str, ...]   # signal prefixes of every joint in the pair, in frame order
+    node: str                 # receiving MCU (DBC node name)
+    node_id: int              # its NMT node id (DBC attribute NodeId)
+    setpoint_message: str
+    joint_state_message: str
+    position_min_deg: float   # the Setpoint's Position signal range
+    position_max_deg: float
+
+    @property
+    def status_message(self) -> str:
+        return f"{self.prefix}_Status"
+
+    @property
+    def config_request_message(self) -> str:
+        return f"{self.prefix}_ConfigRequest"
+
+    @property
+    def config_response_message(self) -> str:
+        return f"{self.prefix}_ConfigResponse"
+
+    @property
+    def channels(self) -> tuple[int, ...]:
+        """The MCU channels (actuator slots 2p, 2p+1) of this joint's pair."""
+        return tuple(2 * self.pair + k for k in range(len(self.pair_signals)))
+
+
+def node_ids(db) -> dict[str, int]:
+    """DBC node name -> NMT node id, for nodes with a ``NodeId`` attribute (the MCUs)."""
+    out = {}
+    for node in db.nodes:
+        attrs = node.dbc.attributes if node.dbc is not None else {}
+        if "NodeId" in attrs:
+            out[node.name] = int(attrs["NodeId"].value)
+    return out
+
+
+def joints(db) -> dict[str, Joint]:
+    """Every joint of the DBC by bench name, in frame-id order."""
+    ids = node_ids(db)
+    out: dict[str, Joint] = {}
+    for msg in sorted(db.messages, key=lambda m: m.frame_id):
+        match = _SETPOINT_RE.match(msg.name)
+        if not match:
+            continue
+        prefix, pair = match["prefix"], int(match["pair"])
+        state_name = f"{prefix}_JointState{pair}"
+        try:
+            db.get_message_by_name(state_name)
+        except KeyError:
+            continue
+        positions = [s for s in msg.signals if s.name.endswith("_Position")
+                     and (s.multiplexer_ids or [MODE_POSITION])[0] == MODE_POSITION]
+        positions.sort(key=lambda s: s.start)
+        signals = tuple(s.name[:-len("_Position")] for s in positions)
+        receivers = sorted(r for r in msg.receivers if r in ids)
+        if not signals or not receivers:
+            continue
+        node = receivers[0]
+        for slot, (sig, s) in enumerate(zip(signals, positions)):
+            name = f"{prefix}_{sig}"
+            out[name] = Joint(name, prefix, sig, pair, slot, signals, node, ids[node], msg.name,
+                              state_name, float(s.minimum), float(s.maximum))
+    return out
+
+
+def find_joint(db, name: str) -> Joint:
+    """The joint called ``name`` (case-insensitive); ValueError listing the valid names."""
+    table = joints(db)
+    by_lower = {k.lower(): v for k, v in table.items()}
+    joint = by_lower.get(name.strip().lower())
+    if joint is None:
+        raise ValueError(f"--joint: unknown joint {name!r}; valid: {', '.join(table)}")
+    return joint
+
+
+# ---------------------------------------------------------------------------------------- frames
+
+def nmt_frame(db, command: int, node_id: int = NMT_ALL_NODES) -> tuple[int, bytes]:
+    msg = db.get_message_by_name("Nmt")
+    return msg.frame_id, bytes(msg.encode({"Command": command, "NodeId": node_id}))
+
+
+class SyncCounter:
+    """``Sync`` frames with ``Counter`` counting mod 256."""
+
+    def __init__(self, db):
+        self._msg = db.get_message_by_name("Sync")
+        self.count = 0
+
+    def next_frame(self) -> tuple[int, bytes]:
+        data = bytes(self._msg.encode({"Counter": self.count & 0xFF}))
+        self.count += 1
+        return self._msg.frame_id, data
+
+
+def setpoint_frame(db, joint: Joint, mode: int, values: dict[str, float] | None = None) -> tuple[int, bytes]:
+    """The pair's Setpoint frame in ``mode``; ``values`` maps signal prefix -> value (deg in
+    POSITION, % in DUTY, Nm in TORQUE); missing joints get 0. Out-of-range values raise."""
+    msg = db.get_message_by_name(joint.setpoint_message)
+    suffix = {MODE_DUTY: "_Duty", MODE_POSITION: "_Position", MODE_TORQUE: "_Torque"}.get(mode)
+    signals: dict[str, float] = {"Mode": mode}
+    if suffix is not None:
+        values = values or {}
+        for sig in joint.pair_signals:
+            signals[sig + suffix] = float(values.get(sig, 0.0))
+    return msg.frame_id, bytes(msg.encode(signals))
+
+
+def config_write_frame(db, joint: Joint, channel: int, parameter: str, value: float,
+                       sequence: int) -> tuple[int, bytes]:
+    msg = db.get_message_by_name(joint.config_request_message)
+    table = {str(v): int(k) for k, v in msg.get_signal_by_name("Parameter").choices.items()}
+    if parameter not in table:
+        raise ValueError(f"unknown config parameter {parameter!r}")
+    return msg.frame_id, bytes(msg.encode({"Command": CONFIG_WRITE, "Channel": channel,
+                                           "Parameter": int(table[parameter]), "Value": float(value),
+                                           "Sequence": sequence & 0xFF}))
+
+
+# -------------------------------------------------------------------------------------- decoding
+
+def decode_joint_state(db, joint: Joint, data: bytes) -> dict[str, dict[str, float]]:
+    """JointState frame -> {signal prefix: {"position_deg", "velocity_deg_s", "current_a"}}."""
+    values = db.get_message_by_name(joint.joint_state_message).decode(data, decode_choices=False)
+    return {sig: {"position_deg": float(values[f"{sig}_Position"]),
+                  "velocity_deg_s": float(values[f"{sig}_Velocity"]),
+                  "current_a": float(values[f"{sig}_Current"])} for sig in joint.pair_signals}
+
+
+@dataclass(frozen=True)
+class StatusMessages:
+    """Where each MCU's Status and Counters come from: frame id -> (node, kind)."""
+    by_id: dict[int, tuple[str, str]]
+
+    @classmethod
+    def from_db(cls, db) -> "StatusMessages":
+        ids = node_ids(db)
+        by_id = {}
+        for msg in db.messages:
+            for kind in ("Status", "Counters"):
+                if msg.name.endswith("_" + kind) and msg.senders and msg.senders[0] in ids:
+                    by_id[msg.frame_id] = (msg.senders[0], kind)
+        return cls(by_id)
+
+
+def summarize_status(values: dict) -> dict:
+    """Decoded (raw, no choices) Status signals -> state, flag lists and the numbers."""
+    state = int(values["State"])
+    flags = {prefix: sorted(k[len(prefix) + 1:] for k, v in values.items()
+                            if k.startswith(prefix + "_") and int(v))
+             for prefix in ("Fault", "Warn", "Event")}
+    return {"state": STATE_NAMES.get(state, str(state)), "heartbeat_counter": int(values["HeartbeatCounter"]),
+            "faults": flags["Fault"], "warnings": flags["Warn"], "events": flags["Event"],
+            "temperature_c": float(values["Temperature"]), "can_tec": int(values["CanTec"]),
+            "can_rec": int(values["CanRec"]), "faulted_channels": int(values["FaultedChannels"])}
+
+
+def decode_signals(db, frame_id: int, data: bytes) -> tuple[str | None, dict | None]:
+    """(message name, signals with value-table names) or (None, None) for an unknown/bad frame."""
+    try:
+        msg = db.get_message_by_frame_id(frame_id)
+    except KeyError:
+        return None, None
+    try:
+        values = msg.decode(bytes(data), decode_choices=True)
+    except Exception:   # a frame that does not fit its DBC message: shown raw (cantools raises several types)
+        return msg.name, None
+    return msg.name, {k: (str(v) if not isinstance(v, (int, float)) else v) for k, v in values.items()}
