@@ -12,6 +12,7 @@ import sys
 # Subcommand modules, in the order ``hil --help`` lists them.
 COMMANDS: list[str] = [
     "hil.cli.run",
+    "hil.cli.brain",
     "hil.cli.foot",
     "hil.cli.bus_load",
     "hil.cli.evolve",

@@ -24,6 +24,8 @@ def add_subparser(subparsers) -> None:
     parser.add_argument("-b", "--bitrate", type=int, default=1_000_000, help="bit rate in bit/s (default 1000000)")
     parser.add_argument("--profile", choices=sorted(dbc.PROFILES),
                         help="named traffic set (default: every periodic message at its DBC cycle time)")
+    parser.add_argument("--robot", metavar="NAME|PATH",
+                        help="the traffic of a robot file ([traffic]; empty = every periodic message)")
     parser.add_argument("--json", action="store_true", help="machine-readable output")
     parser.set_defaults(func=_do_bus_load)
 
@@ -31,15 +33,22 @@ def add_subparser(subparsers) -> None:
 def _do_bus_load(args) -> int:
     if args.bitrate <= 0:
         raise CliError(f"--bitrate must be positive, got {args.bitrate}")
+    if args.robot and args.profile:
+        raise CliError("give --robot or --profile, not both")
     db = dbc.load(args.dbc)
     cycles = dbc.profile(args.profile) if args.profile else None
+    if args.robot:
+        from hil.robot import load_robot_spec
+        cycles = load_robot_spec(args.robot).traffic_ms or None
     try:
         load = dbc.bus_load(db, bitrate=args.bitrate, cycle_times_ms=cycles, only=cycles)
     except ValueError as exc:
-        raise CliError(f"profile {args.profile} does not fit {args.dbc or 'robot.dbc'}: {exc}") from None
+        what = f"robot {args.robot}" if args.robot else f"profile {args.profile}"
+        raise CliError(f"{what} does not fit {args.dbc or 'robot.dbc'}: {exc}") from None
     if args.json:
         out = load.as_dict()
         out["profile"] = args.profile
+        out["robot"] = args.robot
         print(json.dumps(out, indent=2))
         return 0
     print(f"{'ID':>6} {'message':<26} {'bytes':>5} {'bits':>5} {'cycle ms':>9} {'load %':>7}")
@@ -47,6 +56,7 @@ def _do_bus_load(args) -> int:
         ident = f"{m.frame_id:08X}" if m.is_extended else f"0x{m.frame_id:03X}"
         print(f"{ident:>6} {m.name:<26} {m.length_bytes:>5} {m.worst_case_bits:>5} "
               f"{m.cycle_time_ms:>9g} {m.percent:>7.2f}")
-    title = f"profile {args.profile}" if args.profile else "all periodic messages"
+    title = (f"robot {args.robot}" if args.robot else f"profile {args.profile}" if args.profile
+             else "all periodic messages")
     print(f"total ({title}, {args.bitrate} bit/s, worst-case stuffing): {load.total_percent:.2f} %")
     return 0

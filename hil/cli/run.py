@@ -177,6 +177,8 @@ def _do_run(args) -> int:
                 bar.update(step_s)
         # let the last control period finish so the trace holds `steps` plant steps
         world.scheduler.run_until(steps * spec.plant.step_us * 1000)
+        robot.stop()                                  # then let the frames in flight finish
+        world.scheduler.run_for(2_000_000)
         wall = time.perf_counter() - wall0
         bus.shutdown()
         summary = _summary(trace, target, args.duration, world.bus.status(), wall, brain, path, args.seed)

@@ -46,6 +46,14 @@ class PosturePlantAdapter:
         self.joint_velocities_rad_s = np.zeros(2)
         self._read()
 
+    def warm_up(self) -> None:
+        """Compile the plant's numba step on a scratch copy (the real state is untouched)."""
+        if self.plant._backend == "numba":
+            from sim.posture.kernel import posture_step_inplace
+            p = self.plant
+            posture_step_inplace(p.state.copy(), np.zeros((1, 2)), p.perturbation.copy(),
+                                 p.params.kernel_params, 0.0, p.fallen.copy(), np.zeros((1, 4)))
+
     def joint_index(self, name: str) -> int:
         if name not in self.JOINTS:
             raise ValueError(f"posture plant has no joint {name!r} (joints: {', '.join(self.JOINTS)})")

@@ -120,7 +120,7 @@ def _dataclass_with(obj, overrides: dict, where: str):
         raise ValueError(f"{where}: {exc}") from None
 
 
-def _actuator(name: str, table: dict) -> LeadScrewActuatorParams:
+def _actuator(name: str, table: dict, where: str) -> LeadScrewActuatorParams:
     table = dict(table)
     # Degrees are friendlier in a file; the model takes radians.
     linkage = dict(table.get("linkage", {}))
@@ -133,7 +133,7 @@ def _actuator(name: str, table: dict) -> LeadScrewActuatorParams:
         table["linkage"] = linkage
     if screw:
         table["screw"] = screw
-    return _dataclass_with(LeadScrewActuatorParams(), table, f"actuator.{name}")
+    return _dataclass_with(LeadScrewActuatorParams(), table, f"{where}: actuator.{name}")
 
 
 def _require(table: dict, key: str, kind, where: str):
@@ -150,7 +150,7 @@ def _require(table: dict, key: str, kind, where: str):
 def parse_robot(doc: dict, source: str = "<dict>") -> RobotSpec:
     where = Path(source).name
     name = _require(doc, "name", str, where)
-    actuators = {k: _actuator(k, v) for k, v in doc.get("actuator", {}).items()}
+    actuators = {k: _actuator(k, v, where) for k, v in doc.get("actuator", {}).items()}
     if not actuators:
         raise ValueError(f"{where}: no [actuator.NAME] table")
     plant_doc = dict(doc.get("plant", {}))

@@ -204,6 +204,7 @@ def build_robot(world, robot: str | Path | RobotSpec, seed: int = 0,
     robot = Robot(spec=spec, world=world, plant=plant, mcus=mcus, bank=bank,
                   bank_state=bank.initial_state())
     stepper = _Stepper(robot, mixes, np.array(joint_of_slot), rng)
+    stepper.warm_up()
     period_ns = spec.plant.step_us * 1000
     now = world.scheduler.now_ns
     start = -(-now // period_ns) * period_ns
@@ -252,6 +253,7 @@ class _Stepper:
         self.volts = np.zeros(n)
         self.codes = np.zeros(n, np.int64)
         self.buf, self.bbuf = robot.bank.new_buffers()
+        self.seen_writes = [-1] * len(robot.mcus)
         self.joint_of_slot = joint_of_slot
         self.slot_angles = np.zeros(n)
         self._noise = np.empty((0, n))
@@ -268,6 +270,21 @@ class _Stepper:
         self.q_map_t = np.ascontiguousarray(self.q_map.T)
         self._has_inertia_hook = hasattr(robot.plant, "reflected_inertia_kgm2")
         self._m_eq = None
+
+    def warm_up(self) -> None:
+        """Compile (or load from numba's cache) every kernel of the tick on scratch copies, so the
+        first real tick is not late by the compile time (matters in realtime serving)."""
+        from hil.robot._fast import adc_codes_into, pot_volts_into
+        scratch = np.zeros(self.n)
+        pot_volts_into(scratch, 0.0, 1.0, 0.0, 5.0, scratch.copy())
+        adc_codes_into(scratch, scratch, 1.0, 5.0, 0.0, 4095.0, np.zeros(self.n, np.int64))
+        state = self.robot.bank.initial_state()
+        buf, bbuf = self.robot.bank.new_buffers()
+        self.robot.bank.step_inplace(state, scratch, np.zeros(self.n, bool), np.ones(self.n, bool),
+                                     self.supply_v, scratch, scratch, self.sub_s, buf, bbuf)
+        warm = getattr(self.robot.plant, "warm_up", None)
+        if warm is not None:
+            warm()
 
     def _noise_rows(self, k: int) -> np.ndarray:
         """k rows of standard normal noise (one per ADC sampling), drawn in blocks."""
@@ -334,13 +351,17 @@ class _Stepper:
         r_sense = self.sense.sense_resistor_ohm
         noise = self._noise_rows(self.divider) * adc.noise_lsb_rms
         sense, torque = buf[7], buf[11]
+        seen = self.seen_writes
+        outputs = [u.firmware.outputs for u in units]
         for j in range(self.divider):
-            for unit, (s0, s1) in zip(units, slices):
-                o = unit.firmware.outputs
-                duty[s0:s1] = o.pwm_counts
-                dirs[s0:s1] = o.direction
-                brake[s0:s1] = o.brake
-            duty *= 1.0 / 1023.0            # 10-bit PWM register -> duty (mcu_emulator PWM_MAX_COUNTS)
+            for i, o in enumerate(outputs):
+                if o.written != seen[i]:    # re-read the PWM/DIR/BRAKE registers only when written
+                    seen[i] = o.written
+                    s0, s1 = slices[i]
+                    duty[s0:s1] = o.pwm_counts
+                    duty[s0:s1] *= 1.0 / 1023.0   # 10-bit PWM register -> duty (PWM_MAX_COUNTS)
+                    dirs[s0:s1] = o.direction
+                    brake[s0:s1] = o.brake
             bank.step_inplace(state, duty, dirs, brake, supply_v, q, qd, sub_s, buf, bbuf)
             tau += torque
             np.multiply(sense, r_sense, out=volts)

@@ -1,0 +1,68 @@
+"""``hil brain``: the posture Brain in its own process, against any python-can bus.
+
+    hil brain [--controller FILE] -i socketcand -c hil0 --bus-kwargs host=127.0.0.1 port=29536 [--duration S]
+
+With ``-i``, the Brain runs in realtime (the bus's own pace) against whatever serves the robot —
+``hil serve --robot posture_leg``, vcan0, or the real robot's adapter. Without ``-i`` it runs
+lockstep against an emulated posture_leg in this process (as ``hil run``, without the plant trace).
+"""
+from __future__ import annotations
+
+import json
+import logging
+import math
+import time
+
+from hil.cli import CliError
+
+
+def add_subparser(subparsers) -> None:
+    from hil.benchlib.busopen import add_bus_arguments
+    p = subparsers.add_parser("brain", help="run the posture Brain against a python-can bus",
+                              description=__doc__.split("\n\n")[0])
+    p.add_argument("--controller", metavar="FILE", help="controller JSON (default: the bundled CTRNN champion)")
+    p.add_argument("--duration", metavar="S", type=float, default=10.0, help="seconds to run (default 10)")
+    p.add_argument("--json", action="store_true", help="print the Brain's statistics as JSON")
+    add_bus_arguments(p)
+    p.set_defaults(func=_do_brain)
+
+
+def _do_brain(args) -> int:
+    import dbc
+    from hil.brain.champion import bundled_champion_path, load_controller
+    from hil.brain.runtime import PostureBrain
+    from hil.benchlib.busopen import open_bench_bus
+
+    if not (math.isfinite(args.duration) and args.duration > 0):
+        raise CliError(f"--duration must be a positive number of seconds, got {args.duration!r}")
+    path = args.controller or str(bundled_champion_path())
+    try:
+        controller, doc = load_controller(path)
+    except (ValueError, OSError, KeyError) as exc:
+        raise CliError(f"--controller {path}: {exc}") from None
+    # python-can's socketcand client warns on every partial TCP read (benign: it waits for the rest)
+    logging.getLogger("can.socketcand").setLevel(logging.ERROR)
+    opened = open_bench_bus(args, error=CliError)
+    bus = opened.bus
+    clock = (lambda: bus.sim_time_s) if hasattr(bus, "sim_time_s") else time.monotonic
+    try:
+        brain = PostureBrain(bus, controller, dbc.load(), clock=clock)
+        brain.start()
+        stats = brain.run(args.duration)
+    except KeyboardInterrupt:
+        stats = brain.stats
+    finally:
+        opened.close()
+    out = {"bus": opened.description, "controller": path, "arch": doc.get("arch"),
+           "duration_s": args.duration, **stats.to_dict()}
+    if stats.corner_frames == 0:
+        out["warning"] = "no foot-sensor frames received: is the robot on this bus?"
+    if args.json:
+        print(json.dumps(out, indent=1))
+    else:
+        print(f"hil brain on {opened.description}: {stats.steps} controller steps, "
+              f"{stats.corner_frames} foot frames, {stats.missing_frames} missing, "
+              f"{stats.send_errors} send errors; MCU state {stats.mcu_state}")
+        if "warning" in out:
+            print(f"  warning: {out['warning']}")
+    return 0 if stats.corner_frames else 1

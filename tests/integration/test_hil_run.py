@@ -1,0 +1,62 @@
+"""``hil run``: the whole posture experiment over the simulated bus, its outputs and bad input."""
+import json
+
+import can
+import pytest
+
+from hil.cli import main
+
+
+def _run(capsys, *argv):
+    code = main(["run", *argv])
+    out = capsys.readouterr()
+    return code, out.out, out.err
+
+
+def test_hil_run_reports_logs_and_plots(tmp_path, capsys):
+    log, png = tmp_path / "run.blf", tmp_path / "run.png"
+    code, out, _ = _run(capsys, "--duration", "0.3", "--seed", "2", "--json", "--log", str(log), "--plot", str(png))
+    assert code == 0
+    s = json.loads(out)
+    for key in ("balanced", "duration_s", "mean_abs_deviation_deg", "max_abs_deviation_deg",
+                "bus_load_percent", "frames", "realtime_factor"):
+        assert key in s
+    assert s["duration_s"] == pytest.approx(0.3)
+    # 1 kHz Sync, setpoint, joint state and corners (posture_leg.toml): ~4 frames per ms
+    assert 4 * 290 <= s["frames"] <= 4 * 310 + 20
+    assert 30 < s["bus_load_percent"] < 50
+    assert s["brain"]["corner_frames"] >= 295 and s["brain"]["missing_frames"] == 0
+    with can.BLFReader(str(log)) as reader:
+        assert sum(1 for _ in reader) == s["frames"]
+    assert png.stat().st_size > 10_000
+
+
+def test_hil_run_is_deterministic(capsys):
+    runs = []
+    for _ in range(2):
+        code, out, _ = _run(capsys, "--duration", "0.2", "--seed", "7", "--json")
+        assert code == 0
+        s = json.loads(out)
+        for volatile in ("realtime_factor", "wall_s"):
+            s.pop(volatile)
+        runs.append(s)
+    assert runs[0] == runs[1]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--duration", "-1"], "--duration must be a positive"),
+    (["--controller", "/nonexistent/champion.json"], "--controller /nonexistent/champion.json"),
+    (["--robot", "biped15"], "needs a posture plant"),
+    (["--plot", "out.jpg"], "expected a .png"),
+])
+def test_hil_run_bad_input_is_one_line(capsys, argv, message):
+    code, _, err = _run(capsys, *argv)
+    assert code == 2
+    assert message in err and err.count("\n") == 1
+
+
+def test_hil_run_rejects_a_controller_of_the_wrong_schema(tmp_path, capsys):
+    bad = tmp_path / "c.json"
+    bad.write_text(json.dumps({"schema": "something-else", "schema_version": 9}))
+    code, _, err = _run(capsys, "--controller", str(bad))
+    assert code == 2 and err.count("\n") == 1

@@ -1,0 +1,94 @@
+"""Robot files: the bundled ones parse; bad ones give one-line errors naming the problem."""
+import math
+
+import numpy as np
+import pytest
+
+from hil.robot import bundled_robots, load_robot_spec, parse_robot
+
+MINIMAL = {
+    "name": "t", "plant": {"kind": "posture"}, "actuator": {"a": {}},
+    "mcu": [{"node": "MCU_LEFT_LEG", "channel": [
+        {"joint": "LeftLeg_AnklePitch", "plant_joint": "ankle_pitch", "actuator": "a"}]}],
+}
+
+
+def test_bundled_robots_parse_with_their_joints():
+    assert {"posture_leg", "biped15"} <= set(bundled_robots())
+    leg = load_robot_spec("posture_leg")
+    assert leg.joint_names == ("LeftLeg_AnklePitch", "LeftLeg_AnkleRoll")
+    assert leg.mcus[0].differential[0].roll_ratio == pytest.approx(0.64)
+    assert leg.traffic_ms["LeftFoot_Corners"] == 1.0
+    assert not leg.actuators["ankle"].is_self_locking      # two-start screw: back-drivable
+    biped = load_robot_spec("biped15")
+    assert len(biped.joint_names) == 15 and [m.node for m in biped.mcus] == [
+        "MCU_LEFT_LEG", "MCU_RIGHT_LEG", "MCU_SPINE"]
+    assert biped.mcu_of("Spine_SpineYaw").node == "MCU_SPINE"
+
+
+def _with(**changes):
+    import copy
+    doc = copy.deepcopy(MINIMAL)
+    for path, value in changes.items():
+        target = doc
+        keys = path.split(".")
+        for k in keys[:-1]:
+            target = target[int(k)] if k.isdigit() else target[k]
+        target[keys[-1]] = value
+    return doc
+
+
+@pytest.mark.parametrize("changes, message", [
+    ({"plant.kind": "cartpole"}, "plant.kind must be one of"),
+    ({"actuator.a": {"motor": {"winding_resistance_ohmz": 1.0}}}, "unknown field 'winding_resistance_ohmz'"),
+    ({"actuator.a": {"motor": {"winding_resistance_ohm": "high"}}}, "expected float"),
+    ({"mcu.0.channel.0.actuator": "b"}, "unknown actuator 'b'"),
+    ({"mcu.0.channel": []}, "needs 1..16 channels"),
+    ({"mcu.0.foot": "middle"}, "expected 'left' or 'right'"),
+    ({"mcu.0.differential": [{"pitch": "LeftLeg_AnklePitch", "roll": "LeftLeg_Knee"}]}, "not a channel"),
+    ({"traffic": {"Sync": -1}}, "positive cycle time"),
+    ({"mcu": []}, "no [[mcu]] entries"),
+])
+def test_bad_robot_files_name_the_problem(changes, message):
+    with pytest.raises(ValueError, match=message.replace("[", r"\[").replace("]", r"\]")) as info:
+        parse_robot(_with(**changes), "bad.toml")
+    assert "\n" not in str(info.value) and str(info.value).startswith("bad.toml")
+
+
+def test_unknown_robot_name_lists_the_bundled_ones(tmp_path):
+    with pytest.raises(ValueError, match="posture_leg"):
+        load_robot_spec("hexapod")
+    broken = tmp_path / "r.toml"
+    broken.write_text("name = [")
+    with pytest.raises(ValueError, match="not valid TOML"):
+        load_robot_spec(broken)
+
+
+def test_actuator_overrides_reach_the_model_in_si_units():
+    doc = _with(**{"actuator.a": {"screw": {"starts": 3, "thread_half_angle_deg": 30}, "gearbox": {"ratio": 5}}})
+    a = parse_robot(doc).actuators["a"]
+    assert a.screw.starts == 3 and a.gearbox.ratio == 5.0
+    assert a.screw.thread_half_angle_rad == pytest.approx(math.radians(30))
+
+
+def test_compiled_adc_matches_pdu_model_sensors():
+    from hil.robot._fast import adc_codes_into, pot_volts_into
+    from pdu_model import AdcParams, PotentiometerParams, adc_codes
+    adc = AdcParams(noise_lsb_rms=0.0)
+    volts = np.linspace(-0.5, 5.5, 401)
+    out = np.zeros(volts.size, np.int64)
+    adc_codes_into(volts, np.zeros(volts.size), adc.lsb_v, adc.reference_v, adc.inl_lsb,
+                   float(adc.full_scale_code), out)
+    np.testing.assert_array_equal(out, adc_codes(adc, volts, np.random.default_rng(0)))
+    # with noise: the same samples give the same codes as the reference's Generator draws
+    noisy = AdcParams(noise_lsb_rms=0.5)
+    draws = np.random.default_rng(3).standard_normal(volts.size)
+    adc_codes_into(volts, 0.5 * draws, noisy.lsb_v, noisy.reference_v, noisy.inl_lsb,
+                   float(noisy.full_scale_code), out)
+    np.testing.assert_array_equal(out, adc_codes(noisy, volts, np.random.default_rng(3)))
+    pot = PotentiometerParams()
+    angles = np.linspace(-3.5, 3.5, 101)
+    v = np.zeros(angles.size)
+    pot_volts_into(angles, pot.angle_at_mid_rad, pot.electrical_travel_rad, pot.linearity_error_fraction,
+                   pot.reference_v, v)
+    np.testing.assert_allclose(v, [pot.wiper_voltage_v(a) for a in angles], rtol=0, atol=1e-12)
