@@ -41,7 +41,7 @@ def _do_brain(args) -> int:
     except (ValueError, OSError, KeyError) as exc:
         raise CliError(f"--controller {path}: {exc}") from None
     # python-can's socketcand client warns on every partial TCP read (benign: it waits for the rest)
-    logging.getLogger("can.socketcand").setLevel(logging.ERROR)
+    logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.ERROR)
     opened = open_bench_bus(args, error=CliError)
     bus = opened.bus
     clock = (lambda: bus.sim_time_s) if hasattr(bus, "sim_time_s") else time.monotonic
