@@ -217,13 +217,15 @@ def run_step(loop: BenchLoop, db, joint: Joint, amplitude_deg: float, *, pre_s: 
         raise BenchError(f"only {len(y)} {joint.joint_state_message} frames during the step")
     m = metrics.step_metrics(t_rel, y, initial_deg=initial, setpoint_deg=target, smooth_s=smooth_s)
     others = {s: v for s, v in after.positions_deg.items() if s != sig}
+    resolution = float(db.get_message_by_name(joint.joint_state_message).get_signal_by_name(f"{sig}_Position").scale)
+    band_deg = 0.02 * abs(m.final_deg - m.initial_deg)
     return {
         "joint": joint.name, "node": joint.node, "amplitude_deg": amplitude_deg,
         "period_s": loop.period_ns / NS_PER_S, "step_time_s": t_step, "hold_deg": hold,
         **m.as_dict(),
         "other_joints_max_deviation_deg": {s: max(abs(v - hold[s]) for v in vals) for s, vals in others.items()},
         "samples": len(y), "config_writes": written, "settling_smoothing_s": smooth_s,
-        "status_flags_seen": flags,
+        "status_flags_seen": flags, "band_deg": band_deg, "position_resolution_deg": resolution,
         "trace": {"t_s": [round(t, 9) for t in t_rel], "position_deg": y,
                   "pre_t_s": [round(t - t_step, 9) for t in pre_t], "pre_position_deg": pre_y},
         "loop": {"sent": loop.sent, "received": loop.received, "late_ticks": loop.late_ticks,

@@ -196,6 +196,9 @@ def _step(args, loop, db, joint, opened) -> int:
     print(f"  settling time (2 %)   {_fmt(r['settling_time_s'], 'ms', 1e3)}")
     print(f"  steady-state error    {r['steady_state_error_deg']:+.3f} deg (final {r['final_deg']:.3f} deg)")
     print(f"  held joint deviation  {others}")
+    if r["band_deg"] < r["position_resolution_deg"]:
+        print(f"  note: the 2 % band (+/-{r['band_deg']:.3f} deg) is finer than the JointState resolution "
+              f"({r['position_resolution_deg']:g} deg); use a larger step")
     if r["status_flags_seen"]:
         print(f"  warning: {r['node']} reported {', '.join(r['status_flags_seen'])} during the step")
     if args.plot:

@@ -1,0 +1,68 @@
+"""``hil bench`` on the default in-process robot (posture_leg: MCU_LEFT_LEG, differential ankle
+pair, the paper's posture plant), in simulated time."""
+import json
+
+import pytest
+
+from hil.cli import main
+
+pytestmark = pytest.mark.slow
+
+# Issue acceptance for a 5 deg ankle step: settles (2 %) within 100 ms, < 10 % overshoot,
+# < 0.2 deg steady-state error.
+SETTLE_S, OVERSHOOT_PCT, SSE_DEG = 0.100, 10.0, 0.2
+# Gains found with `hil bench step ... --kp/--ki/--kd` (written over CAN, ConfigRequest WRITE):
+TUNED = ["--kp", "200", "--ki", "400", "--kd", "0.8"]
+
+
+def _step(capsys, *extra):
+    rc = main(["bench", "step", "--joint", "LeftLeg_AnklePitch", "--amplitude-deg", "5", "--json", *extra])
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    return json.loads(out)
+
+
+def _meets(r) -> bool:
+    return (r["settling_time_s"] is not None and r["settling_time_s"] < SETTLE_S
+            and r["overshoot_percent"] < OVERSHOOT_PCT and abs(r["steady_state_error_deg"]) < SSE_DEG)
+
+
+def test_ankle_step_with_gains_written_over_can_meets_the_acceptance(capsys):
+    r = _step(capsys, *TUNED)
+    assert r["bus"].startswith("in-process posture_leg") and r["period_s"] == 0.001
+    assert [(w["channel"], w["parameter"], w["value"]) for w in r["config_writes"]] == [
+        (0, "POSITION_KP", 200.0), (1, "POSITION_KP", 200.0), (0, "POSITION_KI", 400.0),
+        (1, "POSITION_KI", 400.0), (0, "POSITION_KD", pytest.approx(0.8)), (1, "POSITION_KD", pytest.approx(0.8))]
+    assert _meets(r), {k: r[k] for k in ("rise_time_s", "overshoot_percent", "settling_time_s", "steady_state_error_deg")}
+    assert r["rise_time_s"] < r["settling_time_s"]
+    assert r["final_deg"] - r["initial_deg"] == pytest.approx(5.0, abs=0.3)
+    assert r["other_joints_max_deviation_deg"]["AnkleRoll"] < 0.5       # the pair's roll joint held
+    assert r["status_flags_seen"] == [] and r["loop"]["send_errors"] == 0
+
+
+@pytest.mark.xfail(strict=True, reason="posture_leg.toml gains (kp 40, ki 100, kd 0.8) measured here: "
+                                       "settling ~0.3 s, steady-state error ~-0.35 deg; kp 200, ki 400 meet it")
+def test_ankle_step_with_the_robot_files_gains_meets_the_acceptance(capsys):
+    r = _step(capsys)
+    assert _meets(r), {k: r[k] for k in ("rise_time_s", "overshoot_percent", "settling_time_s", "steady_state_error_deg")}
+
+
+def test_status_shows_the_leg_mcu_operational_after_start(capsys):
+    rc = main(["bench", "status", "--start", "--duration", "0.3", "--json"])
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    nodes = json.loads(out)["nodes"]
+    left = nodes["MCU_LEFT_LEG"]
+    # Status is sent at boot (PRE_OPERATIONAL), at once on the START, then every 100 ms.
+    assert [c["state"] for c in left["state_changes"]] == ["PRE_OPERATIONAL", "OPERATIONAL"]
+    assert left["status"]["state"] == "OPERATIONAL" and left["status"]["faults"] == []
+    assert left["status"]["temperature_c"] == pytest.approx(25, abs=2)
+    assert nodes["MCU_RIGHT_LEG"]["status"] is None and nodes["MCU_SPINE"]["status"] is None
+
+
+def test_sniff_names_the_posture_bench_traffic(capsys):
+    rc = main(["bench", "sniff", "--duration", "0.012", "--json"])
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    names = {json.loads(line)["name"] for line in out.splitlines()}
+    assert {"LeftLeg_Status", "LeftLeg_JointState0", "LeftFoot_Corners", "LeftFoot_Wrench"} <= names

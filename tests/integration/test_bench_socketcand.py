@@ -1,0 +1,50 @@
+"""``hil bench`` over python-can's socketcand client against ``hil serve`` (realtime, loopback):
+the same bench code paced by the wall clock instead of simulated time."""
+import json
+import math
+
+import pytest
+
+from hil.cli import main
+
+from _bench_helpers import FirstOrderMcu
+from _socketcand_helpers import served
+
+pytestmark = [pytest.mark.realtime, pytest.mark.timeout(60)]
+
+
+def _bus_args(port):
+    return ["-i", "socketcand", "-c", "hil0", "--bus-kwargs", "host=127.0.0.1", f"port={port}"]
+
+
+def test_status_over_socketcand_shows_the_served_leg_mcu_operational_after_start(capsys):
+    with served(robot="posture_leg") as ts:
+        rc = main(["bench", "status", "--start", "--duration", "0.4", "--json", *_bus_args(ts.port)])
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    r = json.loads(out)
+    assert r["bus"] == "socketcand hil0"
+    left = r["nodes"]["MCU_LEFT_LEG"]
+    assert left["status"]["state"] == "OPERATIONAL"
+    assert [c["state"] for c in left["state_changes"]][-1] == "OPERATIONAL"
+
+
+def test_step_over_socketcand_measures_the_first_order_joint(capsys):
+    tau = 0.02
+    fakes = []
+    with served(heartbeat=False, setup=lambda world: fakes.append(FirstOrderMcu(world, tau_s=tau))) as ts:
+        rc = main(["bench", "step", "--joint", "LeftLeg_AnklePitch", "--amplitude-deg", "40", "--hold-s", "0.3",
+                   "--period-ms", "1", "--json", *_bus_args(ts.port)])
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    r = json.loads(out)
+    # Rise time uses only the server's frame timestamps (simulated time, paced in realtime).
+    assert r["rise_time_s"] == pytest.approx(tau * math.log(9.0), abs=1.5e-3)
+    # Settling counts from the step instant, put on the timestamps' axis through the clock offset
+    # at the best latency seen: a few ms of loopback jitter.
+    assert tau * math.log(50.0) - 5e-3 < r["settling_time_s"] < tau * math.log(50.0) + 15e-3
+    assert abs(r["steady_state_error_deg"]) <= 0.05
+    fake = fakes[0]
+    gaps = [b - a for a, b in zip(fake.sync_times_ns, fake.sync_times_ns[1:])]
+    assert max(gaps) < 50_000_000           # the MCU watchdog (50 ms) was fed throughout
+    assert [c for _, c, _ in fake.nmt_seen] == [1, 128] and fake.state == 1
