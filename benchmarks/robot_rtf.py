@@ -1,0 +1,137 @@
+"""Lockstep real-time factor of the emulated robots, with every control loop and all their traffic.
+
+    python benchmarks/robot_rtf.py [--seconds 5] [--profile]
+
+- posture_leg: ``hil run``'s loop — the Brain (bundled CTRNN, python-can on ``hilsim``, 1 kHz),
+  the MCU firmware (1 kHz control ISR, 10 kHz current ISR, TORQUE mode), the actuator bank,
+  ADCs, load cells, the posture plant; and the same robot with a Brain that only sends SYNC (the
+  MCU side alone).
+- biped15: three MCUs in POSITION mode holding the standing pose, Brain at 200 Hz (the DBC's
+  cycle times), MuJoCo plant.
+Real-time factor = simulated seconds per wall second (best of ``--repeat``). ``--profile`` adds
+where the time goes, by package (cProfile, own time).
+"""
+from __future__ import annotations
+
+import argparse
+import cProfile
+import os
+import platform
+import pstats
+import time
+import uuid
+from collections import defaultdict
+
+import numpy as np
+
+
+def posture_leg(seconds: float, brain: bool) -> float:
+    import can
+    import dbc
+    from hil.brain.champion import bundled_champion_path, load_controller
+    from hil.brain.runtime import PostureBrain
+    from hil.robot import build_robot
+    from hil.world import drop_world, get_world
+    channel = f"rtf-{uuid.uuid4().hex[:6]}"
+    world = get_world(channel, 1_000_000, 0)
+    build_robot(world, "posture_leg", seed=0)
+    bus = can.Bus(interface="hilsim", channel=channel)
+    db = dbc.load()
+    try:
+        if brain:
+            controller, _ = load_controller(bundled_champion_path())
+            b = PostureBrain(bus, controller, db, clock=lambda: bus.sim_time_s)
+            b.start()
+            b.run(0.1)
+            t0 = time.perf_counter()
+            b.run(seconds)
+        else:
+            sync = db.get_message_by_name("Sync")
+            msg = can.Message(arbitration_id=sync.frame_id, data=b"\0", is_extended_id=False)
+            t0 = time.perf_counter()
+            for _ in range(int(seconds * 1000)):
+                bus.send(msg)
+                world.scheduler.run_for(1_000_000)
+        return seconds / (time.perf_counter() - t0)
+    finally:
+        bus.shutdown()
+        drop_world(channel)
+
+
+def biped15(seconds: float) -> float:
+    import dbc
+    from hil.bus import Frame
+    from hil.robot import build_robot
+    from hil.world import drop_world, get_world
+    from sim.biped import JOINT_NAMES, standing_pose_rad
+    channel = f"rtf-{uuid.uuid4().hex[:6]}"
+    world = get_world(channel, 1_000_000, 0)
+    robot = build_robot(world, "biped15", seed=0)
+    db = dbc.load()
+    brain = world.bus.attach("brain", queue_size=256)
+    nmt, sync = db.get_message_by_name("Nmt"), db.get_message_by_name("Sync")
+    brain.send(Frame(nmt.frame_id, nmt.encode({"Command": 1, "NodeId": 0})))
+    pose = dict(zip(JOINT_NAMES, np.degrees(standing_pose_rad(0.3))))
+    plant_joint = {c.joint: c.plant_joint for m in robot.spec.mcus for c in m.channels}
+    frames = []
+    for m in db.messages:
+        if "_Setpoint" in m.name:
+            prefix = m.name.split("_")[0]
+            values = {"Mode": 2, **{s.name: pose[plant_joint[f"{prefix}_{s.name[:-9]}"]]
+                                    for s in m.signals if s.name.endswith("_Position")}}
+            frames.append(Frame(m.frame_id, m.encode(values)))
+    try:
+        t0 = None
+        for k in range(int((seconds + 0.1) * 1000)):
+            if k == 100:
+                t0 = time.perf_counter()
+            if k % 5 == 0:
+                brain.send(Frame(sync.frame_id, bytes([k // 5 % 256])))
+                for f in frames:
+                    brain.send(f)
+            world.scheduler.run_for(1_000_000)
+        assert not robot.plant.fallen
+        return seconds / (time.perf_counter() - t0)
+    finally:
+        drop_world(channel)
+
+
+def by_package(stats: pstats.Stats) -> dict:
+    groups = defaultdict(float)
+    for (path, _line, _name), (_cc, _nc, tt, _ct, _callers) in stats.stats.items():
+        for key in ("mcu_emulator", "pdu_model", "sim/", "hil/bus", "hil/robot", "hil/brain", "hil/clock",
+                    "hil/pycan", "site-packages/can", "mujoco", "numpy"):
+            if key in path:
+                groups[key] += tt
+                break
+        else:
+            groups["other"] += tt
+    total = sum(groups.values())
+    return {k: v / total * 100 for k, v in sorted(groups.items(), key=lambda kv: -kv[1])}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seconds", type=float, default=5.0)
+    parser.add_argument("--repeat", type=int, default=2)
+    parser.add_argument("--profile", action="store_true")
+    args = parser.parse_args()
+    print(f"machine: {platform.platform()}, {os.cpu_count()} CPUs, Python {platform.python_version()}, "
+          f"load average {os.getloadavg()[0]:.2f}")
+    cases = {"posture_leg, Brain + CTRNN in TORQUE mode": lambda: posture_leg(args.seconds, True),
+             "posture_leg, MCU side alone (SYNC only)": lambda: posture_leg(args.seconds, False),
+             "biped15, POSITION mode, Brain at 200 Hz": lambda: biped15(args.seconds)}
+    for name, case in cases.items():
+        rtf = max(case() for _ in range(args.repeat))
+        print(f"  {name}: {rtf:.2f}x real time ({1000 / rtf:.0f} us wall per simulated ms)")
+        if args.profile:
+            profiler = cProfile.Profile()
+            profiler.enable()
+            case()
+            profiler.disable()
+            shares = by_package(pstats.Stats(profiler))
+            print("    own time by package: " + ", ".join(f"{k} {v:.0f} %" for k, v in shares.items() if v >= 1))
+
+
+if __name__ == "__main__":
+    main()
