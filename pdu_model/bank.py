@@ -266,6 +266,11 @@ class ActuatorBank:
         return new_state, out
 
     @property
+    def packed_params(self) -> np.ndarray | None:
+        """The (len(PARAM_ROWS), n) parameter matrix of the numba kernels (None for numpy)."""
+        return self._P if self._kernels is not None else None
+
+    @property
     def thermal_flag_c(self) -> np.ndarray:
         """(n,) junction temperature at which each bridge raises its thermal flag."""
         return self._t_flag

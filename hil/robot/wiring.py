@@ -274,7 +274,7 @@ class _Stepper:
     def warm_up(self) -> None:
         """Compile (or load from numba's cache) every kernel of the tick on scratch copies, so the
         first real tick is not late by the compile time (matters in realtime serving)."""
-        from hil.robot._fast import adc_codes_into, pot_volts_into
+        from hil.robot._fast import adc_codes_into, drive_substep, pot_volts_into
         scratch = np.zeros(self.n)
         pot_volts_into(scratch, 0.0, 1.0, 0.0, 5.0, scratch.copy())
         adc_codes_into(scratch, scratch, 1.0, 5.0, 0.0, 4095.0, np.zeros(self.n, np.int64))
@@ -282,6 +282,12 @@ class _Stepper:
         buf, bbuf = self.robot.bank.new_buffers()
         self.robot.bank.step_inplace(state, scratch, np.zeros(self.n, bool), np.ones(self.n, bool),
                                      self.supply_v, scratch, scratch, self.sub_s, buf, bbuf)
+        drive_substep(scratch, np.zeros(self.n, bool), np.ones(self.n, bool), self.supply_v, scratch,
+                      scratch, self.sub_s, state.motor_current_a, state.junction_temperature_c,
+                      state.case_temperature_c, state.thermal_shutdown, state.undervoltage_lockout,
+                      state.overcurrent_off_remaining_s, state.stick_anchor_m,
+                      self.robot.bank.packed_params, buf, bbuf, np.zeros(self.n), 2000.0, scratch,
+                      1.0, 5.0, 0.0, 4095.0, np.zeros(self.n, np.int64))
         warm = getattr(self.robot.plant, "warm_up", None)
         if warm is not None:
             warm()
@@ -333,7 +339,7 @@ class _Stepper:
                     robot.plant.corner_forces_n(unit.spec.foot)).tolist()
 
     def tick(self, t_ns: int) -> None:
-        from hil.robot._fast import adc_codes_into
+        from hil.robot._fast import adc_codes_into, drive_substep
         robot = self.robot
         self._sample()
         self._coordinates()
@@ -351,6 +357,9 @@ class _Stepper:
         r_sense = self.sense.sense_resistor_ohm
         noise = self._noise_rows(self.divider) * adc.noise_lsb_rms
         sense, torque = buf[7], buf[11]
+        i0, tj, tc = state.motor_current_a, state.junction_temperature_c, state.case_temperature_c
+        tsd, uvlo = state.thermal_shutdown, state.undervoltage_lockout
+        ocoff, anchor, kernel_p = state.overcurrent_off_remaining_s, state.stick_anchor_m, bank.packed_params
         seen = self.seen_writes
         outputs = [u.firmware.outputs for u in units]
         for j in range(self.divider):
@@ -362,10 +371,13 @@ class _Stepper:
                     duty[s0:s1] *= 1.0 / 1023.0   # 10-bit PWM register -> duty (PWM_MAX_COUNTS)
                     dirs[s0:s1] = o.direction
                     brake[s0:s1] = o.brake
-            bank.step_inplace(state, duty, dirs, brake, supply_v, q, qd, sub_s, buf, bbuf)
-            tau += torque
-            np.multiply(sense, r_sense, out=volts)
-            adc_codes_into(volts, noise[j], lsb, ref, inl, fs, codes)
+            if not drive_substep(duty, dirs, brake, supply_v, q, qd, sub_s, i0, tj, tc, tsd, uvlo,
+                                 ocoff, anchor, kernel_p, buf, bbuf, tau, r_sense, noise[j], lsb,
+                                 ref, inl, fs, codes):
+                bank.step_inplace(state, duty, dirs, brake, supply_v, q, qd, sub_s, buf, bbuf)
+                tau += torque
+                np.multiply(sense, r_sense, out=volts)
+                adc_codes_into(volts, noise[j], lsb, ref, inl, fs, codes)
             t_sub = t_ns + (j + 1) * self.sub_ns
             for unit, (s0, s1) in zip(units, slices):
                 unit.inputs.current_counts = codes[s0:s1].tolist()
