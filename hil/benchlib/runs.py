@@ -308,15 +308,17 @@ def sniff_record(db, msg) -> dict:
             "data": bytes(msg.data).hex().upper()}
 
 
-def run_sniff(loop: BenchLoop, db, duration_s: float, on_record, count: int | None = None) -> int:
+def run_sniff(loop: BenchLoop, db, duration_s: float, on_record, count: int | None = None) -> tuple[int, float]:
+    """Decode every frame for ``duration_s`` (or until ``count`` frames); (frames, seconds listened)."""
     seen = [0]
 
     def on_message(msg):
         seen[0] += 1
         on_record(sniff_record(db, msg))
 
-    loop.run(duration_s, None, on_message, (lambda: seen[0] >= count) if count else None)
-    return seen[0]
+    start = loop.clock.now_ns()
+    end = loop.run(duration_s, None, on_message, (lambda: seen[0] >= count) if count else None)
+    return seen[0], (end - start) / NS_PER_S
 
 
 def run_status(loop: BenchLoop, db, duration_s: float, start: bool = False) -> dict:

@@ -257,9 +257,9 @@ def _sniff(args, loop, db) -> int:
     def emit(rec):
         print(json.dumps(rec, sort_keys=True) if args.json else format_sniff_line(rec))
 
-    n = run_sniff(loop, db, args.duration, emit, args.count)
+    n, listened_s = run_sniff(loop, db, args.duration, emit, args.count)
     if not args.json:
-        print(f"# {n} frames in {args.duration:g} s", file=sys.stderr)
+        print(f"# {n} frames in {listened_s:.6g} s", file=sys.stderr)
     return 0
 
 

@@ -66,3 +66,25 @@ def test_sniff_names_the_posture_bench_traffic(capsys):
     assert rc == 0, err
     names = {json.loads(line)["name"] for line in out.splitlines()}
     assert {"LeftLeg_Status", "LeftLeg_JointState0", "LeftFoot_Corners", "LeftFoot_Wrench"} <= names
+
+
+def test_a_faulted_mcu_is_reported_and_cleared_with_clear_fault(capsys):
+    import can
+
+    from hil.robot import build_robot
+    from hil.world import get_world
+
+    build_robot(get_world("fault0"), "posture_leg", seed=0)
+    other = can.Bus(interface="hilsim", channel="fault0")
+    other.send(can.Message(arbitration_id=0x001, data=[1, 1], is_extended_id=False))   # START, then silence
+    while other.sim_time_s < 0.1:                                                       # > 50 ms watchdog
+        other.recv(0.1 - other.sim_time_s)
+    other.shutdown()
+    argv = ["bench", "step", "-i", "hilsim", "-c", "fault0", "--joint", "LeftLeg_AnklePitch", "--amplitude-deg", "5",
+            "--hold-s", "0.15", "--json"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.strip() == "hil bench: error: MCU_LEFT_LEG is in FAULT (Watchdog); rerun with --clear-fault"
+    assert main([*argv, "--clear-fault"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    assert r["final_deg"] - r["initial_deg"] > 4.0
