@@ -24,7 +24,7 @@ from hil.brain.evaluate import InlineExecutor, evaluate_population, initial_stat
 from hil.brain.evolution import RunSettings, run_evolution
 from hil.brain.fitness import EpisodeConfig, draw_perturbations
 from hil.brain.ga import GaConfig
-from hil.brain.genome import CtrnnArch
+from hil.brain.genome import make_arch
 from sim.posture import PostureParams, dynamics
 from sim.posture.kernel import posture_step_inplace
 
@@ -38,6 +38,7 @@ def python_loop(arch, genomes, pert_sets, params, episode) -> tuple[np.ndarray, 
     d_ref = math.radians(episode.deviation_ref_deg)
     ta, tb = params.target_leg_angles_rad
     n = p.n_neurons_max
+    off = p.offsets_n.tolist()
     scores = np.zeros((genomes.shape[0], pert_sets.shape[0]))
     robot_steps = 0
     step_one = posture_step_inplace.py_func
@@ -60,7 +61,7 @@ def python_loop(arch, genomes, pert_sets, params, episode) -> tuple[np.ndarray, 
                 for a in range(n):
                     z = sum(x[j] * w[a][j] for j in range(n)) + bias[a]
                     if a < 4:
-                        z += f[a] / p.force_ref_n - 1.0
+                        z += (f[a] - off[a]) / p.force_ref_n
                     new.append(x[a] + alpha[a] * (math.tanh(gain * z) - x[a]))
                 x = new
                 torques[0, 0] = p.torque_scale_nm * x[4]
@@ -76,7 +77,7 @@ def python_loop(arch, genomes, pert_sets, params, episode) -> tuple[np.ndarray, 
 
 def throughput(quick: bool) -> dict:
     params = PostureParams()
-    arch = CtrnnArch(8)
+    arch = make_arch("ctrnn", inputs="rest")   # hil evolve's default CTRNN (8 neurons)
     n_ind, n_sets = (25, 4) if quick else (100, 4)
     genomes = arch.random(np.random.default_rng(0), n_ind)
     # random nets whose output neurons hold the static torque (0, -6.81 Nm) whatever the hidden
@@ -85,7 +86,7 @@ def throughput(quick: bool) -> dict:
     genomes[:, 4 * nn:6 * nn] = 0.0                      # weights into neurons 4 and 5
     genomes[:, nn * nn + 2 * nn] = 0.0                   # gain b = 1
     genomes[:, nn * nn + 4] = 0.0                        # bias of neuron 4: tau_x = 0
-    genomes[:, nn * nn + 5] = math.atanh(-0.681) / 8.0   # bias of neuron 5: tau_y = -6.81 Nm
+    genomes[:, nn * nn + 5] = math.atanh(-0.681) / 8.0   # bias of neuron 5: tau_y -> -6.81 Nm
     genomes[:, nn * nn + nn + 4:nn * nn + nn + 6] = -1.0  # their time constants at 5 ms
     pert = draw_perturbations(np.random.default_rng(1), n_sets, params)
     horizon = 0.1  # no robot of this population falls this early
@@ -108,7 +109,7 @@ def throughput(quick: bool) -> dict:
 
 def full_run(quick: bool) -> dict:
     pop, gens = (100, 10) if quick else (100, 100)
-    settings = RunSettings(arch_spec={"arch": "ctrnn", "n_neurons": 8},
+    settings = RunSettings(arch_spec=make_arch("ctrnn", inputs="rest").spec(),
                            ga=GaConfig(population=pop, generations=gens),
                            episode=EpisodeConfig(episode_s=20.0, n_train_sets=4), seed=1)
     t0 = time.perf_counter()

@@ -11,9 +11,14 @@ Schema ``hil.controller`` version 1 (every key always present)::
                             "active": [bool] * N_max}
     weights         ffnn: {"hidden": H x 4, "out": 2 x (H or 4)}; ctrnn: {"w": N_max x N_max, w[i][j]
                     from neuron j to neuron i, zero to and from inactive neurons}
-    parameters      ffnn: {"hidden_bias", "out_bias", "torque_scale_nm", "force_ref_n", "input_scaling"}
+    parameters      ffnn: {"hidden_bias", "out_bias", "torque_scale_nm", "force_ref_n",
+                           "force_offset_n", "input_scaling"}
                     ctrnn: {"bias", "tau_s", "gain", "torque_scale_nm", "force_ref_n",
-                            "integrator", "input_scaling"}
+                            "force_offset_n", "settle_s", "integrator", "input_scaling"}
+                    network input u_k = (F_k - force_offset_n[k]) / force_ref_n (4 offsets, N;
+                    a file without force_offset_n means force_offset_n = force_ref_n on all four;
+                    settle_s (default 0): reset() starts the neurons where settle_s of running
+                    with u = 0 from 0 leaves them, hil.brain.controllers.initial_outputs)
     genome          the GA genome (floats), with ``arch_spec`` to decode it again
     arch_spec       {"arch": ..., "n_hidden" | "n_neurons": ...}
     seed            the GA seed
@@ -37,7 +42,7 @@ from hil.brain.genome import CtrnnArch, FfnnArch
 
 CONTROLLER_SCHEMA = "hil.controller"
 CONTROLLER_VERSION = 1
-INPUT_SCALING = "u_k = F_k / force_ref_n - 1 (force_ref_n = static load of one corner)"
+INPUT_SCALING = "u_k = (F_k - force_offset_n[k]) / force_ref_n"
 INTEGRATOR = f"exponential Euler, dt <= {DT_OVER_TAU_MAX} * min(tau_s)"
 
 
@@ -51,7 +56,7 @@ def champion_document(arch, genome: np.ndarray, *, seed: int, fitness: dict, ga:
         weights = {"hidden": p.w_hidden[0].tolist(), "out": p.w_out[0].tolist()}
         parameters = {"hidden_bias": p.b_hidden[0].tolist(), "out_bias": p.b_out[0].tolist(),
                       "torque_scale_nm": p.torque_scale_nm, "force_ref_n": p.force_ref_n,
-                      "input_scaling": INPUT_SCALING}
+                      "force_offset_n": p.offsets_n.tolist(), "input_scaling": INPUT_SCALING}
     else:
         p = arch.decode(genome)
         active = p.active[0]
@@ -61,7 +66,8 @@ def champion_document(arch, genome: np.ndarray, *, seed: int, fitness: dict, ga:
         weights = {"w": p.masked_weights[0].tolist()}
         parameters = {"bias": p.biases[0].tolist(), "tau_s": p.taus_s[0].tolist(), "gain": float(p.gains[0]),
                       "torque_scale_nm": p.torque_scale_nm, "force_ref_n": p.force_ref_n,
-                      "integrator": INTEGRATOR, "input_scaling": INPUT_SCALING}
+                      "force_offset_n": p.offsets_n.tolist(), "settle_s": p.settle_s, "integrator": INTEGRATOR,
+                      "input_scaling": INPUT_SCALING}
     return {
         "schema": CONTROLLER_SCHEMA,
         "schema_version": CONTROLLER_VERSION,
@@ -107,6 +113,8 @@ def controller_from_document(doc: dict) -> Ffnn | Ctrnn:
     try:
         w, p = doc["weights"], doc["parameters"]
         scales = {"torque_scale_nm": float(p["torque_scale_nm"]), "force_ref_n": float(p["force_ref_n"])}
+        if p.get("force_offset_n") is not None:
+            scales["force_offset_n"] = tuple(float(v) for v in p["force_offset_n"])
         if arch == "ffnn":
             return Ffnn(FfnnParams(
                 w_hidden=np.array(w["hidden"], dtype=float).reshape(1, -1, N_INPUTS),
@@ -119,7 +127,8 @@ def controller_from_document(doc: dict) -> Ffnn | Ctrnn:
                 biases=np.array(p["bias"], dtype=float)[None],
                 taus_s=np.array(p["tau_s"], dtype=float)[None],
                 gains=np.array([p["gain"]], dtype=float),
-                active=np.array(doc["sizes"]["active"], dtype=bool)[None], **scales))
+                active=np.array(doc["sizes"]["active"], dtype=bool)[None],
+                settle_s=float(p.get("settle_s", 0.0)), **scales))
     except (KeyError, TypeError, IndexError) as exc:
         raise ValueError(f"controller: malformed {arch} controller file: missing or bad field {exc}") from None
     raise ValueError(f"controller: unknown arch {arch!r}")

@@ -7,10 +7,15 @@ runtime); ``reset(n)`` with ``n`` a multiple of ``m`` lets network ``i`` drive r
 ``i*k .. i*k + k - 1`` (``k = n // m``), so one individual is tried on ``k`` perturbation sets in
 one batch.
 
-Input scaling (both nets): ``u_k = F_k / force_ref_n - 1`` with ``force_ref_n`` the static load
-of one corner, (1 kg foot + 5 kg leg) * g / 4 = 14.71 N (paper §3.1 masses). So ``u = 0`` when the
-weight is spread evenly, ``u = -1`` for an unloaded corner, ``u = +1`` for a corner carrying twice
-its share (a corner carrying the whole weight gives ``u = 3``).
+Input scaling (both nets): ``u_k = (F_k - force_offset_n[k]) / force_ref_n``. The default
+(``force_offset_n = None``) is an offset of ``force_ref_n`` on every corner, ``u_k = F_k / force_ref_n
+- 1`` with ``force_ref_n`` the static load of one corner, (1 kg foot + 5 kg leg) * g / 4 = 14.71 N
+(paper §3.1 masses): ``u = 0`` when the weight is spread evenly, ``u = -1`` for an unloaded corner.
+``hil evolve`` uses ``force_offset_n`` = the corner forces of the rest posture (26.07, 3.36, 3.36,
+26.07 N at 10 degrees) and ``force_ref_n`` = 1 N (``hil.brain.genome.REST_INPUTS``): the signals a
+balancing controller needs are small deviations from that rest load (about 0.04 N per corner per
+degree of leg pitch, seen through the vertical reaction), which the default scaling buries under a
++-0.77 offset that the input neurons' biases would have to cancel exactly (docs/reproduction.md).
 
 Output scaling: ``tau = torque_scale_nm * y`` with ``y`` in (-1, 1) a tanh output; the default
 10 Nm covers the 6.81 Nm static ankle torque of the 10 degree posture (m g L sin 10 deg).
@@ -48,9 +53,16 @@ OUTPUT_NEURONS = (4, 5)
 MIN_NEURONS = N_INPUTS + N_OUTPUTS
 
 
-def scale_forces(corner_forces_n: np.ndarray, force_ref_n: float) -> np.ndarray:
-    """Network inputs from the four corner forces: ``F / force_ref_n - 1`` (see module doc)."""
-    return corner_forces_n / force_ref_n - 1.0
+def input_offsets(force_ref_n: float, force_offset_n=None) -> np.ndarray:
+    """The (4,) input offsets: ``force_offset_n``, or ``force_ref_n`` on every corner."""
+    if force_offset_n is None:
+        return np.full(N_INPUTS, float(force_ref_n))
+    return np.asarray(force_offset_n, dtype=float)
+
+
+def scale_forces(corner_forces_n: np.ndarray, force_ref_n: float, force_offset_n=None) -> np.ndarray:
+    """Network inputs from the four corner forces: ``(F - offset) / force_ref_n`` (see module doc)."""
+    return (corner_forces_n - input_offsets(force_ref_n, force_offset_n)) / force_ref_n
 
 
 def _check_forces(corner_forces_n: np.ndarray, n: int) -> np.ndarray:
@@ -88,6 +100,7 @@ class FfnnParams:
     b_out: np.ndarray
     torque_scale_nm: float = DEFAULT_TORQUE_SCALE_NM
     force_ref_n: float = DEFAULT_FORCE_REF_N
+    force_offset_n: tuple | None = None
 
     def __post_init__(self) -> None:
         m, h = self.w_hidden.shape[0], self.w_hidden.shape[1]
@@ -100,7 +113,11 @@ class FfnnParams:
                 raise ValueError(f"{name}: expected shape {shape}, got {arr.shape}")
             if not np.all(np.isfinite(arr)):
                 raise ValueError(f"{name}: non-finite value")
-        _check_scales(self.torque_scale_nm, self.force_ref_n)
+        _check_scales(self.torque_scale_nm, self.force_ref_n, self.force_offset_n)
+
+    @property
+    def offsets_n(self) -> np.ndarray:
+        return input_offsets(self.force_ref_n, self.force_offset_n)
 
     @property
     def n_nets(self) -> int:
@@ -131,7 +148,7 @@ class Ffnn:
         """A controller of the networks ``nets`` only (one robot per network)."""
         p = self.params
         out = Ffnn(FfnnParams(p.w_hidden[nets], p.b_hidden[nets], p.w_out[nets], p.b_out[nets],
-                              p.torque_scale_nm, p.force_ref_n))
+                              p.torque_scale_nm, p.force_ref_n, p.force_offset_n))
         out.reset()
         return out
 
@@ -139,7 +156,8 @@ class Ffnn:
         _check_dt(dt_s)
         p = self.params
         m, k = p.n_nets, self._k
-        u = scale_forces(_check_forces(corner_forces_n, m * k), p.force_ref_n).reshape(m, k, N_INPUTS)
+        u = scale_forces(_check_forces(corner_forces_n, m * k), p.force_ref_n,
+                         p.force_offset_n).reshape(m, k, N_INPUTS)
         if p.n_hidden:
             u = np.tanh(np.einsum("mkj,mij->mki", u, p.w_hidden) + p.b_hidden[:, None, :])
         y = np.tanh(np.einsum("mkj,mij->mki", u, p.w_out) + p.b_out[:, None, :])
@@ -162,8 +180,12 @@ class CtrnnParams:
     active: np.ndarray
     torque_scale_nm: float = DEFAULT_TORQUE_SCALE_NM
     force_ref_n: float = DEFAULT_FORCE_REF_N
+    force_offset_n: tuple | None = None
+    settle_s: float = 0.0
 
     def __post_init__(self) -> None:
+        if not (np.isfinite(self.settle_s) and self.settle_s >= 0.0):
+            raise ValueError(f"settle_s: must be a non-negative number of seconds, got {self.settle_s!r}")
         if self.weights.ndim != 3 or self.weights.shape[1] != self.weights.shape[2]:
             raise ValueError(f"weights: expected shape (m, N, N), got {self.weights.shape}")
         m, n = self.weights.shape[:2]
@@ -183,7 +205,11 @@ class CtrnnParams:
             raise ValueError(f"active: expected a bool array, got dtype {self.active.dtype}")
         if not np.all(self.active[:, :MIN_NEURONS]):
             raise ValueError("active: the input neurons 0-3 and output neurons 4-5 must be active")
-        _check_scales(self.torque_scale_nm, self.force_ref_n)
+        _check_scales(self.torque_scale_nm, self.force_ref_n, self.force_offset_n)
+
+    @property
+    def offsets_n(self) -> np.ndarray:
+        return input_offsets(self.force_ref_n, self.force_offset_n)
 
     @property
     def n_nets(self) -> int:
@@ -230,9 +256,11 @@ class Ctrnn:
         return self.params.n_nets * self._k
 
     def reset(self, n: int | None = None) -> None:
-        """Start ``n`` robots (default one per network) with every neuron output at 0."""
+        """Start ``n`` robots (default one per network) with the neuron outputs of
+        ``initial_outputs`` (all 0 unless the network settles first, ``settle_s > 0``)."""
         self._k = _robots_per_net(self.params.n_nets if n is None else n, self.params.n_nets)
-        self.state = np.zeros((self.params.n_nets, self._k, self.params.n_neurons_max))
+        x0 = initial_outputs(self.params)
+        self.state = np.repeat(x0[:, None, :], self._k, axis=1)
 
     def select(self, nets: np.ndarray) -> "Ctrnn":
         """A controller of the networks ``nets`` only, keeping their neuron states (needs one robot
@@ -241,7 +269,8 @@ class Ctrnn:
             raise ValueError("nets: select needs one robot per network (reset() with n = n_nets)")
         p = self.params
         out = Ctrnn(CtrnnParams(p.weights[nets], p.biases[nets], p.taus_s[nets], p.gains[nets],
-                                p.active[nets], p.torque_scale_nm, p.force_ref_n))
+                                p.active[nets], p.torque_scale_nm, p.force_ref_n, p.force_offset_n,
+                                p.settle_s))
         out.state = self.state[nets].copy()
         if self._alpha is not None:
             out._alpha, out._alpha_dt = self._alpha[nets], self._alpha_dt
@@ -263,7 +292,8 @@ class Ctrnn:
         alpha = self.step_fraction(dt_s)
         p = self.params
         m, k = p.n_nets, self._k
-        u = scale_forces(_check_forces(corner_forces_n, m * k), p.force_ref_n).reshape(m, k, N_INPUTS)
+        u = scale_forces(_check_forces(corner_forces_n, m * k), p.force_ref_n,
+                         p.force_offset_n).reshape(m, k, N_INPUTS)
         x = self.state
         z = np.einsum("mkj,mij->mki", x, self._w) + p.biases[:, None, :]
         z[:, :, :N_INPUTS] += u
@@ -271,7 +301,34 @@ class Ctrnn:
         return p.torque_scale_nm * x[:, :, OUTPUT_NEURONS[0]:OUTPUT_NEURONS[-1] + 1].reshape(m * k, N_OUTPUTS)
 
 
-def _check_scales(torque_scale_nm: float, force_ref_n: float) -> None:
+# The settling run before an episode: fixed 1 ms exponential-Euler steps, input u = 0.
+SETTLE_DT_S = 1e-3
+
+
+def initial_outputs(params: CtrnnParams) -> np.ndarray:
+    """Neuron outputs (m, N) at the start of an episode: 0, or, with ``settle_s > 0``, those after
+    ``settle_s`` of running from 0 with every input at u = 0 (the forces equal to the input
+    offsets: with ``inputs="rest"`` that is the robot held still in its rest posture before it
+    is let go). The same numbers for the batched engines and the one-robot runtime."""
+    m, n = params.weights.shape[:2]
+    x = np.zeros((m, n))
+    steps = int(round(params.settle_s / SETTLE_DT_S))
+    if steps == 0:
+        return x
+    active = params.active.astype(float)
+    alpha = -np.expm1(-SETTLE_DT_S / params.taus_s) * active
+    w = params.masked_weights
+    for _ in range(steps):
+        z = np.einsum("mj,mij->mi", x, w) + params.biases
+        x = x + alpha * (np.tanh(params.gains[:, None] * z) - x)
+    return x
+
+
+def _check_scales(torque_scale_nm: float, force_ref_n: float, force_offset_n=None) -> None:
     for name, value in (("torque_scale_nm", torque_scale_nm), ("force_ref_n", force_ref_n)):
         if not np.isfinite(value) or value <= 0.0:
             raise ValueError(f"{name}: must be a positive finite number, got {value!r}")
+    if force_offset_n is not None:
+        off = np.asarray(force_offset_n, dtype=float)
+        if off.shape != (N_INPUTS,) or not np.all(np.isfinite(off)):
+            raise ValueError(f"force_offset_n: expected {N_INPUTS} finite forces, got {force_offset_n!r}")

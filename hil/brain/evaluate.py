@@ -27,6 +27,7 @@ import numpy as np
 
 from hil.brain.fitness import EpisodeConfig, deviation_rad
 from hil.brain.genome import CtrnnArch, FfnnArch, arch_from_spec
+from hil.brain.sensor import measure_numpy, noise_keys
 from sim.posture import PostureParams
 from sim.posture import dynamics
 
@@ -74,8 +75,18 @@ def run_episodes_numpy(controller, perturbations: np.ndarray, params: PosturePar
     score = np.zeros(n)
     fall_time = np.full(n, np.inf)
     robot_steps = 0
+    # the sensor path (hil.brain.sensor): delay line of readings, noise keys per perturbation set
+    keys = noise_keys(pert)
+    delay = episode.input_delay_steps
+    hist = np.repeat(measure_numpy(forces, keys, 0, 0.0, episode.force_quantum_n)[:, None, :], delay, axis=1)
     for s in range(episode.steps(params)):
-        torques = controller.step(forces, dt)
+        reading = forces
+        if episode.sensor_model:
+            reading = measure_numpy(forces, keys, s, episode.force_noise_n, episode.force_quantum_n)
+            if delay:
+                slot = s % delay
+                reading, hist[:, slot] = hist[:, slot].copy(), reading
+        torques = controller.step(reading, dt)
         fallen = np.zeros(ids.size, dtype=bool)
         dynamics.step_numpy(state, torques, pert, kp, s * dt, fallen, forces)
         robot_steps += ids.size
@@ -84,6 +95,7 @@ def run_episodes_numpy(controller, perturbations: np.ndarray, params: PosturePar
         if fallen.any():
             fall_time[ids[fallen]] = (s + 1) * dt
             ids, state, pert, forces = ids[up], state[up], pert[up], forces[up]
+            keys, hist = keys[up], hist[up]
             if ids.size == 0:
                 break
             controller = controller.select(np.flatnonzero(up))

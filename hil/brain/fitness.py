@@ -40,6 +40,11 @@ class EpisodeConfig:
     deviation_ref_deg: float = DEFAULT_DEVIATION_REF_DEG
     engine: str = "fused"
     chunk_size: int = 25   # individuals per executor task (fixed, so results never depend on workers)
+    # The sensor path (hil.brain.sensor; all 0 = the plain model): the controller reads the corner
+    # forces input_delay_steps plant steps late, with Gaussian noise (std, N) and quantization (N).
+    input_delay_steps: int = 0
+    force_noise_n: float = 0.0
+    force_quantum_n: float = 0.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.episode_s) and self.episode_s > 0):
@@ -48,6 +53,12 @@ class EpisodeConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or value < 1:
                 raise ValueError(f"{name}: must be a positive integer, got {value!r}")
+        if not isinstance(self.input_delay_steps, int) or not 0 <= self.input_delay_steps <= 1000:
+            raise ValueError(f"input_delay_steps: must be an integer in [0, 1000], got {self.input_delay_steps!r}")
+        for name in ("force_noise_n", "force_quantum_n"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name}: must be a non-negative number of newtons, got {value!r}")
         if not (math.isfinite(self.deviation_ref_deg) and self.deviation_ref_deg > 0):
             raise ValueError(f"deviation_ref_deg: must be positive, got {self.deviation_ref_deg!r}")
         if self.engine not in ENGINES:
@@ -58,6 +69,10 @@ class EpisodeConfig:
 
     def to_dict(self) -> dict:
         return asdict(self)
+
+    @property
+    def sensor_model(self) -> bool:
+        return bool(self.input_delay_steps or self.force_noise_n or self.force_quantum_n)
 
 
 def draw_perturbations(rng: np.random.Generator, count: int, params: PostureParams) -> np.ndarray:

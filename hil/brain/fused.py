@@ -19,7 +19,10 @@ import numpy as np
 
 from hil.brain.evaluate import initial_state
 from hil.brain.fitness import EpisodeConfig
+from hil.brain.controllers import initial_outputs
 from hil.brain.genome import CtrnnArch, FfnnArch
+from hil.brain.sensor import measure, measure_numpy, noise_keys
+import hil.brain.sensor as _sensor
 import sim.posture.kernel as _plant_kernel
 import sim.posture.params as _plant_params
 from sim.posture import PostureParams, dynamics
@@ -37,8 +40,8 @@ def _tanh(z):
 
 
 @numba.njit(cache=True, inline="always")
-def _score_and_compact(m, s, dt, ids, state, pert, forces, fallen, x, target_a, target_b, d_ref,
-                       score, fall_time):
+def _score_and_compact(m, s, dt, ids, state, pert, forces, fallen, x, hist, keys, target_a,
+                       target_b, d_ref, score, fall_time):
     """Add the fitness integrand for the robots still up, record falls, move survivors to the
     front of every working array; returns the new number of robots in the batch."""
     kept = 0
@@ -59,15 +62,35 @@ def _score_and_compact(m, s, dt, ids, state, pert, forces, fallen, x, target_a, 
                 forces[kept, j] = forces[r, j]
             for j in range(x.shape[1]):
                 x[kept, j] = x[r, j]
+            for d in range(hist.shape[1]):
+                for j in range(4):
+                    hist[kept, d, j] = hist[r, d, j]
+            keys[kept] = keys[r]
         kept += 1
     for r in range(kept):
         fallen[r] = False
     return kept
 
 
+@numba.njit(cache=True, inline="always")
+def _read_inputs(r, s, forces, hist, keys, noise_n, quantum_n, force_off, force_ref, u):
+    """Network inputs ``u`` (4,) of robot r at step s through the sensor path (hil.brain.sensor):
+    measured now, then (with a delay line ``hist`` (n, D, 4)) the reading of D steps ago."""
+    delay = hist.shape[1]
+    slot = s % delay if delay > 0 else 0
+    for j in range(4):
+        f = measure(forces[r, j], keys[r], s, j, noise_n, quantum_n)
+        if delay > 0:
+            old = hist[r, slot, j]
+            hist[r, slot, j] = f
+            f = old
+        u[j] = (f - force_off[j]) / force_ref
+
+
 @numba.njit(cache=True)
-def ctrnn_episodes(w, bias, alpha, gains, torque_scale, force_ref, robots_per_net, pert, state,
-                   forces, kp, steps, target_a, target_b, d_ref, score, fall_time):
+def ctrnn_episodes(w, bias, alpha, gains, torque_scale, force_ref, force_off, x_init, robots_per_net, pert,
+                   state, forces, kp, steps, target_a, target_b, d_ref, score, fall_time, hist, keys,
+                   noise_n, quantum_n):
     """CTRNN (eq. 7-8, exponential Euler with per-neuron step fractions ``alpha``) episodes.
 
     ``w`` (m, N, N) masked weights, ``bias`` (m, N), ``alpha`` (m, N) = 1 - exp(-dt/tau) (0 for
@@ -78,8 +101,12 @@ def ctrnn_episodes(w, bias, alpha, gains, torque_scale, force_ref, robots_per_ne
     nn = w.shape[1]
     dt = kp[KP_DT]
     ids = np.arange(n)
-    x = np.zeros((n, nn))
+    x = np.empty((n, nn))
+    for r in range(n):
+        for i in range(nn):
+            x[r, i] = x_init[r // robots_per_net, i]
     xn = np.empty(nn)
+    u = np.empty(4)
     torques = np.zeros((n, 2))
     fallen = np.zeros(n, dtype=np.bool_)
     m = n
@@ -87,13 +114,14 @@ def ctrnn_episodes(w, bias, alpha, gains, torque_scale, force_ref, robots_per_ne
     for s in range(steps):
         for r in range(m):
             q = ids[r] // robots_per_net
+            _read_inputs(r, s, forces, hist, keys, noise_n, quantum_n, force_off, force_ref, u)
             for i in range(nn):
                 acc = 0.0
                 for j in range(nn):
                     acc += x[r, j] * w[q, i, j]
                 z = acc + bias[q, i]
                 if i < 4:
-                    z += forces[r, i] / force_ref - 1.0
+                    z += u[i]
                 xn[i] = x[r, i] + alpha[q, i] * (_tanh(gains[q] * z) - x[r, i])
             for i in range(nn):
                 x[r, i] = xn[i]
@@ -101,16 +129,17 @@ def ctrnn_episodes(w, bias, alpha, gains, torque_scale, force_ref, robots_per_ne
             torques[r, 1] = torque_scale * x[r, 5]
         posture_step_inplace(state[:m], torques[:m], pert[:m], kp, s * dt, fallen[:m], forces[:m])
         robot_steps += m
-        m = _score_and_compact(m, s, dt, ids, state, pert, forces, fallen, x, target_a, target_b,
-                               d_ref, score, fall_time)
+        m = _score_and_compact(m, s, dt, ids, state, pert, forces, fallen, x, hist, keys, target_a,
+                               target_b, d_ref, score, fall_time)
         if m == 0:
             break
     return robot_steps
 
 
 @numba.njit(cache=True)
-def ffnn_episodes(w_hidden, b_hidden, w_out, b_out, torque_scale, force_ref, robots_per_net, pert,
-                  state, forces, kp, steps, target_a, target_b, d_ref, score, fall_time):
+def ffnn_episodes(w_hidden, b_hidden, w_out, b_out, torque_scale, force_ref, force_off, robots_per_net, pert,
+                  state, forces, kp, steps, target_a, target_b, d_ref, score, fall_time, hist, keys,
+                  noise_n, quantum_n):
     """Feed-forward net episodes (hidden layer skipped when ``w_hidden`` has 0 rows)."""
     n = state.shape[0]
     nh = w_hidden.shape[1]
@@ -126,8 +155,7 @@ def ffnn_episodes(w_hidden, b_hidden, w_out, b_out, torque_scale, force_ref, rob
     for s in range(steps):
         for r in range(m):
             q = ids[r] // robots_per_net
-            for j in range(4):
-                u[j] = forces[r, j] / force_ref - 1.0
+            _read_inputs(r, s, forces, hist, keys, noise_n, quantum_n, force_off, force_ref, u)
             if nh > 0:
                 for i in range(nh):
                     acc = 0.0
@@ -146,8 +174,8 @@ def ffnn_episodes(w_hidden, b_hidden, w_out, b_out, torque_scale, force_ref, rob
                 torques[r, o] = torque_scale * _tanh(acc + b_out[q, o])
         posture_step_inplace(state[:m], torques[:m], pert[:m], kp, s * dt, fallen[:m], forces[:m])
         robot_steps += m
-        m = _score_and_compact(m, s, dt, ids, state, pert, forces, fallen, no_state, target_a,
-                               target_b, d_ref, score, fall_time)
+        m = _score_and_compact(m, s, dt, ids, state, pert, forces, fallen, no_state, hist, keys,
+                               target_a, target_b, d_ref, score, fall_time)
         if m == 0:
             break
     return robot_steps
@@ -170,6 +198,12 @@ def run_episodes(arch: FfnnArch | CtrnnArch, genomes: np.ndarray, robots_per_net
     target_a, target_b = (float(v) for v in params.target_leg_angles_rad)
     d_ref = math.radians(episode.deviation_ref_deg)
     steps = episode.steps(params)
+    # sensor path: delay line filled with the (measured) rest forces, noise keys per set
+    keys = noise_keys(pert)
+    hist = np.repeat(forces[:, None, :], episode.input_delay_steps, axis=1).copy()
+    if episode.input_delay_steps:
+        hist[:] = measure_numpy(forces, keys, 0, 0.0, episode.force_quantum_n)[:, None, :]
+    sensor = (hist, keys, float(episode.force_noise_n), float(episode.force_quantum_n))
     if isinstance(arch, CtrnnArch):
         p = arch.decode(genomes)
         ctl_alpha = -np.expm1(-params.dt_s / p.taus_s) * p.active
@@ -177,15 +211,16 @@ def run_episodes(arch: FfnnArch | CtrnnArch, genomes: np.ndarray, robots_per_net
         robot_steps = ctrnn_episodes(
             np.ascontiguousarray(p.masked_weights), np.ascontiguousarray(p.biases),
             np.ascontiguousarray(ctl_alpha), np.ascontiguousarray(p.gains), p.torque_scale_nm,
-            p.force_ref_n, robots_per_net, pert, state, forces, kp, steps, target_a, target_b, d_ref,
-            score, fall_time)
+            p.force_ref_n, np.ascontiguousarray(p.offsets_n), np.ascontiguousarray(initial_outputs(p)),
+            robots_per_net, pert, state, forces, kp, steps, target_a, target_b, d_ref,
+            score, fall_time, *sensor)
     else:
         p = arch.decode(genomes)
         robot_steps = ffnn_episodes(
             np.ascontiguousarray(p.w_hidden), np.ascontiguousarray(p.b_hidden),
             np.ascontiguousarray(p.w_out), np.ascontiguousarray(p.b_out), p.torque_scale_nm,
-            p.force_ref_n, robots_per_net, pert, state, forces, kp, steps, target_a, target_b, d_ref,
-            score, fall_time)
+            p.force_ref_n, np.ascontiguousarray(p.offsets_n), robots_per_net, pert, state, forces, kp,
+            steps, target_a, target_b, d_ref, score, fall_time, *sensor)
     return score / episode.episode_s, fall_time, int(robot_steps)
 
 
@@ -196,8 +231,8 @@ def _check_bound(tau_min_s: float, dt_s: float) -> None:
                          f"tau_min = {DT_OVER_TAU_MAX * tau_min_s} s")
 
 
-# numba's on-disk cache (cache=True) is keyed on this file only: a change to the plant kernel it
-# compiles in would go unnoticed and the fused engine would silently run the old plant. So the
+# numba's on-disk cache (cache=True) is keyed on this file only: a change to the plant kernel (or
+# the sensor functions, hil.brain.sensor) it compiles in would go unnoticed and the fused engine would silently run the old plant. So the
 # cache is stamped with a hash of the plant sources and flushed whenever they change.
 _CACHED = (ctrnn_episodes, ffnn_episodes)
 _STAMP_NAME = "hil_brain_fused.plant-sha256"
@@ -205,7 +240,7 @@ _STAMP_NAME = "hil_brain_fused.plant-sha256"
 
 def _plant_source_hash() -> str:
     digest = hashlib.sha256()
-    for module in (_plant_kernel, _plant_params):
+    for module in (_plant_kernel, _plant_params, _sensor):
         digest.update(Path(module.__file__).read_bytes())
     return digest.hexdigest()
 

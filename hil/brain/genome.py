@@ -9,6 +9,11 @@ Decoding (the same for every architecture that has the quantity):
 - time constant ``= TAU_MIN_S * (TAU_MAX_S / TAU_MIN_S) ** ((g + 1) / 2)``   (log-uniform, 5 ms .. 1 s)
 - gain b of eq. 8 ``= GAIN_MIN * (GAIN_MAX / GAIN_MIN) ** ((g + 1) / 2)``     (log-uniform, 0.2 .. 5)
 TAU_MIN_S = 5 ms keeps dt/tau <= 0.2 (``controllers.DT_OVER_TAU_MAX``) at the plant's 1 ms step.
+
+Input scaling is part of the architecture (``force_ref_n``, ``force_offset_n`` of
+``hil.brain.controllers``; both ``None`` = the controllers' default ``F / 14.71 N - 1``).
+``inputs="rest"`` (what ``hil evolve`` uses, ``REST_INPUTS``): offsets = the corner forces of the
+rest posture of ``sim.posture.PostureParams()`` and a 1 N scale, stored as numbers in the spec.
 """
 from __future__ import annotations
 
@@ -28,6 +33,47 @@ GAIN_MAX = 5.0
 NEW_NEURON_GENE_SPREAD = 0.1
 
 ARCH_NAMES = ("ffnn", "ctrnn", "ctrnn-var")
+INPUT_MODES = ("rest", "share")
+# hil evolve's input scale: 1 N per unit of network input around the rest load.
+REST_FORCE_SCALE_N = 1.0
+
+
+def rest_corner_forces_n(params=None) -> tuple:
+    """Corner forces (4,) of the plant at rest in its target posture (26.07, 3.36, 3.36, 26.07 N)."""
+    from sim.posture import PostureParams, dynamics
+    params = PostureParams() if params is None else params
+    target = np.asarray(params.target_leg_angles_rad, dtype=float)[None, :]
+    state = dynamics.static_state(target, params)
+    return tuple(float(v) for v in dynamics.corner_forces(state, params.kernel_params)[0])
+
+
+def input_scaling(mode: str, force_scale_n: float | None = None) -> dict:
+    """Spec entries of an input mode: ``rest`` (offsets = rest forces, scale 1 N unless given) or
+    ``share`` (the controllers' default F / 14.71 N - 1)."""
+    if mode == "share":
+        return {} if force_scale_n is None else {"force_ref_n": float(force_scale_n)}
+    if mode == "rest":
+        return {"force_ref_n": float(REST_FORCE_SCALE_N if force_scale_n is None else force_scale_n),
+                "force_offset_n": list(rest_corner_forces_n())}
+    raise ValueError(f"inputs: expected one of {', '.join(INPUT_MODES)}, got {mode!r}")
+
+
+def _scales(arch) -> dict:
+    out = {}
+    if arch.force_ref_n is not None:
+        out["force_ref_n"] = float(arch.force_ref_n)
+    if arch.force_offset_n is not None:
+        out["force_offset_n"] = tuple(float(v) for v in arch.force_offset_n)
+    return out
+
+
+def _spec_scales(arch) -> dict:
+    out = {}
+    if arch.force_ref_n is not None:
+        out["force_ref_n"] = float(arch.force_ref_n)
+    if arch.force_offset_n is not None:
+        out["force_offset_n"] = [float(v) for v in arch.force_offset_n]
+    return out
 
 
 def _log_range(g: np.ndarray, low: float, high: float) -> np.ndarray:
@@ -50,11 +96,15 @@ class FfnnArch:
     """Feed-forward net 4 -> ``n_hidden`` (0 = none) -> 2."""
 
     n_hidden: int = 0
+    force_ref_n: float | None = None
+    force_offset_n: tuple | None = None
     name = "ffnn"
 
     def __post_init__(self) -> None:
         if not isinstance(self.n_hidden, int) or self.n_hidden < 0:
             raise ValueError(f"n_hidden: must be a non-negative integer, got {self.n_hidden!r}")
+        if self.force_offset_n is not None:
+            object.__setattr__(self, "force_offset_n", tuple(float(v) for v in self.force_offset_n))
 
     @property
     def _fan_in(self) -> int:
@@ -70,7 +120,7 @@ class FfnnArch:
         return self.n_param_genes
 
     def spec(self) -> dict:
-        return {"arch": self.name, "n_hidden": self.n_hidden}
+        return {"arch": self.name, "n_hidden": self.n_hidden, **_spec_scales(self)}
 
     def random(self, rng: np.random.Generator, size: int) -> np.ndarray:
         return rng.uniform(-1.0, 1.0, (size, self.genome_length))
@@ -90,7 +140,7 @@ class FfnnArch:
         cuts = np.cumsum([h * N_INPUTS, h, N_OUTPUTS * f])
         w_h, b_h, w_o, b_o = np.split(WEIGHT_MAX * pop, cuts, axis=1)
         return FfnnParams(w_hidden=w_h.reshape(m, h, N_INPUTS), b_hidden=b_h,
-                          w_out=w_o.reshape(m, N_OUTPUTS, f), b_out=b_o)
+                          w_out=w_o.reshape(m, N_OUTPUTS, f), b_out=b_o, **_scales(self))
 
     def controller(self, genomes: np.ndarray) -> Ffnn:
         return Ffnn(self.decode(genomes))
@@ -102,10 +152,15 @@ class CtrnnArch:
 
     n_neurons: int = 8
     variable: bool = False
+    force_ref_n: float | None = None
+    force_offset_n: tuple | None = None
+    settle_s: float = 0.0
 
     def __post_init__(self) -> None:
         if not isinstance(self.n_neurons, int) or self.n_neurons < MIN_NEURONS:
             raise ValueError(f"n_neurons: must be an integer >= {MIN_NEURONS}, got {self.n_neurons!r}")
+        if self.force_offset_n is not None:
+            object.__setattr__(self, "force_offset_n", tuple(float(v) for v in self.force_offset_n))
 
     @property
     def name(self) -> str:
@@ -121,7 +176,10 @@ class CtrnnArch:
         return self.n_param_genes + (self.n_neurons if self.variable else 0)
 
     def spec(self) -> dict:
-        return {"arch": self.name, "n_neurons": self.n_neurons}
+        spec = {"arch": self.name, "n_neurons": self.n_neurons, **_spec_scales(self)}
+        if self.settle_s:
+            spec["settle_s"] = float(self.settle_s)
+        return spec
 
     def random(self, rng: np.random.Generator, size: int) -> np.ndarray:
         genes = rng.uniform(-1.0, 1.0, (size, self.n_param_genes))
@@ -197,7 +255,7 @@ class CtrnnArch:
         taus = _log_range(pop[:, n * n + n:n * n + 2 * n], TAU_MIN_S, TAU_MAX_S)
         gains = _log_range(pop[:, n * n + 2 * n], GAIN_MIN, GAIN_MAX)
         return CtrnnParams(weights=w, biases=biases, taus_s=taus, gains=gains,
-                           active=self.active_mask(pop))
+                           active=self.active_mask(pop), settle_s=float(self.settle_s), **_scales(self))
 
     def controller(self, genomes: np.ndarray) -> Ctrnn:
         return Ctrnn(self.decode(genomes))
@@ -206,20 +264,31 @@ class CtrnnArch:
 def arch_from_spec(spec: dict) -> FfnnArch | CtrnnArch:
     """The architecture named by ``spec`` (``{"arch": ..., "n_hidden"|"n_neurons": ...}``)."""
     name = spec.get("arch")
+    scales = {}
+    if spec.get("force_ref_n") is not None:
+        scales["force_ref_n"] = float(spec["force_ref_n"])
+    if spec.get("force_offset_n") is not None:
+        scales["force_offset_n"] = tuple(float(v) for v in spec["force_offset_n"])
     if name == "ffnn":
-        return FfnnArch(n_hidden=int(spec.get("n_hidden", 0)))
+        return FfnnArch(n_hidden=int(spec.get("n_hidden", 0)), **scales)
     if name in ("ctrnn", "ctrnn-var"):
-        return CtrnnArch(n_neurons=int(spec.get("n_neurons", 8)), variable=name == "ctrnn-var")
+        return CtrnnArch(n_neurons=int(spec.get("n_neurons", 8)), variable=name == "ctrnn-var",
+                         settle_s=float(spec.get("settle_s", 0.0)), **scales)
     raise ValueError(f"arch: unknown architecture {name!r} (expected one of {', '.join(ARCH_NAMES)})")
 
 
-def make_arch(name: str, n_hidden: int = 0, n_neurons: int | None = None) -> FfnnArch | CtrnnArch:
-    """Default architectures of ``hil evolve``: ffnn (no hidden layer, as in the paper), ctrnn with
-    8 neurons, ctrnn-var with up to 12."""
+def make_arch(name: str, n_hidden: int = 0, n_neurons: int | None = None, inputs: str = "share",
+              force_scale_n: float | None = None, settle_s: float = 0.0) -> FfnnArch | CtrnnArch:
+    """Architectures of ``hil evolve``: ffnn (no hidden layer, as in the paper), ctrnn with 8
+    neurons, ctrnn-var with up to 12; ``inputs``/``force_scale_n``: see ``input_scaling``."""
+    scales = input_scaling(inputs, force_scale_n)
+    if "force_offset_n" in scales:
+        scales["force_offset_n"] = tuple(scales["force_offset_n"])
     if name == "ffnn":
-        return FfnnArch(n_hidden=n_hidden)
+        return FfnnArch(n_hidden=n_hidden, **scales)
     if name == "ctrnn":
-        return CtrnnArch(n_neurons=8 if n_neurons is None else n_neurons)
+        return CtrnnArch(n_neurons=8 if n_neurons is None else n_neurons, settle_s=settle_s, **scales)
     if name == "ctrnn-var":
-        return CtrnnArch(n_neurons=12 if n_neurons is None else n_neurons, variable=True)
+        return CtrnnArch(n_neurons=12 if n_neurons is None else n_neurons, variable=True,
+                         settle_s=settle_s, **scales)
     raise ValueError(f"arch: unknown architecture {name!r} (expected one of {', '.join(ARCH_NAMES)})")

@@ -4,8 +4,12 @@
 
 For every run directory (``champion.json`` from ``hil evolve``) it prints the champion's size,
 training fitness and held-out results; then it simulates the best champion of each architecture
-and the full-state LQR on the same held-out perturbation set through the public ``PosturePlant``
-and plots their leg angles (about x and y) against time.
+and the reference controllers on the same held-out perturbation set through the public
+``PosturePlant`` and plots their leg angles (about x and y) against time. References: the
+full-state LQR, the force-only LQG (``hil.brain.lqg``: Kalman filter on the four corner forces +
+the LQR gain; the leg roll predicted open loop), the same LQG handed the true roll (a diagnostic),
+both also through the HIL sensor path (2 ms late, 0.02 N quantization), the constant static
+torque and perturbation oracles.
 """
 from __future__ import annotations
 
@@ -17,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hil.brain import lqr
+from hil.brain import lqg, lqr
 from hil.brain.champion import load_controller
 from hil.brain.evaluate import run_episodes_numpy
 from hil.brain.evolution import RunSettings, heldout_perturbations
@@ -162,7 +166,8 @@ def plot(rows: list[dict], params: PostureParams, png: Path, seconds: float) -> 
         lqr_legs[s] = np.degrees(plant.leg_angles_rad[0])
     t = np.arange(1, steps + 1) * params.dt_s
     lqr_fall = None if not plant.fallen[0] else float("nan")
-    traces = {"LQR (full state)": (t, lqr_legs, lqr_fall)}
+    traces = {"LQR (full state)": (t, lqr_legs, lqr_fall),
+              "LQG (forces only)": lqg.leg_trace_lqg(perturbation, params, seconds, roll="model")}
     for arch, row in sorted(best.items()):
         controller, _ = load_controller(Path(row["run"]) / "champion.json")
         traces[f"{arch} (seed {row['seed']})"] = leg_trace(controller, perturbation, params, seconds)
@@ -184,6 +189,14 @@ def plot(rows: list[dict], params: PostureParams, png: Path, seconds: float) -> 
     fig.savefig(png, dpi=100)
     plt.close(fig)
     return falls
+
+
+LQG_VARIANTS = (
+    ("LQG, forces only (roll predicted open loop)", {"roll": "model"}),
+    ("LQG, forces only, 2 ms late, 0.02 N steps", {"roll": "model", "delay_steps": 2, "quantum_n": 0.02}),
+    ("LQG, forces + true roll (diagnostic)", {"roll": "true"}),
+    ("LQG, forces + true roll, 2 ms late, 0.02 N steps", {"roll": "true", "delay_steps": 2, "quantum_n": 0.02}),
+)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -208,10 +221,15 @@ def main(argv: list[str] | None = None) -> int:
     ref = lqr_heldout(params, sets, episode_s)
     hold = static_hold_heldout(params, sets, episode_s)
     oracles = [perturbation_oracle_heldout(params, sets, episode_s, lag) for lag in (0, 1, 10)]
+    lqgs = {}
+    for label, kw in LQG_VARIANTS:
+        r = lqg.run_lqg(sets, params, episode_s, **kw)
+        r.pop("fall_times_s")
+        lqgs[label] = r
     falls = plot(rows, params, args.png, args.seconds) if args.png else {}
     table = [{k: v for k, v in row.items() if k != "doc"} for row in rows]
     if args.json:
-        print(json.dumps({"runs": table, "lqr": ref, "static_hold": hold, "perturbation_oracles": oracles, "n_reference_sets": int(sets.shape[0]),
+        print(json.dumps({"runs": table, "lqr": ref, "static_hold": hold, "perturbation_oracles": oracles, "lqg": lqgs, "n_reference_sets": int(sets.shape[0]),
                           "plot_falls": falls}, indent=1))
     else:
         print("| arch | seed | neurons | train fitness | held-out mean | held-out success | mean time up (s) |")
@@ -223,6 +241,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| constant static torque (no feedback) | - | - | - | {hold['mean_score']:.4f} | "
               f"{hold['success_rate'] * 100:.0f}% | {hold['mean_time_up_s']:.2f} |")
         print(f"| LQR (full state) | - | - | - | {ref['mean_score']:.4f} | {ref['success_rate'] * 100:.0f}% | {up} |")
+        for label, r in lqgs.items():
+            print(f"| {label} | - | - | - | - | {r['success_rate'] * 100:.0f}% | {r['mean_time_up_s']:.2f} |")
         for o in oracles:
             print(f"| perturbation oracle, {o['lag_steps']} ms late (no leg feedback) | - | - | - | - | "
                   f"{o['success_rate'] * 100:.0f}% | {o['mean_time_up_s']:.2f} |")

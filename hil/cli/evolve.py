@@ -18,7 +18,7 @@ from hil.brain.evolution import GenerationReport, RunSettings, run_evolution
 from hil.brain.executors import open_executor
 from hil.brain.fitness import DEFAULT_EPISODE_S, DEFAULT_HELDOUT_SETS, DEFAULT_TRAIN_SETS, ENGINES, EpisodeConfig
 from hil.brain.ga import GaConfig
-from hil.brain.genome import ARCH_NAMES, make_arch
+from hil.brain.genome import ARCH_NAMES, INPUT_MODES, make_arch
 from hil.brain.plots import plot_fitness_curve
 
 # Run-defining options: (dest, flag, default). They make the run; the rest only say how to run it.
@@ -35,6 +35,11 @@ RUN_OPTIONS = (
     ("tournament", "--tournament", 3),
     ("elitism", "--elitism", 0),
     ("engine", "--engine", "fused"),
+    ("inputs", "--inputs", "rest"),
+    ("force_scale_n", "--force-scale-n", None),
+    ("input_delay_steps", "--input-delay-steps", 0),
+    ("force_noise_n", "--force-noise-n", 0.0),
+    ("force_quantum_n", "--force-quantum-n", 0.0),
 )
 
 
@@ -58,6 +63,17 @@ def add_subparser(subparsers) -> None:
     p.add_argument("--tournament", type=int, default=None, help="tournament size (default 3)")
     p.add_argument("--elitism", type=int, default=None, help="elite copied unchanged (default 0, as in the paper)")
     p.add_argument("--engine", choices=ENGINES, default=None, help="evaluation engine (default fused)")
+    p.add_argument("--inputs", choices=INPUT_MODES, default=None,
+                   help="network input scaling: rest = (F - rest-posture forces) / scale (default), "
+                        "share = F / 14.71 N - 1")
+    p.add_argument("--force-scale-n", type=float, default=None,
+                   help="input scale, N per unit input (default 1 for --inputs rest, 14.71 for share)")
+    p.add_argument("--input-delay-steps", type=int, default=None, metavar="D",
+                   help="reality gap: the controller reads the forces D plant steps (ms) late (default 0)")
+    p.add_argument("--force-noise-n", type=float, default=None, metavar="N",
+                   help="reality gap: Gaussian force noise, standard deviation in N (default 0)")
+    p.add_argument("--force-quantum-n", type=float, default=None, metavar="N",
+                   help="reality gap: force quantization step in N, e.g. 0.02 (default 0 = none)")
     p.add_argument("--workers", type=int, default=None, help="evaluate in a pool of N processes")
     p.add_argument("--executor", default=None, metavar="URL", help="evaluate on a Dask cluster: dask://HOST:PORT")
     p.add_argument("--executor-timeout", type=float, default=5.0, metavar="S",
@@ -70,11 +86,15 @@ def add_subparser(subparsers) -> None:
 def _settings_from_args(args) -> RunSettings:
     values = {dest: (default if getattr(args, dest) is None else getattr(args, dest))
               for dest, _flag, default in RUN_OPTIONS}
-    arch = make_arch(values["arch"], n_hidden=values["hidden"], n_neurons=values["neurons"])
+    arch = make_arch(values["arch"], n_hidden=values["hidden"], n_neurons=values["neurons"],
+                     inputs=values["inputs"], force_scale_n=values["force_scale_n"])
     ga = GaConfig(population=values["population"], generations=values["generations"],
                   tournament_size=values["tournament"], elitism=values["elitism"])
     episode = EpisodeConfig(episode_s=values["episode_s"], n_train_sets=values["train_sets"],
-                            n_heldout_sets=values["heldout_sets"], engine=values["engine"])
+                            n_heldout_sets=values["heldout_sets"], engine=values["engine"],
+                            input_delay_steps=values["input_delay_steps"],
+                            force_noise_n=float(values["force_noise_n"]),
+                            force_quantum_n=float(values["force_quantum_n"]))
     if args.out is None:
         raise ValueError("out: --out DIR is required (or --resume DIR)")
     parts = ["hil", "evolve", "--arch", arch.name]
@@ -86,7 +106,14 @@ def _settings_from_args(args) -> RunSettings:
               "--seed", str(values["seed"]), "--episode-s", repr(episode.episode_s),
               "--train-sets", str(episode.n_train_sets), "--heldout-sets", str(episode.n_heldout_sets),
               "--tournament", str(ga.tournament_size), "--elitism", str(ga.elitism),
-              "--engine", episode.engine, "--out", str(args.out)]
+              "--engine", episode.engine, "--inputs", values["inputs"]]
+    if values["force_scale_n"] is not None:
+        parts += ["--force-scale-n", repr(float(values["force_scale_n"]))]
+    if episode.sensor_model:
+        parts += ["--input-delay-steps", str(episode.input_delay_steps),
+                  "--force-noise-n", repr(episode.force_noise_n),
+                  "--force-quantum-n", repr(episode.force_quantum_n)]
+    parts += ["--out", str(args.out)]
     return RunSettings(arch_spec=arch.spec(), ga=ga, episode=episode, seed=int(values["seed"]),
                        command=shlex.join(parts))
 
