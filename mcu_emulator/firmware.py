@@ -77,6 +77,7 @@ EVENT_CLAMPED, EVENT_MALFORMED, EVENT_CONFIG_REJECTED, EVENT_EEPROM_ERROR, EVENT
     1 << i for i in range(10, 15))
 
 MODE_OFF, MODE_DUTY, MODE_POSITION, MODE_TORQUE = 0, 1, 2, 3
+OC_RECOVERY_PERIODS = 2   # control periods without overcurrent before the derating is lifted
 NMT_EVENTS = {1: Event.START, 2: Event.STOP, 128: Event.ENTER_PRE_OPERATIONAL,
               129: Event.RESET_NODE, 130: Event.CLEAR_FAULT}
 CMD_READ, CMD_WRITE, CMD_SAVE, CMD_RESTORE = 0, 1, 2, 3
@@ -188,6 +189,7 @@ class Firmware:
         self._oc_scale = [1.0] * n
         self._oc_seen = [False] * n
         self._oc_count = [0] * n
+        self._oc_hold = [0] * n
         self._thermal_count = [0] * n
         self._rail_count = [0] * n
         self._stuck_count = [0] * n
@@ -269,6 +271,7 @@ class Firmware:
             self._faults = 0
             self._faulted_channels = 0
             self._oc_count = [0] * self.n
+            self._oc_hold = [0] * self.n
             self._oc_scale = [1.0] * self.n
             self._oc_seen = [False] * self.n
             self._thermal_count = [0] * self.n
@@ -488,6 +491,7 @@ class Firmware:
         rail_count, stuck_count, last_pot = self._rail_count, self._stuck_count, self._last_pot
         stuck_ticks = self._stuck_ticks
         thermal_count, oc_seen, oc_count = self._thermal_count, self._oc_seen, self._oc_count
+        oc_hold = self._oc_hold
         applied = self._applied_duty
         alpha = self._vel_alpha
         rail_lo = self.config.pot_rail_margin_counts
@@ -525,21 +529,27 @@ class Firmware:
             elif thermal_count[c]:
                 thermal_count[c] = 0
             # overcurrent seen by the current ISR during the last period: derate, then fault.
-            # A leaky bucket (+2 per period with overcurrent, -1 per clean one) so that a drive
-            # that trips the limit every other period also ends in a fault; the duty stays
-            # derated until the bucket is empty.
+            # A leaky bucket of overcurrent demand: +2 for a period with overcurrent, +1 for a
+            # period spent derated (the drive wanted more than it got), -1 for a clean period
+            # at full duty. The duty stays derated for OC_RECOVERY_PERIODS clean periods. So a
+            # stalled motor that the derating alone keeps below the limit (trip, derate, retry,
+            # trip, ...) still ends in a fault, and a short spike drains away.
             if oc_seen[c]:
                 oc_seen[c] = False
                 derating = True
                 oc_count[c] += 2
-                if oc_count[c] >= 2 * self._oc_ticks_limit:
-                    self._fault(FAULT_OVERCURRENT, t_ns, c)
-            elif oc_count[c]:
-                oc_count[c] -= 1
-                if oc_count[c]:
+                oc_hold[c] = OC_RECOVERY_PERIODS
+            elif oc_hold[c]:
+                oc_hold[c] -= 1
+                oc_count[c] += 1
+                if oc_hold[c]:
                     derating = True
                 else:
                     self._oc_scale[c] = 1.0
+            elif oc_count[c]:
+                oc_count[c] -= 1
+            if oc_count[c] >= 2 * self._oc_ticks_limit:
+                self._fault(FAULT_OVERCURRENT, t_ns, c)
         self._have_sample = True
         self._soft_limit, self._thermal_any, self._derating = soft_limit, thermal_any, derating
         if self.config.foot is not None:

@@ -519,7 +519,23 @@ def test_overcurrent_every_other_period_still_ends_in_a_fault():
             break
         assert rig.fw.outputs.pwm_counts[0] == round(30 * 10.23) or k == 0   # held derated
     assert rig.fw.state == State.FAULT and rig.fw.faults == fwm.FAULT_OVERCURRENT
-    assert 8 <= k <= 20
+    # bucket +2 per tripping period, +1 per derated one (counted by the next control ISR):
+    # 2, 3, 5, 6, 8, 9, 11 >= 2 x 5 ms on the 7th count, at k = 7
+    assert k == 7
+
+
+def test_a_single_overcurrent_spike_derates_briefly_and_drains_away():
+    rig = Rig(overcurrent_fault_ms=5, channel_defaults=(ChannelTunables(current_limit_a=3.0),) * 2)
+    rig.boot_and_start()
+    rig.send("LeftLeg_Setpoint0", Mode="DUTY", AnklePitch_Duty=60, AnkleRoll_Duty=0)
+    rig.tick()
+    rig.inputs.current_counts = [round(3.5 / rig.config.amps_per_current_count), 0]
+    rig.tick()
+    rig.inputs.current_counts = [0, 0]
+    rig.tick(3)   # two derated periods (OC_RECOVERY_PERIODS), then full duty again
+    assert rig.fw.outputs.pwm_counts[0] == round(60 * 10.23)
+    rig.tick(100)
+    assert rig.fw.state == State.OPERATIONAL and rig.fw._oc_count == [0, 0]
 
 
 def test_stuck_check_can_be_disabled():
