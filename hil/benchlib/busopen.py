@@ -2,9 +2,10 @@
 
 Flags as ``python -m can.logger``: ``-i/--interface``, ``-c/--channel``, ``-b/--bitrate``,
 ``--bus-kwargs NAME=VALUE ...`` (values cast as python-can casts them: int, float, bool, else str).
-With no ``-i`` the bench builds ``--robot`` (default ``posture_leg``) on a fresh in-process
-``hilsim`` channel and talks to it in simulated time. ``-i hilsim -c NAME`` joins an existing
-in-process channel as it is (add ``--robot`` to build a robot there first).
+With no ``-i`` (or ``-i hilsim`` without ``-c``) the bench builds ``--robot`` (default
+``posture_leg``; ``none`` for an empty bus) on a fresh in-process ``hilsim`` channel and talks to it
+in simulated time. ``-i hilsim -c NAME`` joins an existing in-process channel as it is (add
+``--robot`` to build a robot there first).
 
 python-can's own ``can.cli`` helpers (4.5+) report bad input through argparse (usage text and a
 SystemExit) and restrict ``-i`` with ``choices``; the bench wants one-line errors through
@@ -34,8 +35,8 @@ def add_bus_arguments(parser) -> None:
     g.add_argument("--bus-kwargs", metavar="NAME=VALUE", nargs="+", default=[],
                    help="keyword arguments for can.Bus, e.g. --bus-kwargs host=127.0.0.1 port=29536")
     g.add_argument("--robot", metavar="NAME|PATH",
-                   help=f"robot to emulate in-process (default {DEFAULT_ROBOT} when no -i is given; "
-                        "with -i hilsim it is built on that channel)")
+                   help=f"robot to emulate in-process: a bundled name or a TOML path (default {DEFAULT_ROBOT} "
+                        "on a fresh channel, i.e. without -c; with -i hilsim -c NAME it is built on NAME; none: no robot)")
     g.add_argument("--seed", type=int, default=0, help="seed of the in-process robot (default 0)")
 
 
@@ -119,7 +120,8 @@ def open_bench_bus(args, error=ValueError) -> BenchBus:
             raise error(f"cannot open {where}: {_one_line(exc)}") from None
         return BenchBus(bus, f"{interface} {args.channel or ''}".strip(), in_process=False)
 
-    robot_name = args.robot if args.robot is not None else (DEFAULT_ROBOT if interface is None else None)
+    # A fresh channel (no -c) gets the default robot; a named one is joined as it is.
+    robot_name = args.robot if args.robot is not None else (DEFAULT_ROBOT if args.channel is None else None)
     if robot_name is not None and robot_name.lower() == "none":
         robot_name = None
     channel = args.channel

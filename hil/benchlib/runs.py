@@ -252,6 +252,7 @@ def run_sweep(loop: BenchLoop, db, joint: Joint, frequencies_hz, amplitude_deg: 
     sig = joint.signal
     session.run(pre_s)
     points = []
+    aborted = None
     scale = 0.01   # Setpoint Position signal: 0.01 deg per count (robot.dbc)
     for item in sweep_plan(frequencies_hz, settle_cycles, measure_cycles, min_measure_s):
         f = item["frequency_hz"]
@@ -274,8 +275,14 @@ def run_sweep(loop: BenchLoop, db, joint: Joint, frequencies_hz, amplitude_deg: 
 
         session.recording = Trace()
         session.flags_seen = set()
-        session.run(item["settle_s"] + item["measure_s"], tick=tick)
+        session.run(item["settle_s"] + item["measure_s"], tick=tick, until=lambda: session.state == "FAULT")
         trace = session.recording
+        if session.state == "FAULT":
+            faults = ", ".join((session.last_status or {}).get("faults") or []) or "no fault flag"
+            aborted = f"{joint.node} went to FAULT ({faults}) at {f:g} Hz; the sweep stopped there"
+            if not points:
+                raise BenchError(aborted)
+            break
         t_from = loop.clock_to_timestamp_s(measure_from_ns[0])
         sel = [(t, y) for t, y in zip(trace.t_s, trace.positions_deg.get(sig, [])) if t >= t_from]
         if len(sel) < 4 or len(ref_t) < 4:
@@ -294,7 +301,7 @@ def run_sweep(loop: BenchLoop, db, joint: Joint, frequencies_hz, amplitude_deg: 
         p["phase_deg"] = ph
     return {"joint": joint.name, "node": joint.node, "amplitude_deg": amplitude_deg,
             "period_s": loop.period_ns / NS_PER_S, "hold_deg": hold, "config_writes": written,
-            "points": points,
+            "points": points, "aborted": aborted,
             "loop": {"sent": loop.sent, "received": loop.received, "late_ticks": loop.late_ticks,
                      "send_errors": loop.send_errors}}
 

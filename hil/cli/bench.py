@@ -62,12 +62,12 @@ def add_subparser(subparsers) -> None:
     s.set_defaults(func=_do_bench)
 
     w = sub.add_parser("sweep", help="stepped-sine frequency response (gain, phase) and a Bode plot")
-    w.add_argument("--f-min-hz", type=float, default=1.0, help="lowest frequency (default 1)")
+    w.add_argument("--f-min-hz", type=float, default=2.0, help="lowest frequency (default 2)")
     w.add_argument("--f-max-hz", type=float, default=20.0, help="highest frequency (default 20)")
-    w.add_argument("--points", type=int, default=7, help="frequencies, log-spaced (default 7)")
-    w.add_argument("--amplitude-deg", type=float, default=2.0, metavar="A", help="sine amplitude (default 2)")
+    w.add_argument("--points", type=int, default=5, help="frequencies, log-spaced (default 5)")
+    w.add_argument("--amplitude-deg", type=float, default=1.0, metavar="A", help="sine amplitude (default 1)")
     w.add_argument("--settle-cycles", type=float, default=1.0, help="cycles discarded per frequency (default 1)")
-    w.add_argument("--cycles", type=float, default=3.0, help="cycles measured per frequency (default 3, >= 0.1 s)")
+    w.add_argument("--cycles", type=float, default=2.0, help="cycles measured per frequency (default 2, >= 0.1 s)")
     drive(w)
     w.set_defaults(func=_do_bench)
 
@@ -234,6 +234,8 @@ def _sweep(args, loop, db, joint, opened, frequencies) -> int:
     for p in r["points"]:
         print(f"  {p['frequency_hz']:8.3f} {p['gain_db']:10.2f} {p['phase_deg']:12.1f} {p['output_amplitude_deg']:10.3f} "
               f"{p['fit_residual_deg']:8.3f}  {', '.join(p['status_flags_seen']) or 'ok'}")
+    if r["aborted"]:
+        print(f"  stopped: {r['aborted']}")
     if args.plot:
         print(f"  plot: {args.plot}")
     return 0

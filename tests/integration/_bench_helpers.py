@@ -4,6 +4,7 @@
 Status frame at once on a state change and every 100 ms, LeftLeg_JointState0 every ``period_ns``.
 In POSITION mode each joint of pair 0 follows its setpoint as a first-order lag (time constant
 ``tau_s``, exact discretisation per tick); in any other state the joints stay put.
+``overcurrent_at_s``: go to FAULT (Fault_Overcurrent) at that simulated time if OPERATIONAL.
 """
 import math
 
@@ -14,7 +15,7 @@ from hil.clock import NS_PER_MS, PRIORITY_HARDWARE
 
 
 class FirstOrderMcu:
-    def __init__(self, world, tau_s=0.02, start_deg=(1.0, -2.0), period_ns=NS_PER_MS):
+    def __init__(self, world, tau_s=0.02, start_deg=(1.0, -2.0), period_ns=NS_PER_MS, overcurrent_at_s=None):
         self.db = dbc.load()
         self.node = world.bus.attach("fake_mcu", queue_size=32)
         self.node.listeners.append(self._on_frame)
@@ -23,6 +24,8 @@ class FirstOrderMcu:
         self.theta = list(start_deg)
         self.setpoint = None
         self.state = 1                          # PRE_OPERATIONAL
+        self.overcurrent_at_ns = None if overcurrent_at_s is None else round(overcurrent_at_s * 1e9)
+        self.faults = {}
         self.sync_times_ns = []
         self.setpoints_seen = []                # (t_ns, mode, {signal: value})
         self.nmt_seen = []
@@ -54,6 +57,9 @@ class FirstOrderMcu:
                                  if mode == 2 else None)
 
     def _tick(self, t_ns: int) -> None:
+        if self.overcurrent_at_ns is not None and t_ns >= self.overcurrent_at_ns and self.state == 2:
+            self.state, self.faults, self.setpoint = 3, {"Fault_Overcurrent": 1}, None
+            self._send_status()
         if self.state == 2 and self.setpoint is not None:
             a = math.exp(-self.period_ns * 1e-9 / self.tau_s)
             self.theta = [sp + (th - sp) * a for th, sp in zip(self.theta, self.setpoint)]
@@ -64,6 +70,7 @@ class FirstOrderMcu:
 
     def _send_status(self) -> None:
         signals = {s.name: 0 for s in self._status.signals}
-        signals.update(State=self.state, HeartbeatCounter=self._status_counter & 15, Temperature=31, CanTec=3)
+        signals.update(State=self.state, HeartbeatCounter=self._status_counter & 15, Temperature=31, CanTec=3,
+                       **self.faults)
         self._status_counter += 1
         self.node.send(Frame(self._status.frame_id, bytes(self._status.encode(signals))))

@@ -165,3 +165,13 @@ def test_status_summarises_each_node_and_lists_the_silent_ones(capsys):
     assert lines[0].startswith("MCU_LEFT_LEG   FAULT") and "TEC 130" in lines[0] and "faults Overcurrent" in lines[0]
     assert "watchdog-trips 4" in lines[0]
     assert lines[1:] == ["MCU_RIGHT_LEG  not heard", "MCU_SPINE      not heard"]
+
+
+def test_sweep_stops_at_an_mcu_fault_and_keeps_the_points_before_it(capsys):
+    FirstOrderMcu(get_world("fault0"), tau_s=TAU_S, overcurrent_at_s=1.8)
+    rc, out, err = _run(capsys, "sweep", "-i", "hilsim", "-c", "fault0", "--joint", "LeftLeg_AnklePitch",
+                        "--f-min-hz", "2", "--f-max-hz", "8", "--points", "3", "--period-ms", "1")
+    assert rc == 0, err
+    lines = out.splitlines()
+    assert lines[2].split()[0] == "2.000" and len(lines) == 4      # header, columns, one point, stop line
+    assert lines[3] == "  stopped: MCU_LEFT_LEG went to FAULT (Overcurrent) at 4 Hz; the sweep stopped there"
