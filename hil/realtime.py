@@ -10,9 +10,10 @@ node, then ``wake()``.
 
 It never hides falling behind: every event is timed against its wall due time and the lateness is
 kept in a histogram (``OverrunReport``: events run, how many were later than the tolerance, max,
-p50, p99). The asyncio loop itself wakes with ~1 ms granularity (epoll), so a lateness of up to
-about a millisecond is the normal batching of this design, not an overrun; the default tolerance
-is 2 ms.
+p50, p99). asyncio's timers wake with ~1 ms granularity (epoll), so the runner sleeps only until
+``SPIN_S`` before the next event and polls the rest of the way (a busy wait that still serves
+the sockets): events then run within microseconds of their due time as long as the CPU keeps up.
+The default tolerance is 2 ms.
 
 Single-threaded: the scheduler, the bus and the sockets share the asyncio thread, no locks.
 """
@@ -31,6 +32,9 @@ LATENESS_BINS = 10_000
 DEFAULT_TOLERANCE_NS = 2_000_000
 # Longest single wait: keeps the loop responsive to a stop request even with an empty heap.
 MAX_WAIT_S = 0.05
+# The last stretch before an event is polled, not slept: asyncio's timers wake with ~1 ms
+# granularity (epoll), which alone would make every 1 kHz tick ~1 ms late. Costs CPU while waiting.
+SPIN_S = 0.0015
 
 
 @dataclass(frozen=True)
@@ -217,9 +221,12 @@ class RealtimeRunner:
                 delay_s = (self.wall_ns_at_sim(next_ns) - self._clock_ns()) / NS_PER_S
                 if delay_s > MAX_WAIT_S:
                     delay_s = MAX_WAIT_S
-            if delay_s <= 0:
-                await asyncio.sleep(0)  # let I/O callbacks run even when behind
+            if delay_s <= SPIN_S:
+                # behind, or due within the timer's granularity: poll (let I/O callbacks run)
+                # instead of sleeping, so events run within microseconds of their due time
+                await asyncio.sleep(0)
                 continue
+            delay_s -= SPIN_S
             waiter = loop.create_future()
             self._waiter = waiter
             handle = loop.call_later(delay_s, _resolve, waiter)

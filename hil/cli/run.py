@@ -93,6 +93,28 @@ def _summary(trace: _Trace, target_deg: tuple[float, float], duration_s: float, 
     }
 
 
+def ideal_plant_run(controller, perturbation: np.ndarray, params, duration_s: float) -> dict:
+    """The same controller on the paper's ideal plant (torques applied exactly, forces read
+    exactly, no bus), same perturbation and length: the other side of the reality gap."""
+    from sim.posture import PosturePlant
+    plant = PosturePlant(params, n=1, perturbation=perturbation[None, :])
+    controller.reset(1)
+    steps = int(round(duration_s / params.dt_s))
+    target = np.degrees(params.target_leg_angles_rad)
+    dev = np.empty(steps)
+    fell = None
+    for k in range(steps):
+        plant.step(controller.step(plant.corner_forces_n, params.dt_s))
+        leg = np.degrees(plant.leg_angles_rad[0])
+        dev[k] = math.hypot(leg[0] - target[0], leg[1] - target[1])
+        if plant.fallen[0]:
+            fell = plant.t_s
+            break
+    up = dev[:k + 1]
+    return {"balanced": fell is None, "fell_at_s": fell, "fitness": float((1.0 / (1.0 + up)).sum() / steps),
+            "mean_abs_deviation_deg": float(up.mean()), "max_abs_deviation_deg": float(up.max())}
+
+
 def _plot(trace: _Trace, target_deg, path: str, title: str) -> None:
     import matplotlib
     matplotlib.use("Agg")
@@ -183,6 +205,8 @@ def _do_run(args) -> int:
         bus.shutdown()
         summary = _summary(trace, target, args.duration, world.bus.status(), wall, brain, path, args.seed)
         summary["controller_arch"] = doc.get("arch")
+        summary["ideal_plant"] = ideal_plant_run(controller, robot.plant.plant.perturbation[0],
+                                                 robot.plant.plant.params, args.duration)
         summary["tx_dropped"] = sum(u.tx_dropped for u in robot.mcus)
         if recorder is not None:
             recorder.close()
@@ -207,5 +231,9 @@ def _do_run(args) -> int:
         print(f"  bus: {summary['frames']} frames, load {summary['bus_load_percent']:.1f} %, "
               f"{summary['error_frames']} error frames; Brain missed {summary['brain']['missing_frames']} "
               f"corner frames")
+        ideal = summary["ideal_plant"]
+        ideal_state = "balanced" if ideal["balanced"] else f"fell at {ideal['fell_at_s']:.3f} s"
+        print(f"  the same controller on the ideal plant (no drive, no bus, same perturbation): "
+              f"{ideal_state}, fitness {ideal['fitness']:.4f}")
         print(f"  {summary['realtime_factor']:.1f}x real time ({wall:.1f} s wall)")
     return 0
