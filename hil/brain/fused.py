@@ -88,20 +88,23 @@ def _read_inputs(r, s, forces, hist, keys, noise_n, quantum_n, force_off, force_
 
 
 @numba.njit(cache=True)
-def ctrnn_episodes(w, bias, alpha, gains, torque_scale, force_ref, force_off, x_init, robots_per_net, pert,
+def ctrnn_episodes(wt, bias, alpha, gains, torque_scale, force_ref, force_off, x_init, robots_per_net, pert,
                    state, forces, kp, steps, target_a, target_b, d_ref, score, fall_time, hist, keys,
                    noise_n, quantum_n):
     """CTRNN (eq. 7-8, exponential Euler with per-neuron step fractions ``alpha``) episodes.
 
-    ``w`` (m, N, N) masked weights, ``bias`` (m, N), ``alpha`` (m, N) = 1 - exp(-dt/tau) (0 for
+    ``wt`` (m, N, N) masked weights transposed, ``wt[q, j, i]`` = w_ij (so the inner loop runs
+    over the receiving neurons i with unit stride: independent sums, vectorisable, each summed in
+    the same order j = 0..N-1 as a plain dot product), ``bias`` (m, N), ``alpha`` (m, N) = 1 - exp(-dt/tau) (0 for
     inactive neurons), ``gains`` (m,); robot r is driven by network r // robots_per_net.
     ``pert``, ``state``, ``forces`` are working copies (modified). Returns robot-steps simulated.
     """
     n = state.shape[0]
-    nn = w.shape[1]
+    nn = wt.shape[1]
     dt = kp[KP_DT]
     ids = np.arange(n)
     x = np.empty((n, nn))
+    acc = np.empty(nn)
     for r in range(n):
         for i in range(nn):
             x[r, i] = x_init[r // robots_per_net, i]
@@ -116,10 +119,13 @@ def ctrnn_episodes(w, bias, alpha, gains, torque_scale, force_ref, force_off, x_
             q = ids[r] // robots_per_net
             _read_inputs(r, s, forces, hist, keys, noise_n, quantum_n, force_off, force_ref, u)
             for i in range(nn):
-                acc = 0.0
-                for j in range(nn):
-                    acc += x[r, j] * w[q, i, j]
-                z = acc + bias[q, i]
+                acc[i] = 0.0
+            for j in range(nn):
+                xj = x[r, j]
+                for i in range(nn):
+                    acc[i] += xj * wt[q, j, i]
+            for i in range(nn):
+                z = acc[i] + bias[q, i]
                 if i < 4:
                     z += u[i]
                 xn[i] = x[r, i] + alpha[q, i] * (_tanh(gains[q] * z) - x[r, i])
@@ -209,7 +215,7 @@ def run_episodes(arch: FfnnArch | CtrnnArch, genomes: np.ndarray, robots_per_net
         ctl_alpha = -np.expm1(-params.dt_s / p.taus_s) * p.active
         _check_bound(p.tau_min_s, params.dt_s)
         robot_steps = ctrnn_episodes(
-            np.ascontiguousarray(p.masked_weights), np.ascontiguousarray(p.biases),
+            np.ascontiguousarray(p.masked_weights.transpose(0, 2, 1)), np.ascontiguousarray(p.biases),
             np.ascontiguousarray(ctl_alpha), np.ascontiguousarray(p.gains), p.torque_scale_nm,
             p.force_ref_n, np.ascontiguousarray(p.offsets_n), np.ascontiguousarray(initial_outputs(p)),
             robots_per_net, pert, state, forces, kp, steps, target_a, target_b, d_ref,
