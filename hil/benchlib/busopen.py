@@ -108,6 +108,11 @@ def open_bench_bus(args, error=ValueError) -> BenchBus:
         raise error(f"--robot: only for the in-process bus (no -i, or -i hilsim); "
                     f"on {interface} the robot is whatever is on the bus")
     if not in_process:
+        if interface == "socketcand":
+            # Nagle's algorithm (with the peer's delayed ACKs) would batch the bench's small 1-5 ms
+            # Sync/Setpoint writes into bursts tens of ms apart, long enough to trip an MCU's 50 ms
+            # watchdog; python-can's tcp_tune sets TCP_NODELAY. --bus-kwargs tcp_tune=False overrides.
+            kwargs.setdefault("tcp_tune", True)
         config = dict(kwargs, interface=interface)
         if args.channel is not None:
             config["channel"] = args.channel

@@ -7,8 +7,9 @@ never touches the wall clock. On any other bus the same loop paces by ``time.mon
 
 Message timestamps are in the bus's own time base (simulated seconds for hilsim and for a
 socketcand server of the simulation, the adapter's clock otherwise). ``BenchLoop`` keeps the
-offset ``timestamp - clock`` (its largest value seen, i.e. the one with the least receive latency)
-so the instants the bench sent something can be put on the timestamps' axis: on hilsim it is 0.
+offset ``timestamp - clock`` (its largest value over the last second, i.e. the one with the least
+receive latency) so the instants the bench sends something can be put on the timestamps' axis
+(convert at send time); on hilsim it is exactly 0.
 """
 from __future__ import annotations
 
@@ -19,6 +20,8 @@ from typing import Callable, Iterable, Protocol
 import can
 
 NS_PER_S = 1_000_000_000
+OFFSET_BUCKET_NS = 250_000_000   # clock-offset estimate: best latency per 0.25 s ...
+OFFSET_BUCKETS = 4               # ... over the last second
 
 
 class Clock(Protocol):
@@ -71,6 +74,7 @@ class BenchLoop:
         self.late_ticks = 0         # send instants missed by more than a period (real buses)
         self.send_errors = 0
         self._next_ns: int | None = None
+        self._offset_maxima: list[list] = []        # [bucket, largest offset in it]
 
     def send(self, frames: Iterable[Frame]) -> None:
         for frame_id, data in frames:
@@ -82,14 +86,25 @@ class BenchLoop:
                 self.send_errors += 1   # a full transmit queue: counted; the next period retries
 
     def clock_to_timestamp_s(self, t_ns: int) -> float:
-        """A clock instant on the message timestamps' axis."""
+        """A clock instant (now or lately) on the message timestamps' axis."""
         return t_ns / NS_PER_S + (self.timestamp_offset_s or 0.0)
 
     def _received(self, msg: can.Message, on_message) -> None:
         self.received += 1
-        offset = msg.timestamp - self.clock.now_ns() / NS_PER_S
-        if self.timestamp_offset_s is None or offset > self.timestamp_offset_s:
-            self.timestamp_offset_s = offset
+        now = self.clock.now_ns()
+        offset = msg.timestamp - now / NS_PER_S
+        # Largest offset (least latency) per OFFSET_BUCKET_NS, over the last OFFSET_BUCKETS
+        # buckets: follows a slow drift between the two clocks (a simulation paced a little
+        # behind the wall clock, an adapter's oscillator) instead of keeping a stale maximum.
+        bucket = now // OFFSET_BUCKET_NS
+        maxima = self._offset_maxima
+        if not maxima or maxima[-1][0] != bucket:
+            maxima.append([bucket, offset])
+            while maxima and maxima[0][0] <= bucket - OFFSET_BUCKETS:
+                maxima.pop(0)
+        elif offset > maxima[-1][1]:
+            maxima[-1][1] = offset
+        self.timestamp_offset_s = max(m[1] for m in maxima)
         if on_message is not None:
             on_message(msg)
 
@@ -112,8 +127,8 @@ class BenchLoop:
                 self.send(tick(next_ns))
                 next_ns += period
                 self._next_ns = next_ns
-                if now - next_ns > period:        # fell behind on a wall clock: skip, count it
-                    missed = (now - next_ns) // period
+                if now >= next_ns:                # fell behind (wall clock): skip to the grid, count
+                    missed = (now - next_ns) // period + 1
                     self.late_ticks += int(missed)
                     next_ns += missed * period
                     self._next_ns = next_ns

@@ -26,7 +26,7 @@ from hil.benchlib.protocol import (
 )
 
 MAX_AMPLITUDE_DEG = 90.0
-DRAIN_S = 0.002      # listen this long after the last frames so they leave the transmit queue
+DRAIN_S = 0.02       # listen this long after the last frames so they reach the wire (and a socketcand server)
 GAIN_PARAMETERS = {"kp": "POSITION_KP", "ki": "POSITION_KI", "kd": "POSITION_KD"}
 
 
@@ -192,11 +192,11 @@ def run_step(loop: BenchLoop, db, joint: Joint, amplitude_deg: float, *, pre_s: 
     session.run(pre_s)
     before = session.recording
     target = hold[sig] + amplitude_deg
-    step_ns: list[int] = []
+    step_ts: list[float] = []
 
     def tick(t_ns: int) -> list:
-        if not step_ns:
-            step_ns.append(t_ns)
+        if not step_ts:
+            step_ts.append(loop.clock_to_timestamp_s(t_ns))     # converted now, with the offset of now
             session.setpoints = {**hold, sig: target}
         return session.tick(t_ns)
 
@@ -206,7 +206,7 @@ def run_step(loop: BenchLoop, db, joint: Joint, amplitude_deg: float, *, pre_s: 
     after = session.recording
     flags = sorted(session.flags_seen)
     session.stop()
-    t_step = loop.clock_to_timestamp_s(step_ns[0])
+    t_step = step_ts[0]
     # The value before the step: mean of the joint over the last 20 ms of the pre-step hold.
     pre_t, pre_y = before.t_s, before.positions_deg.get(sig, [])
     recent = [y for t, y in zip(pre_t, pre_y) if t >= t_step - 0.02] or pre_y[-1:] or [hold[sig]]
@@ -283,7 +283,7 @@ def run_sweep(loop: BenchLoop, db, joint: Joint, frequencies_hz, amplitude_deg: 
             if not points:
                 raise BenchError(aborted)
             break
-        t_from = loop.clock_to_timestamp_s(measure_from_ns[0])
+        t_from = ref_t[0] if ref_t else loop.clock_to_timestamp_s(measure_from_ns[0])
         sel = [(t, y) for t, y in zip(trace.t_s, trace.positions_deg.get(sig, [])) if t >= t_from]
         if len(sel) < 4 or len(ref_t) < 4:
             raise BenchError(f"too few samples at {f:g} Hz ({len(sel)} JointState, {len(ref_t)} setpoints): "

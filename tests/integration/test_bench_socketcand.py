@@ -2,6 +2,7 @@
 the same bench code paced by the wall clock instead of simulated time."""
 import json
 import math
+import time
 
 import pytest
 
@@ -19,13 +20,13 @@ def _bus_args(port):
 
 def test_status_over_socketcand_shows_the_served_leg_mcu_operational_after_start(capsys):
     with served(robot="posture_leg") as ts:
-        rc = main(["bench", "status", "--start", "--duration", "0.4", "--json", *_bus_args(ts.port)])
+        rc = main(["bench", "status", "--start", "--duration", "1.0", "--json", *_bus_args(ts.port)])
     out, err = capsys.readouterr()
     assert rc == 0, err
     r = json.loads(out)
     assert r["bus"] == "socketcand hil0"
     left = r["nodes"]["MCU_LEFT_LEG"]
-    assert left["status"]["state"] == "OPERATIONAL"
+    assert left["status"]["state"] == "OPERATIONAL", (left["status"]["faults"], left["state_changes"], left["counters"])
     assert [c["state"] for c in left["state_changes"]][-1] == "OPERATIONAL"
 
 
@@ -35,6 +36,9 @@ def test_step_over_socketcand_measures_the_first_order_joint(capsys):
     with served(heartbeat=False, setup=lambda world: fakes.append(FirstOrderMcu(world, tau_s=tau))) as ts:
         rc = main(["bench", "step", "--joint", "LeftLeg_AnklePitch", "--amplitude-deg", "40", "--hold-s", "0.3",
                    "--period-ms", "1", "--json", *_bus_args(ts.port)])
+        deadline = time.monotonic() + 2.0           # the last frames cross the loopback in realtime
+        while fakes[0].state != 1 and time.monotonic() < deadline:
+            time.sleep(0.01)
     out, err = capsys.readouterr()
     assert rc == 0, err
     r = json.loads(out)
