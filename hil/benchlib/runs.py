@@ -46,6 +46,14 @@ class Trace:
             self.positions_deg.setdefault(sig, []).append(v["position_deg"])
 
 
+def _decode_raw(db, frame_id: int, data) -> dict | None:
+    """Raw signal values of a known frame, or None if it does not decode (a malformed frame)."""
+    try:
+        return db.get_message_by_frame_id(frame_id).decode(bytes(data), decode_choices=False)
+    except Exception:   # cantools raises several types for a short or bad frame
+        return None
+
+
 class PairSession:
     """Talks POSITION mode to one joint pair through a ``BenchLoop``."""
 
@@ -72,14 +80,16 @@ class PairSession:
             return
         fid = msg.arbitration_id
         if fid == self._js_id:
-            state = decode_joint_state(self.db, self.joint, bytes(msg.data))
+            try:
+                state = decode_joint_state(self.db, self.joint, bytes(msg.data))
+            except Exception:   # a short/garbled JointState is skipped (cantools raises several types)
+                return
             self.latest, self.latest_t = state, msg.timestamp
             if self.recording is not None:
                 self.recording.add(msg.timestamp, state)
         elif fid == self._status_id:
-            _, values = decode_signals(self.db, fid, bytes(msg.data))
-            if values is not None:
-                raw = self.db.get_message_by_frame_id(fid).decode(bytes(msg.data), decode_choices=False)
+            raw = _decode_raw(self.db, fid, msg.data)
+            if raw is not None:
                 self.last_status = summarize_status(raw)
                 self.state = self.last_status["state"]
                 for key in ("faults", "warnings", "events"):
@@ -87,8 +97,9 @@ class PairSession:
                 if self.state != "OPERATIONAL" and self.recording is not None:
                     self.flags_seen.add(f"State_{self.state}")
         elif fid == self._cfg_resp_id:
-            raw = self.db.get_message_by_frame_id(fid).decode(bytes(msg.data), decode_choices=False)
-            self.config_replies.append(raw)
+            raw = _decode_raw(self.db, fid, msg.data)
+            if raw is not None:
+                self.config_replies.append(raw)
 
     # -- transmit
     def tick(self, t_ns: int) -> list:
@@ -349,9 +360,8 @@ def run_status(loop: BenchLoop, db, duration_s: float, start: bool = False) -> d
         if src is None or msg.is_error_frame or msg.is_remote_frame:
             return
         node, kind = src
-        try:
-            raw = db.get_message_by_frame_id(msg.arbitration_id).decode(bytes(msg.data), decode_choices=False)
-        except Exception:   # a malformed frame from the node: not a status
+        raw = _decode_raw(db, msg.arbitration_id, msg.data)
+        if raw is None:     # a malformed frame from the node: not a status
             return
         entry = nodes[node]
         if kind == "Status":
