@@ -11,6 +11,9 @@ port=29536`` against ``hil serve --robot posture_leg``). Without ``-i`` the benc
 ``--robot`` (default posture_leg) in this process and runs in simulated time: deterministic,
 faster than real time, no wall clock.
 
+Exit status: 0 done, 2 bad input or no usable robot (one-line error), 1 the MCU went to FAULT
+during a step (results still printed) or stopped a sweep.
+
 Step/sweep work in POSITION mode on the joint's pair: START the joint's MCU, keep Sync + Setpoint
 going every ``--period-ms`` (the MCU's watchdog needs them), hold the pair's other joint where it
 is, and measure from the JointState frames' timestamps. At the end the pair is set OFF and the MCU
@@ -185,9 +188,10 @@ def _step(args, loop, db, joint, opened) -> int:
     if args.plot:
         from hil.benchlib.plots import plot_step
         plot_step(r, args.plot)
+    faulted = 1 if "State_FAULT" in r["status_flags_seen"] else 0    # results printed, exit 1
     if args.json:
         print(json.dumps(r, sort_keys=True))
-        return 0
+        return faulted
     others = ", ".join(f"{s} {d:.2f} deg" for s, d in r["other_joints_max_deviation_deg"].items()) or "none"
     print(f"{r['joint']} step {r['amplitude_deg']:+g} deg from {r['initial_deg']:.2f} deg to {r['setpoint_deg']:.2f} deg "
           f"({r['bus']}, period {1e3 * r['period_s']:g} ms, {r['samples']} JointState samples)")
@@ -203,7 +207,7 @@ def _step(args, loop, db, joint, opened) -> int:
         print(f"  warning: {r['node']} reported {', '.join(r['status_flags_seen'])} during the step")
     if args.plot:
         print(f"  plot: {args.plot}")
-    return 0
+    return faulted
 
 
 def _sweep(args, loop, db, joint, opened, frequencies) -> int:
@@ -225,9 +229,10 @@ def _sweep(args, loop, db, joint, opened, frequencies) -> int:
     if args.plot:
         from hil.benchlib.plots import plot_bode
         plot_bode(r, args.plot)
+    stopped = 1 if r["aborted"] else 0
     if args.json:
         print(json.dumps(r, sort_keys=True))
-        return 0
+        return stopped
     print(f"{r['joint']} frequency response, {r['amplitude_deg']:g} deg sines about "
           f"{r['hold_deg'][joint.signal]:.2f} deg ({r['bus']}, period {1e3 * r['period_s']:g} ms)")
     print(f"  {'f (Hz)':>8} {'gain (dB)':>10} {'phase (deg)':>12} {'out (deg)':>10} {'fit rms':>8}  status")
@@ -238,7 +243,7 @@ def _sweep(args, loop, db, joint, opened, frequencies) -> int:
         print(f"  stopped: {r['aborted']}")
     if args.plot:
         print(f"  plot: {args.plot}")
-    return 0
+    return stopped
 
 
 def format_sniff_line(rec: dict) -> str:

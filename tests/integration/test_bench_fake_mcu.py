@@ -171,7 +171,15 @@ def test_sweep_stops_at_an_mcu_fault_and_keeps_the_points_before_it(capsys):
     FirstOrderMcu(get_world("fault0"), tau_s=TAU_S, overcurrent_at_s=1.8)
     rc, out, err = _run(capsys, "sweep", "-i", "hilsim", "-c", "fault0", "--joint", "LeftLeg_AnklePitch",
                         "--f-min-hz", "2", "--f-max-hz", "8", "--points", "3", "--period-ms", "1")
-    assert rc == 0, err
+    assert rc == 1, err
     lines = out.splitlines()
     assert lines[2].split()[0] == "2.000" and len(lines) == 4      # header, columns, one point, stop line
     assert lines[3] == "  stopped: MCU_LEFT_LEG went to FAULT (Overcurrent) at 4 Hz; the sweep stopped there"
+
+
+def test_a_fault_during_the_step_is_reported_with_exit_1(capsys):
+    FirstOrderMcu(get_world("fault1"), tau_s=TAU_S, overcurrent_at_s=0.2)
+    rc, out, err = _run(capsys, "step", "-i", "hilsim", "-c", "fault1", "--joint", "LeftLeg_AnklePitch",
+                        "--amplitude-deg", "10", "--period-ms", "1")
+    assert rc == 1, err
+    assert out.splitlines()[-1] == "  warning: MCU_LEFT_LEG reported Fault_Overcurrent, State_FAULT during the step"
