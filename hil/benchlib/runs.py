@@ -166,7 +166,8 @@ class PairSession:
         return written
 
     def stop(self) -> None:
-        """Setpoint OFF and ENTER_PRE_OPERATIONAL, sent with one last Sync."""
+        """Setpoint OFF and ENTER_PRE_OPERATIONAL (recording ends first)."""
+        self.recording = None
         self.setpoints = {}
         frames = [setpoint_frame(self.db, self.joint, MODE_OFF),
                   nmt_frame(self.db, NMT_ENTER_PRE_OPERATIONAL, self.joint.node_id)]

@@ -42,8 +42,8 @@ def add_subparser(subparsers) -> None:
         add_bus_arguments(q)
         if period:
             q.add_argument("--period-ms", type=float, metavar="MS",
-                           help="Sync/Setpoint period (default: the robot profile's Sync cycle, 1 ms for "
-                                "posture_leg; else the DBC's, 5 ms)")
+                           help="Sync/Setpoint period (default: the in-process robot file's Sync cycle, 1 ms "
+                                "for posture_leg; else the DBC's, 5 ms)")
         q.add_argument("--json", action="store_true", help="machine-readable output")
 
     def drive(q):
@@ -102,7 +102,10 @@ def _period_ns(args, opened, db) -> int:
         except ValueError as exc:
             raise CliError(str(exc)) from None
     ms = None
-    if opened.robot_name is not None:
+    spec = getattr(opened.robot, "spec", None)
+    if spec is not None:                       # the robot file's [traffic] table
+        ms = (getattr(spec, "traffic_ms", None) or {}).get("Sync")
+    if ms is None and opened.robot_name is not None:
         import dbc
         try:
             prof = dbc.profile(opened.robot_name)

@@ -30,6 +30,8 @@ def test_step_against_a_first_order_joint_measures_tau_ln9_and_tau_ln50(capsys):
     assert (r["joint"], r["node"], r["period_s"]) == ("LeftLeg_AnklePitch", "MCU_LEFT_LEG", 0.001)
     assert r["hold_deg"] == {"AnklePitch": 1.0, "AnkleRoll": -2.0}
     assert r["setpoint_deg"] == pytest.approx(41.0)
+    # 0.4 s of 1 kHz JointState after the step, nothing recorded once the pair is set OFF.
+    assert abs(r["samples"] - 400) <= 1 and r["trace"]["t_s"][-1] < 0.4
     # Rise time is a difference of two crossings: the bus and tick delays cancel.
     assert r["rise_time_s"] == pytest.approx(TAU_S * math.log(9.0), abs=5e-4)        # 43.9 ms
     # Settling counts from the step: setpoint on the wire (~0.1 ms) + wait for the next 1 ms tick.
