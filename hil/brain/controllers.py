@@ -30,6 +30,10 @@ neat-python's CTRNN; exact for the leak term, stable for any dt/tau). Its accura
 the genome decoding (``hil.brain.genome``) keeps every tau in ``[TAU_MIN_S, TAU_MAX_S]`` so an
 evolved network always meets it at the 1 ms plant step.
 
+Initial neuron outputs: 0 (``settle_s = 0``, the default), or those after ``settle_s`` of running
+with u = 0 (``initial_outputs``); ``reset`` uses them, so the batched engines and the one-robot
+runtime start alike.
+
 A variable-size CTRNN is the same network padded to ``n_max`` neurons with a boolean ``active``
 mask: inactive neurons have no connections and their output is held at 0.
 """

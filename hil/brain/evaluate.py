@@ -5,6 +5,8 @@ starting at rest in the 10 degree posture. Each simulated step: the controller r
 forces, the plant (``sim.posture``, 1 ms semi-implicit Euler) advances with the controller's
 torques plus the perturbation, and the fitness integrand (``hil.brain.fitness``) is added for
 every robot still up. A robot that falls leaves the batch; the episode ends when all have fallen.
+With ``EpisodeConfig.input_delay_steps / force_noise_n / force_quantum_n`` the controller reads
+the forces through the HIL sensor path of ``hil.brain.sensor`` (late, noisy, quantized).
 
 Two engines compute the same thing (agreement ~1e-12, tested):
 - ``numpy``: the controller objects of ``hil.brain.controllers`` and ``sim.posture.dynamics.step_numpy``

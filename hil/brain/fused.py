@@ -4,7 +4,8 @@ The same computation as ``hil.brain.evaluate.run_episodes_numpy`` (controller eq
 ``hil.brain.controllers``, plant ``sim.posture.kernel.posture_step_inplace``, fitness integrand of
 ``hil.brain.fitness``), written as loops so numba compiles it whole. Robots that fall are
 compacted out of the working arrays at the end of the step in which they fall. The kernels
-hard-code the neuron roles of ``hil.brain.controllers`` (inputs 0-3, outputs 4-5).
+hard-code the neuron roles of ``hil.brain.controllers`` (inputs 0-3, outputs 4-5). The sensor path
+(delay line, noise, quantization: ``hil.brain.sensor``) runs in the same loop.
 """
 from __future__ import annotations
 

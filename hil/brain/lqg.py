@@ -1,9 +1,10 @@
 """A force-only reference controller: Kalman filter on the four corner forces + the LQR gain.
 
 The question it answers: is the information in the four corner forces (the paper's only input,
-§3.1) enough to balance the posture plant? It is the best *linear* output-feedback controller of
-the linearised plant (``hil.brain.lqr.linearise``), so if it fails, no linear controller of the
-forces can do better, and a CTRNN near its linear regime will not either.
+§3.1) enough to balance the posture plant? It is the standard optimal (LQG) linear output-feedback
+design for the linearised plant (``hil.brain.lqr.linearise``): if the forces leave a mode
+unobservable, no linear controller of the forces can stabilise it, and a CTRNN near its linear
+range will not either.
 
 Model (discrete, matching the plant's integrator): the linearisation ``dx/dt = A dx + B (du + eps)``
 about the 10 degree rest posture, with the perturbation torques ``eps`` (eq. 4-6) appended as two

@@ -3,6 +3,9 @@
 Writes into ``--out DIR``: ``checkpoint.json`` (after every generation, atomically),
 ``champion.json`` (schema ``hil.controller`` v1, see hil.brain.champion) and ``fitness.png``.
 ``--resume DIR`` continues a run from its checkpoint with the settings stored there.
+``--inputs`` picks the network input scaling (default ``rest``: deviations from the rest-posture
+corner forces, 1 N per unit); ``--input-delay-steps/--force-noise-n/--force-quantum-n`` evolve
+through the HIL sensor path (hil.brain.sensor). See docs/reproduction.md.
 """
 from __future__ import annotations
 
