@@ -35,6 +35,12 @@ class ChannelTunables:
     torque_limit_nm: float = 20.0     # joint torque setpoint limit
     pot_zero_counts: float = 2048.0   # pot reading at theta = 0
     pot_deg_per_count: float = 340.0 / 4096.0  # 340 deg electrical travel, ratiometric 12-bit ADC
+    # Torque mode on a screw that the load can back-drive: when the joint moves against the torque
+    # (back-driven) the thread friction adds to the motor, so the joint gets 1 / (eta_f eta_b)
+    # times the driving torque per amp. ratio = eta_f eta_b scales the current down when
+    # back-driven (1 = no compensation), blended in over +-friction_velocity_deg_s.
+    back_drive_torque_ratio: float = 1.0
+    friction_velocity_deg_s: float = 5.0
 
 
 @dataclass(frozen=True)
@@ -62,6 +68,8 @@ PARAMETERS: dict[int, Parameter] = {p.index: p for p in (
     Parameter(10, "TORQUE_LIMIT_NM", "torque_limit_nm", 0.0, 60.0),
     Parameter(11, "POT_ZERO_COUNTS", "pot_zero_counts", 0.0, 4095.0),
     Parameter(12, "POT_DEG_PER_COUNT", "pot_deg_per_count", -1.0, 1.0),
+    Parameter(13, "BACK_DRIVE_TORQUE_RATIO", "back_drive_torque_ratio", 0.01, 1.0),
+    Parameter(14, "FRICTION_VELOCITY_DEG_S", "friction_velocity_deg_s", 0.1, 1000.0),
     Parameter(32, "WATCHDOG_MS", "watchdog_ms", 2.0, 60000.0, per_channel=False),
 )}
 CHANNEL_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(ChannelTunables))

@@ -589,6 +589,12 @@ class Firmware:
                 sa, ka, sb, kb = self._split[c]
                 torque = ka * self._limited_torque(sa) + kb * self._limited_torque(sb)
                 amps = torque / self._kt[c].at(wa * theta[ca] + wb * theta[cb])
+                ratio = self._back_drive_torque_ratio[c]
+                if ratio != 1.0:   # back-driven: the screw's friction helps, ask the motor for less
+                    v = wa * vel[ca] + wb * vel[cb]
+                    s = (-v if torque > 0.0 else v) / self._friction_velocity_deg_s[c]
+                    if s > 0.0:
+                        amps *= 1.0 - (1.0 if s > 1.0 else s) * (1.0 - ratio)
                 cl = self._current_limit_a[c]
                 self._current_target[c] = cl if amps > cl else -cl if amps < -cl else amps
                 duty = duties[c]  # the current ISR owns the duty in torque mode

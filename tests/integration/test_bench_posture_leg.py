@@ -40,9 +40,8 @@ def test_ankle_step_with_gains_written_over_can_meets_the_acceptance(capsys):
     assert r["status_flags_seen"] == [] and r["loop"]["send_errors"] == 0
 
 
-@pytest.mark.xfail(strict=True, reason="posture_leg.toml gains (kp 40, ki 100, kd 0.8) measured here: "
-                                       "settling ~0.3 s, steady-state error ~-0.35 deg; kp 200, ki 400 meet it")
 def test_ankle_step_with_the_robot_files_gains_meets_the_acceptance(capsys):
+    # posture_leg.toml: kp 200, ki 400, kd 0.8 (kp 40, ki 100 settled in ~0.3 s, -0.35 deg error)
     r = _step(capsys)
     assert _meets(r), {k: r[k] for k in ("rise_time_s", "overshoot_percent", "settling_time_s", "steady_state_error_deg")}
 

@@ -133,7 +133,7 @@ def test_configuration_survives_a_restart(tmp_path):
     again = build_robot(get_world("cfg2", 1_000_000, 0), "posture_leg", seed=0, eeprom_dir=tmp_path)
     assert again.mcus[0].firmware.tunables(0)["position_kp"] == pytest.approx(55.0)
     fresh = build_robot(get_world("cfg3", 1_000_000, 0), "posture_leg", seed=0)
-    assert fresh.mcus[0].firmware.tunables(0)["position_kp"] == pytest.approx(40.0)   # the robot file's
+    assert fresh.mcus[0].firmware.tunables(0)["position_kp"] == pytest.approx(200.0)  # the robot file's
 
 
 def test_pycan_brain_sees_timestamps_of_the_simulated_clock(rig):

@@ -544,3 +544,22 @@ def test_stuck_check_can_be_disabled():
     rig.send("LeftLeg_Setpoint0", Mode="DUTY", AnklePitch_Duty=90, AnkleRoll_Duty=90)
     rig.tick(1000)
     assert rig.fw.state == State.OPERATIONAL
+
+
+def test_torque_mode_asks_for_less_current_when_the_joint_is_back_driven():
+    tun = ChannelTunables(back_drive_torque_ratio=0.25, friction_velocity_deg_s=5.0)
+    rig = Rig(channel_defaults=(tun, tun))
+    rig.boot_and_start()
+    rig.send("LeftLeg_Setpoint0", Mode="TORQUE", AnklePitch_Torque=3.0, AnkleRoll_Torque=0.0)
+    rig.tick(3)
+    at_rest = rig.fw._current_target[0]
+    assert at_rest > 0
+    counts_per_ms = 10.0 / 1000 / tun.pot_deg_per_count      # -10 deg/s: moving against +3 Nm
+    for k in range(60):
+        rig.inputs.pot_counts = [round(2048 - counts_per_ms * k), 2048]
+        rig.tick()
+    assert rig.fw._current_target[0] == pytest.approx(0.25 * at_rest, rel=0.02)
+    for k in range(60):                                        # +10 deg/s: driving the load
+        rig.inputs.pot_counts = [round(2048 - counts_per_ms * 60 + counts_per_ms * k), 2048]
+        rig.tick()
+    assert rig.fw._current_target[0] == pytest.approx(at_rest, rel=0.02)
