@@ -8,8 +8,9 @@ and the reference controllers on the same held-out perturbation set through the 
 ``PosturePlant`` and plots their leg angles (about x and y) against time. References: the
 full-state LQR, the force-only LQG (``hil.brain.lqg``: Kalman filter on the four corner forces +
 the LQR gain; the leg roll predicted open loop), the same LQG handed the true roll (a diagnostic),
-both also through the HIL sensor path (2 ms late, 0.02 N quantization), the constant static
-torque and perturbation oracles.
+both also through the HIL sensor path (2 ms late, 0.02 N quantization), an extended Kalman
+filter on the exact nonlinear model (``hil.brain.ekf``), the constant static torque and
+perturbation oracles.
 """
 from __future__ import annotations
 
@@ -21,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hil.brain import lqg, lqr
+from hil.brain import ekf, lqg, lqr
 from hil.brain.champion import load_controller
 from hil.brain.evaluate import run_episodes_numpy
 from hil.brain.evolution import RunSettings, heldout_perturbations
@@ -199,6 +200,12 @@ LQG_VARIANTS = (
 )
 
 
+EKF_VARIANTS = (
+    ("EKF on the exact nonlinear model, forces only, noise-free", {}),
+    ("EKF on the exact nonlinear model, forces only, 0.02 N steps", {"force_noise_n": 0.01, "quantum_n": 0.02}),
+)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("runs", nargs="+", type=Path)
@@ -224,6 +231,10 @@ def main(argv: list[str] | None = None) -> int:
     lqgs = {}
     for label, kw in LQG_VARIANTS:
         r = lqg.run_lqg(sets, params, episode_s, **kw)
+        r.pop("fall_times_s")
+        lqgs[label] = r
+    for label, kw in EKF_VARIANTS:
+        r = ekf.run_ekf(sets, params, episode_s, **kw)
         r.pop("fall_times_s")
         lqgs[label] = r
     falls = plot(rows, params, args.png, args.seconds) if args.png else {}
