@@ -143,6 +143,30 @@ def mean_time_up(doc: dict, params: PostureParams) -> float:
     return float(np.where(np.isinf(fall), episode.episode_s, fall).mean())
 
 
+SENSOR_PATHS = (
+    ("plain", {}),
+    ("1 ms late + 0.02 N steps", {"input_delay_steps": 1, "force_quantum_n": 0.02}),
+    ("2 ms late + 0.01 N noise + 0.02 N steps",
+     {"input_delay_steps": 2, "force_noise_n": 0.01, "force_quantum_n": 0.02}),
+)
+
+
+def sensor_path_times(doc: dict, params: PostureParams) -> dict:
+    """Mean time up (s) of a champion on its run's held-out sets through each of SENSOR_PATHS
+    (``hil.brain.sensor``), whatever sensor path it was evolved with."""
+    from hil.brain.evaluate import InlineExecutor, evaluate_population
+    sets = heldout_perturbations(_settings(doc), params)
+    arch = arch_from_spec(doc["arch_spec"])
+    genome = np.array(doc["genome"], dtype=float)[None, :]
+    base = {k: v for k, v in doc["episode"].items()
+            if k not in ("input_delay_steps", "force_noise_n", "force_quantum_n")}
+    out = {}
+    for label, kw in SENSOR_PATHS:
+        res = evaluate_population(InlineExecutor(), arch, genome, sets, EpisodeConfig(**base, **kw), params)
+        out[label] = float(np.where(res.survived[0], base["episode_s"], res.fall_time_s[0]).mean())
+    return out
+
+
 def plot(rows: list[dict], params: PostureParams, png: Path, seconds: float) -> dict:
     import matplotlib
     matplotlib.use("Agg")
@@ -212,9 +236,20 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--png", type=Path, default=None)
     parser.add_argument("--seconds", type=float, default=5.0, help="length of the plotted traces")
     parser.add_argument("--json", action="store_true")
+    parser.add_argument("--sensor-paths", action="store_true",
+                        help="only the table of each champion's mean time up through the HIL sensor paths")
     args = parser.parse_args(argv)
     params = PostureParams()
     rows = summarise(args.runs)
+    if args.sensor_paths:
+        labels = [label for label, _ in SENSOR_PATHS]
+        print("| run | arch | seed | " + " | ".join(labels) + " |")
+        print("|---|---|---|" + "---|" * len(labels))
+        for row in rows:
+            times = sensor_path_times(row["doc"], params)
+            print(f"| {Path(row['run']).name} | {row['arch']} | {row['seed']} | "
+                  + " | ".join(f"{times[label]:.2f}" for label in labels) + " |")
+        return 0
     for row in rows:
         row["mean_time_up_s"] = mean_time_up(row["doc"], params)
     first = rows[0]["doc"]
