@@ -12,7 +12,7 @@ Input scaling (both nets): ``u_k = (F_k - force_offset_n[k]) / force_ref_n``. Th
 - 1`` with ``force_ref_n`` the static load of one corner, (1 kg foot + 5 kg leg) * g / 4 = 14.71 N
 (paper §3.1 masses): ``u = 0`` when the weight is spread evenly, ``u = -1`` for an unloaded corner.
 ``hil evolve`` uses ``force_offset_n`` = the corner forces of the rest posture (26.07, 3.36, 3.36,
-26.07 N at 10 degrees) and ``force_ref_n`` = 1 N (``hil.brain.genome.REST_INPUTS``): the signals a
+26.07 N at 10 degrees) and ``force_ref_n`` = 1 N (``hil.brain.genome.input_scaling``): the signals a
 balancing controller needs are small deviations from that rest load (about 0.04 N per corner per
 degree of leg pitch, seen through the vertical reaction), which the default scaling buries under a
 +-0.77 offset that the input neurons' biases would have to cancel exactly (docs/reproduction.md).

@@ -96,7 +96,8 @@ def ctrnn_episodes(wt, bias, alpha, gains, torque_scale, force_ref, force_off, x
 
     ``wt`` (m, N, N) masked weights transposed, ``wt[q, j, i]`` = w_ij (so the inner loop runs
     over the receiving neurons i with unit stride: independent sums, vectorisable, each summed in
-    the same order j = 0..N-1 as a plain dot product), ``bias`` (m, N), ``alpha`` (m, N) = 1 - exp(-dt/tau) (0 for
+    the same order j = 0..N-1 as a plain dot product), ``bias`` (m, N),
+    ``alpha`` (m, N) = 1 - exp(-dt/tau) (0 for
     inactive neurons), ``gains`` (m,); robot r is driven by network r // robots_per_net.
     ``pert``, ``state``, ``forces`` are working copies (modified). Returns robot-steps simulated.
     """
@@ -239,8 +240,9 @@ def _check_bound(tau_min_s: float, dt_s: float) -> None:
 
 
 # numba's on-disk cache (cache=True) is keyed on this file only: a change to the plant kernel (or
-# the sensor functions, hil.brain.sensor) it compiles in would go unnoticed and the fused engine would silently run the old plant. So the
-# cache is stamped with a hash of the plant sources and flushed whenever they change.
+# the sensor functions, hil.brain.sensor) it compiles in would go unnoticed and the fused engine
+# would silently run the old plant. So the cache is stamped with a hash of those sources and
+# flushed whenever they change.
 _CACHED = (ctrnn_episodes, ffnn_episodes)
 _STAMP_NAME = "hil_brain_fused.plant-sha256"
 

@@ -12,7 +12,7 @@ TAU_MIN_S = 5 ms keeps dt/tau <= 0.2 (``controllers.DT_OVER_TAU_MAX``) at the pl
 
 Input scaling is part of the architecture (``force_ref_n``, ``force_offset_n`` of
 ``hil.brain.controllers``; both ``None`` = the controllers' default ``F / 14.71 N - 1``).
-``inputs="rest"`` (what ``hil evolve`` uses, ``REST_INPUTS``): offsets = the corner forces of the
+``inputs="rest"`` (what ``hil evolve`` uses, ``input_scaling("rest")``): offsets = the corner forces of the
 rest posture of ``sim.posture.PostureParams()`` and a 1 N scale, stored as numbers in the spec.
 """
 from __future__ import annotations

@@ -103,7 +103,10 @@ class ForceLqg:
         # The filter estimates the state at the time of the (delayed) measurement y, then the
         # model predicts forward over the delay with the torques sent since.
         self._y_hist.append(forces)
-        y = self._y_hist.pop(0) if len(self._y_hist) > self.delay_steps else np.broadcast_to(self._y0, forces.shape)
+        if len(self._y_hist) > self.delay_steps:
+            y = self._y_hist.pop(0)
+        else:   # before the first reading arrives: the rest forces
+            y = np.broadcast_to(self._y0, forces.shape)
         u_then = self._u_hist[0]
         pred = self._xs @ self._a_aug.T + u_then @ self._b_aug.T
         innov = (y - self._y0) - pred @ self._c_aug.T
