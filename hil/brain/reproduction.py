@@ -192,7 +192,8 @@ def plot(rows: list[dict], params: PostureParams, png: Path, seconds: float) -> 
     t = np.arange(1, steps + 1) * params.dt_s
     lqr_fall = None if not plant.fallen[0] else float("nan")
     traces = {"LQR (full state)": (t, lqr_legs, lqr_fall),
-              "LQG (forces only)": lqg.leg_trace_lqg(perturbation, params, seconds, roll="model")}
+              "LQG (forces only)": lqg.leg_trace_lqg(perturbation, params, seconds, roll="model"),
+              "constant static torque": leg_trace(StaticHold(params), perturbation, params, seconds)}
     for arch, row in sorted(best.items()):
         controller, _ = load_controller(Path(row["run"]) / "champion.json")
         traces[f"{arch} (seed {row['seed']})"] = leg_trace(controller, perturbation, params, seconds)
@@ -208,7 +209,7 @@ def plot(rows: list[dict], params: PostureParams, png: Path, seconds: float) -> 
     for ax in axes:
         ax.grid(alpha=0.3)
         ax.set_ylim(-50, 50)
-    axes[0].legend(fontsize=8, loc="lower left")
+    axes[0].legend(fontsize=8, loc="upper right")
     axes[0].set_title("best champion of each architecture, held-out perturbation set 0")
     fig.tight_layout()
     fig.savefig(png, dpi=100)
