@@ -115,6 +115,61 @@ def champion_gap(n_sets: int, episode_s: float, hil_sets: int) -> dict:
     return out
 
 
+def evolve_quick(generations: int, population: int, episode_s: float, n_sets: int,
+                 hil_sets: int, seed: int, out_path: str | None) -> dict:
+    """A GA run (hil.brain.ga, tournament 3, generational) scored on the driven plant
+    (``evaluate_driven``), then its champion on the held-out sets: ideal, driven, full HIL."""
+    from hil.brain.driven_plant import evaluate_driven, run_episodes_driven
+    from hil.brain.evaluate import run_episodes_numpy
+    from hil.brain.evolution import HELDOUT_STREAM, TRAIN_STREAM
+    from hil.brain.fitness import EpisodeConfig, draw_perturbations
+    from hil.brain.ga import GaConfig, next_generation
+    from hil.brain.genome import make_arch
+    from sim.posture import PostureParams
+    params = PostureParams()
+    arch = make_arch("ctrnn", n_neurons=8, inputs="rest")
+    ga = GaConfig(population=population, generations=generations, tournament_size=3, elitism=0)
+    episode = EpisodeConfig(episode_s=episode_s, n_train_sets=4, engine="numpy")
+    train = draw_perturbations(np.random.default_rng([seed, TRAIN_STREAM]), 4, params)
+    rng = np.random.default_rng(seed)
+    pop = arch.random(rng, population)
+    best_fit, best_genome, history = -1.0, None, []
+    t0 = time.process_time()
+    steps = 0
+    for g in range(generations):
+        res = evaluate_driven(arch, pop, train, episode, params, seed=seed)
+        fit = res.fitness
+        steps += res.robot_steps
+        i = int(np.argmax(fit))
+        if fit[i] > best_fit:
+            best_fit, best_genome = float(fit[i]), pop[i].copy()
+        history.append(round(float(fit[i]), 4))
+        print(f"generation {g + 1}/{generations}: best {fit[i]:.4f} mean {fit.mean():.4f} "
+              f"best time up {np.minimum(res.fall_time_s[i], episode_s).mean():.2f} s "
+              f"cpu {time.process_time() - t0:.0f} s", file=sys.stderr, flush=True)
+        pop = next_generation(pop, fit, rng, ga, arch)
+    cpu = time.process_time() - t0
+    if out_path:
+        np.save(out_path, best_genome)
+    sets = draw_perturbations(np.random.default_rng([seed, HELDOUT_STREAM]), n_sets, params)
+    one = best_genome[None]
+    out = {"generations": generations, "population": population, "episode_s": episode_s,
+           "seed": seed, "train_best_history": history, "evolution_cpu_s": round(cpu, 1),
+           "evolution_robot_steps": steps, "best_train_fitness": best_fit}
+    plain = EpisodeConfig(episode_s=episode_s, engine="numpy")
+    score, fall, _ = run_episodes_numpy(arch.controller(np.repeat(one, n_sets, axis=0)), sets, params, plain)
+    out["ideal"] = _summary(score, fall, episode_s)
+    score, fall, _ = run_episodes_driven(arch.controller(np.repeat(one, n_sets, axis=0)), sets, params,
+                                         plain, seed=0)
+    out["driven"] = _summary(score, fall, episode_s)
+    if hil_sets:
+        sys.path.insert(0, os.path.join(os.path.dirname(__file__), "..", "tests", "integration"))
+        from _driven_hil import run_hil_controller
+        out["hil_first_sets_time_up_s"] = [run_hil_controller(arch.controller(one), sets[k], episode_s)
+                                           for k in range(min(hil_sets, n_sets))]
+    return out
+
+
 def _summary(score, fall, episode_s) -> dict:
     up = np.minimum(fall, episode_s)
     return {"time_up_s": [round(float(x), 3) for x in up], "mean_time_up_s": round(float(up.mean()), 3),
@@ -130,6 +185,11 @@ def main() -> None:
     ap.add_argument("--hil-sets", type=int, default=3)
     ap.add_argument("--skip-cost", action="store_true")
     ap.add_argument("--skip-gap", action="store_true")
+    ap.add_argument("--evolve-generations", type=int, default=0,
+                    help="also evolve a CTRNN-8 on the driven plant for this many generations")
+    ap.add_argument("--evolve-population", type=int, default=100)
+    ap.add_argument("--evolve-seed", type=int, default=11)
+    ap.add_argument("--evolve-out", default=None, help="save the evolved champion genome (.npy)")
     args = ap.parse_args()
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cpus, "
           f"python {platform.python_version()}, load {os.getloadavg()[0]:.2f}")
@@ -150,7 +210,11 @@ def main() -> None:
               f"<= {worst * per * 1e-6 / 60:.0f} CPU min at {per:.2f} us (plant + CTRNN-8)")
     if not args.skip_gap:
         g = champion_gap(args.sets, args.episode_s, args.hil_sets)
-        print(json.dumps(g, indent=1))
+        print(json.dumps(g))
+    if args.evolve_generations:
+        e = evolve_quick(args.evolve_generations, args.evolve_population, args.episode_s, args.sets,
+                         args.hil_sets, args.evolve_seed, args.evolve_out)
+        print(json.dumps(e))
 
 
 if __name__ == "__main__":

@@ -30,7 +30,8 @@ mcu_emulator/firmware.py, robot file hil/robots/posture_leg.toml), for n robots 
 Two engines compute the same thing: ``"fused"`` (default) is one numba-compiled call per 1 ms for
 all robots, with the equations of ``pdu_model._bank_numba.electrical``/``mechanics`` for the
 actuators' common, linear path inlined (sub-step-invariant terms hoisted, divisions by constants
-as products with reciprocals); ``"bank"`` runs the same firmware kernels around
+as products with reciprocals, the bridge's thermal model stepped once per tick on the tick's
+losses); ``"bank"`` runs the same firmware kernels around
 ``ActuatorBank.step_inplace`` (2n actuators in one bank), which also takes the rare non-linear
 path (bridge overcurrent trip at 10 A, thermal shutdown, lockout) through the scalar reference.
 ``fast_path_misses`` counts actuator sub-steps that needed that path (the fused engine uses the
@@ -101,14 +102,11 @@ def _gauss(key, step, sid):
 
 @numba.njit(cache=True, inline="always")
 def _sin_pi(u):
-    """sin(pi u) for u in [0, 1] (cos of pi (u - 1/2), Taylor to x^18: error < 1e-12)."""
+    """sin(pi u) for u in [0, 1]: cos of pi (u - 1/2), Taylor to x^10 (error < 5e-7; it only
+    bends the ADCs' 1-LSB INL bow, so < 1e-6 LSB)."""
     x = math.pi * (u - 0.5)
     x2 = x * x
-    c = 1.0 / 6402373705728000.0          # 1/18!
-    c = 1.0 / 20922789888000.0 - x2 * c   # 1/16!
-    c = 1.0 / 87178291200.0 - x2 * c      # 1/14!
-    c = 1.0 / 479001600.0 - x2 * c        # 1/12!
-    c = 1.0 / 3628800.0 - x2 * c          # 1/10!
+    c = 1.0 / 3628800.0                   # 1/10!
     c = 1.0 / 40320.0 - x2 * c            # 1/8!
     c = 1.0 / 720.0 - x2 * c              # 1/6!
     c = 1.0 / 24.0 - x2 * c               # 1/4!
@@ -451,11 +449,12 @@ def quantize_commands(torques, C, T, pending):
 # rows of the per-slot actuator constants S (2 columns; from the bank's packed parameters)
 (S_PHI0, S_D, S_R, S_POL, S_G, S_KT, S_INV_RTOT, S_TAU, S_OM1, S_OM2, S_RB, S_ILIM, S_KSENSE,
  S_INV_FPWM_L, S_UV_LO, S_UV_REL, S_TSD, S_TREL, S_IQ, S_TAMB, S_INV_CJ, S_TA, S_TB, S_TC,
- S_INV_TDET, S_ETAF, S_ETAB, S_INV_ETAB, S_FC, S_FS, S_VSTR, S_KST, S_CST, S_VISC) = range(34)
-S_ROWS = 34
+ S_INV_TDET, S_ETAF, S_ETAB, S_INV_ETAB, S_FC, S_FS, S_VSTR, S_KST, S_CST, S_VISC,
+ S_TA_TICK, S_TB_TICK, S_TC_TICK, S_INV_TDET_TICK) = range(38)
+S_ROWS = 38
 
 
-def slot_constants(P: np.ndarray, dt_s: float) -> np.ndarray:
+def slot_constants(P: np.ndarray, dt_s: float, tick_s: float) -> np.ndarray:
     """(S_ROWS, 2) per-slot constants for the fused kernel from ``ActuatorBank._P`` columns 0, 1
     (the sub-step-invariant parts of ``_bank_numba.electrical``, computed the same way)."""
     rows = dict(zip(_bank_numba.PARAM_ROWS, P[:, :2]))
@@ -468,13 +467,16 @@ def slot_constants(P: np.ndarray, dt_s: float) -> np.ndarray:
         a = dt_s / (g["c_j"] * g["r_jc"])
         b = dt_s / (g["c_c"] * g["r_jc"])
         c = dt_s / (g["c_c"] * g["r_ca"])
+        ta = tick_s / (g["c_j"] * g["r_jc"])
+        tb = tick_s / (g["c_c"] * g["r_jc"])
+        tc = tick_s / (g["c_c"] * g["r_ca"])
         S[:, s] = [g["phi0"], g["d"], g["r"], g["pol"], g["g"], g["kt"], 1.0 / r_tot, tau,
                    -math.expm1(-xx), -math.expm1(-2.0 * xx), g["r_b"], g["i_lim"], g["k_sense"],
                    1.0 / (g["f_pwm"] * g["l"]), g["uv_lo"], g["uv_rel"], g["t_sd"], g["t_rel"],
                    g["i_q"], g["t_amb"], 1.0 / g["c_j"], a, b, c,
                    1.0 / ((1.0 + a) * (1.0 + b + c) - a * b), g["eta_f"], g["eta_b"],
                    1.0 / g["eta_b"] if g["eta_b"] != 0.0 else 0.0, g["fc"], g["fs"], g["vstr"],
-                   g["k_st"], g["c_st"], g["visc"]]
+                   g["k_st"], g["c_st"], g["visc"], ta, tb, tc, 1.0 / ((1.0 + ta) * (1.0 + tb + tc) - ta * tb)]
     return S
 
 
@@ -484,7 +486,7 @@ def fused_tick(state, pert, kp, t_s, fallen, forces, pending, mode, fw, fi, keys
                m_eq, torques, readings, G):
     """One 1 ms tick of every robot: control ISRs; ``divider`` sub-steps of every actuator's
     LMD18200/motor/screw (``_bank_numba.electrical`` + ``mechanics`` for sign-magnitude PWM, the
-    sub-step-invariant terms hoisted into ``S`` and the per-tick geometry into ``G`` (5, 2n),
+    sub-step-invariant terms hoisted into ``S`` and the per-tick geometry into ``G`` (6, 2n),
     divisions by constants as products with reciprocals) each followed by its current ISR; the
     ankle torques, the plant step and the readings. Sub-step-major over all actuators, so the
     independent actuators overlap in the CPU. Returns the actuator sub-steps outside the bank's
@@ -519,6 +521,7 @@ def fused_tick(state, pert, kp, t_s, fallen, forces, pending, mode, fw, fi, keys
             G[3, a] = S[S_KT, s] * (S[S_POL, s] * S[S_G, s] * v)       # back-EMF
             G[4, a] = S[S_FC, s] + (S[S_FS, s] - S[S_FC, s]) * math.exp(-xs * xs)   # dry friction
             tau_q[a] = 0.0
+            G[5, a] = 0.0
     misses = 0
     for j in range(divider):
         for a in range(na):
@@ -556,19 +559,7 @@ def fused_tick(state, pert, kp, t_s, fallen, forces, pending, mode, fw, fi, keys
             i_mean = qq * inv_dt
             loss = S[S_RB, s] * (q2 + ripple2 * dt) + S[S_IQ, s] * vs * dt
             sense = S[S_KSENSE, s] * (du * max(s_on * qq, 0.0)) * inv_dt
-            ta, tb, tcc = S[S_TA, s], S[S_TB, s], S[S_TC, s]
-            rhs_j = tj[a] + loss * S[S_INV_CJ, s]
-            rhs_c = tc[a] + tcc * S[S_TAMB, s]
-            inv_det = S[S_INV_TDET, s]
-            t_j = ((1.0 + tb + tcc) * rhs_j + ta * rhs_c) * inv_det
-            tj[a] = t_j
-            tc[a] = (tb * rhs_j + (1.0 + ta) * rhs_c) * inv_det
-            sd = tsd[a]
-            if t_j >= S[S_TSD, s]:
-                sd = True
-            elif sd and t_j <= S[S_TREL, s]:
-                sd = False
-            tsd[a] = sd
+            G[5, a] += loss                 # the bridge's thermal step is once per tick
             i0[a] = ie
             # --- mechanics (hold set of the motor force, stick spring; _bank_numba.mechanics)
             fm = S[S_POL, s] * S[S_KT, s] * i_mean * S[S_G, s]
@@ -646,6 +637,23 @@ def fused_tick(state, pert, kp, t_s, fallen, forces, pending, mode, fw, fi, keys
             fw[FW_INTEGRAL, a] = candidate
             fw[FW_DUTY, a] = uu
             _write_pwm(fw, fi, a, uu * fw[FW_SCALE, a], ppp)
+    for a in range(na):
+        # LMD18200 junction/case: the implicit step of _bank_numba.electrical over the whole tick
+        # with the tick's mean loss (time constants 0.3 s and 64 s >> 1 ms)
+        s = a & 1
+        ta, tb, tcc = S[S_TA_TICK, s], S[S_TB_TICK, s], S[S_TC_TICK, s]
+        rhs_j = tj[a] + G[5, a] * S[S_INV_CJ, s]
+        rhs_c = tc[a] + tcc * S[S_TAMB, s]
+        inv_det = S[S_INV_TDET_TICK, s]
+        t_j = ((1.0 + tb + tcc) * rhs_j + ta * rhs_c) * inv_det
+        tj[a] = t_j
+        tc[a] = (tb * rhs_j + (1.0 + ta) * rhs_c) * inv_det
+        sd = tsd[a]
+        if t_j >= S[S_TSD, s]:
+            sd = True
+        elif sd and t_j <= S[S_TREL, s]:
+            sd = False
+        tsd[a] = sd
     for i in range(n):
         _ankle_torques_robot(i, state, pert, kp, t_s, forces, tau_q, jac_prev, m_eq, torques, C)
         jac_prev[2 * i] = G[1, 2 * i]
@@ -803,7 +811,7 @@ class DrivenPosturePlant:
         self._bank = ActuatorBank([acts[s % 2] for s in range(na)], backend="numba")
         if any(a.bridge.pwm_scheme.name != "SIGN_MAGNITUDE" for a in acts):
             raise ValueError(f"robot {spec.name}: the firmware drives sign-magnitude PWM")
-        self._S = slot_constants(self._bank._P, C[C_SUB_S])
+        self._S = slot_constants(self._bank._P, C[C_SUB_S], C[C_SUB_S] * C[C_DIVIDER])
         self._m_eq = np.array([acts[s % 2].screw_equivalent_mass_kg for s in range(na)])
         self._jac0 = np.array([acts[s % 2].linkage.jacobian_m_per_rad(0.0) for s in range(na)])
         self._vs = np.full(na, float(mcu.supply_v))
@@ -834,7 +842,7 @@ class DrivenPosturePlant:
         self._q, self._qd = np.zeros(na), np.zeros(na)
         self._duty, self._dir, self._brake = np.zeros(na), np.zeros(na, bool), np.zeros(na, bool)
         self._tau_q = np.zeros(na)
-        self._G = np.zeros((5, na))
+        self._G = np.zeros((6, na))
         self._jac_prev = self._jac0.copy()
         self._torques = np.zeros((n, 2))
         self._steps = 0
@@ -843,7 +851,9 @@ class DrivenPosturePlant:
 
     def reset(self, seed=None, **kwargs) -> None:
         """As ``PosturePlant.reset`` (``perturbation``, ``leg_angles_rad``, ``state``, ...);
-        ``seed`` also rekeys the sensor noise."""
+        ``seed`` also rekeys the sensor noise. Not after ``select`` (build a new plant)."""
+        if self._ideal.n != self._n:
+            raise ValueError("reset: this plant was cut down by select(); build a new one")
         if seed is not None:
             if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
                 raise ValueError(f"seed must be a non-negative integer, got {seed!r}")

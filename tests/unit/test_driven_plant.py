@@ -144,3 +144,14 @@ def test_select_rejects_bad_indices():
     p = DrivenPosturePlant(n=2, seed=0)
     with pytest.raises(ValueError, match="index"):
         p.select([2])
+
+
+def test_reset_starts_over_bit_for_bit():
+    p = DrivenPosturePlant(n=2, seed=4, perturbation=np.stack([PERT, -PERT]))
+    first = _drive(p, 40)
+    p.reset(perturbation=np.stack([PERT, -PERT]))
+    np.testing.assert_array_equal(p.corner_forces_n, -12.5)
+    np.testing.assert_array_equal(_drive(p, 40), first)
+    p.select([0])
+    with pytest.raises(ValueError, match="reset"):
+        p.reset()
