@@ -29,6 +29,9 @@ import can
 import numpy as np
 
 NMT_START = 1
+# Clock readings this close count as equal: a simulated clock in integer ns read as float seconds
+# cannot advance by less than 1 ns, so waiting for a smaller remainder would never end.
+CLOCK_TOLERANCE_S = 1e-8
 
 
 def _fast_layout(message, names: list[str]):
@@ -169,11 +172,12 @@ class PostureBrain:
     def run(self, duration_s: float) -> BrainStats:
         """Run for ``duration_s`` seconds of the clock (simulated or wall)."""
         clock = self.clock
+        eps = CLOCK_TOLERANCE_S
         t_end = clock() + duration_s
         deadline = clock() + self.late_s
         while True:
             now = clock()
-            if now >= t_end:
+            if now >= t_end - eps:
                 break
             msg = self.bus.recv(max(0.0, min(deadline, t_end) - now))
             if msg is not None:
@@ -181,7 +185,7 @@ class PostureBrain:
                     deadline = clock() + self.late_s
                 continue
             now = clock()
-            if now >= deadline and now < t_end:
+            if now >= deadline - eps and now < t_end - eps:
                 self.stats.missing_frames += 1
                 self._step(now)
                 deadline += self.period_s

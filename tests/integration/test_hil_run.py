@@ -60,3 +60,23 @@ def test_hil_run_rejects_a_controller_of_the_wrong_schema(tmp_path, capsys):
     bad.write_text(json.dumps({"schema": "something-else", "schema_version": 9}))
     code, _, err = _run(capsys, "--controller", str(bad))
     assert code == 2 and err.count("\n") == 1
+
+
+def test_brain_runs_of_odd_lengths_end(tmp_path):
+    """Float seconds over an integer-ns clock: remainders below 1 ns must not spin forever."""
+    import dbc
+    from hil.brain.champion import bundled_champion_path, load_controller
+    from hil.brain.runtime import PostureBrain
+    from hil.robot import build_robot
+    from hil.world import get_world
+    world = get_world("odd", 1_000_000, 0)
+    build_robot(world, "posture_leg", seed=0)
+    bus = can.Bus(interface="hilsim", channel="odd")
+    controller, _ = load_controller(bundled_champion_path())
+    brain = PostureBrain(bus, controller, dbc.load(), clock=lambda: bus.sim_time_s)
+    brain.start()
+    for _ in range(7):
+        brain.run(0.1)
+        brain.run(1e-3 / 3)
+    assert abs(bus.sim_time_s - 0.7 - 7e-3 / 3) < 1e-6
+    bus.shutdown()
