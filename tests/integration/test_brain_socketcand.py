@@ -1,0 +1,23 @@
+"""``hil brain`` in realtime over python-can's socketcand client against the served posture_leg."""
+import json
+
+import pytest
+
+from hil.cli import main
+
+from _socketcand_helpers import served
+
+pytestmark = [pytest.mark.realtime, pytest.mark.timeout(60)]
+
+
+def test_brain_drives_the_served_leg_over_socketcand(capsys):
+    with served(robot="posture_leg") as ts:
+        rc = main(["brain", "--duration", "1.0", "--json", "-i", "socketcand", "-c", "hil0",
+                   "--bus-kwargs", "host=127.0.0.1", f"port={ts.port}"])
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    r = json.loads(out)
+    assert r["bus"] == "socketcand hil0"
+    # 1 kHz corner frames for ~1 s of wall time; the server shares this process (and the GIL)
+    assert r["corner_frames"] > 300 and r["setpoints_sent"] >= r["corner_frames"]
+    assert r["mcu_state"] in (2, 3)      # started (OPERATIONAL), or FAULT if realtime fell behind
