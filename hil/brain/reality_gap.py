@@ -1,0 +1,65 @@
+"""The reality gap: a controller on the paper's ideal plant against the full HIL, seed by seed.
+
+    python -m hil.brain.reality_gap [--controller FILE ...] [--seeds 0 1 2 3 4] [--duration 20] [--json]
+
+For every controller and seed it runs ``hil run``'s experiment (Brain over the simulated CAN bus,
+MCU firmware in TORQUE mode, LMD18200s, the differential lead-screw ankle, ADCs, load cells, the
+posture plant) and the same controller on the ideal plant with the same perturbation (torques
+applied exactly, forces read exactly, no delay), and reports time up and the paper's fitness.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import json
+import sys
+
+import numpy as np
+
+
+def run_one(controller: str | None, seed: int, duration_s: float) -> dict:
+    from hil.cli import main
+    argv = ["run", "--duration", str(duration_s), "--seed", str(seed), "--json"]
+    if controller:
+        argv += ["--controller", controller]
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
+        code = main(argv)
+    if code != 0:
+        raise RuntimeError(f"hil run {' '.join(argv)} failed with {code}")
+    s = json.loads(out.getvalue())
+    ideal = s["ideal_plant"]
+    return {"seed": seed, "hil_time_up_s": duration_s if s["balanced"] else s["fell_at_s"],
+            "hil_fitness": s["fitness"], "ideal_time_up_s": duration_s if ideal["balanced"] else ideal["fell_at_s"],
+            "ideal_fitness": ideal["fitness"]}
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--controller", nargs="*", default=[None], help="controller files (default: the bundled one)")
+    parser.add_argument("--seeds", nargs="*", type=int, default=[0, 1, 2, 3, 4])
+    parser.add_argument("--duration", type=float, default=20.0)
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    report = {}
+    for controller in args.controller:
+        rows = [run_one(controller, seed, args.duration) for seed in args.seeds]
+        report[controller or "bundled"] = rows
+    if args.json:
+        print(json.dumps(report, indent=1))
+        return 0
+    print("| controller | seed | ideal plant: time up (s) | fitness | full HIL: time up (s) | fitness |")
+    print("|---|---|---|---|---|---|")
+    for name, rows in report.items():
+        for r in rows:
+            print(f"| {name} | {r['seed']} | {r['ideal_time_up_s']:.3f} | {r['ideal_fitness']:.4f} | "
+                  f"{r['hil_time_up_s']:.3f} | {r['hil_fitness']:.4f} |")
+        mean = lambda k: float(np.mean([r[k] for r in rows]))
+        print(f"| {name} | mean | {mean('ideal_time_up_s'):.3f} | {mean('ideal_fitness'):.4f} | "
+              f"{mean('hil_time_up_s'):.3f} | {mean('hil_fitness'):.4f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
