@@ -61,7 +61,7 @@ def posture_leg(seconds: float, brain: bool) -> float:
 def biped15(seconds: float) -> float:
     import dbc
     from hil.bus import Frame
-    from hil.robot import build_robot
+    from hil.robot import build_robot, position_setpoint_frames
     from hil.world import drop_world, get_world
     from sim.biped import JOINT_NAMES, standing_pose_rad
     channel = f"rtf-{uuid.uuid4().hex[:6]}"
@@ -71,15 +71,7 @@ def biped15(seconds: float) -> float:
     brain = world.bus.attach("brain", queue_size=256)
     nmt, sync = db.get_message_by_name("Nmt"), db.get_message_by_name("Sync")
     brain.send(Frame(nmt.frame_id, nmt.encode({"Command": 1, "NodeId": 0})))
-    pose = dict(zip(JOINT_NAMES, np.degrees(standing_pose_rad(0.3))))
-    plant_joint = {c.joint: c.plant_joint for m in robot.spec.mcus for c in m.channels}
-    frames = []
-    for m in db.messages:
-        if "_Setpoint" in m.name:
-            prefix = m.name.split("_")[0]
-            values = {"Mode": 2, **{s.name: pose[plant_joint[f"{prefix}_{s.name[:-9]}"]]
-                                    for s in m.signals if s.name.endswith("_Position")}}
-            frames.append(Frame(m.frame_id, m.encode(values)))
+    frames = position_setpoint_frames(db, robot.spec, dict(zip(JOINT_NAMES, np.degrees(standing_pose_rad(0.3)))))
     try:
         t0 = None
         for k in range(int((seconds + 0.1) * 1000)):

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import json
 import logging
-import math
 import time
 
 from hil.cli import CliError
@@ -29,17 +28,11 @@ def add_subparser(subparsers) -> None:
 
 def _do_brain(args) -> int:
     import dbc
-    from hil.brain.champion import bundled_champion_path, load_controller
     from hil.brain.runtime import PostureBrain
     from hil.benchlib.busopen import open_bench_bus
+    from hil.cli.run import checked_duration_and_controller
 
-    if not (math.isfinite(args.duration) and args.duration > 0):
-        raise CliError(f"--duration must be a positive number of seconds, got {args.duration!r}")
-    path = args.controller or str(bundled_champion_path())
-    try:
-        controller, doc = load_controller(path)
-    except (ValueError, OSError, KeyError) as exc:
-        raise CliError(f"--controller {path}: {exc}") from None
+    path, controller, doc = checked_duration_and_controller(args)
     # python-can's socketcand client warns on every partial TCP read (benign: it waits for the rest)
     logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.ERROR)
     opened = open_bench_bus(args, error=CliError)

@@ -144,15 +144,10 @@ def _plot(trace: _Trace, target_deg, path: str, title: str) -> None:
     plt.close(fig)
 
 
-def _do_run(args) -> int:
-    import can
-    import dbc
+def checked_duration_and_controller(args):
+    """(path, controller, document) for ``--controller`` (default: the bundled champion), after
+    checking ``--duration``; one-line CliErrors. Shared by ``hil run`` and ``hil brain``."""
     from hil.brain.champion import bundled_champion_path, load_controller
-    from hil.brain.runtime import PostureBrain
-    from hil.record import Recorder
-    from hil.robot import build_robot, load_robot_spec
-    from hil.world import drop_world, get_world
-
     if not (math.isfinite(args.duration) and args.duration > 0):
         raise CliError(f"--duration must be a positive number of seconds, got {args.duration!r}")
     path = args.controller or str(bundled_champion_path())
@@ -160,6 +155,18 @@ def _do_run(args) -> int:
         controller, doc = load_controller(path)
     except (ValueError, OSError, KeyError) as exc:
         raise CliError(f"--controller {path}: {exc}") from None
+    return path, controller, doc
+
+
+def _do_run(args) -> int:
+    import can
+    import dbc
+    from hil.brain.runtime import PostureBrain
+    from hil.record import Recorder
+    from hil.robot import build_robot, load_robot_spec
+    from hil.world import drop_world, get_world
+
+    path, controller, doc = checked_duration_and_controller(args)
     spec = load_robot_spec(args.robot)
     if spec.plant.kind != "posture":
         raise CliError(f"--robot {args.robot}: hil run needs a posture plant (the paper's experiment)")

@@ -6,7 +6,8 @@
 """
 from hil.robot.spec import (ChannelSpec, McuSpec, PairSpec, PlantSpec, RobotSpec, bundled_robots,
                             load_robot_spec, parse_robot, robot_path)
-from hil.robot.wiring import McuUnit, Robot, build_robot
+from hil.robot.wiring import McuUnit, Robot, build_robot, position_setpoint_frames
 
 __all__ = ["ChannelSpec", "McuSpec", "PairSpec", "PlantSpec", "RobotSpec", "bundled_robots",
-           "load_robot_spec", "parse_robot", "robot_path", "McuUnit", "Robot", "build_robot"]
+           "load_robot_spec", "parse_robot", "robot_path", "McuUnit", "Robot", "build_robot",
+           "position_setpoint_frames"]

@@ -395,3 +395,24 @@ class _Stepper:
                     unit.tx_dropped += 1
         for callback in robot.on_step:
             callback(t_ns)
+
+
+def position_setpoint_frames(db, spec: RobotSpec, plant_angles_deg: dict) -> list[Frame]:
+    """POSITION-mode Setpoint frames (one per DBC pair frame of the robot's MCUs) that hold every
+    joint at ``plant_angles_deg[plant joint name]`` — what a Brain sends to hold a pose."""
+    plant_joint = {c.joint: c.plant_joint for m in spec.mcus for c in m.channels}
+    frames = []
+    for m in db.messages:
+        prefix, _, kind = m.name.partition("_")
+        if not kind.startswith("Setpoint"):
+            continue
+        values = {"Mode": 2}
+        for s in m.signals:
+            if s.name.endswith("_Position"):
+                name = f"{prefix}_{s.name[:-len('_Position')]}"
+                if name not in plant_joint:
+                    break
+                values[s.name] = plant_angles_deg[plant_joint[name]]
+        else:
+            frames.append(Frame(m.frame_id, m.encode(values)))
+    return frames

@@ -3,7 +3,7 @@ import numpy as np
 
 import dbc
 from hil.bus import Frame
-from hil.robot import build_robot
+from hil.robot import build_robot, position_setpoint_frames
 from hil.world import get_world
 from mcu_emulator.state_machine import State
 from sim.biped import JOINT_NAMES, standing_pose_rad
@@ -17,16 +17,7 @@ def test_biped15_stands_on_its_position_loops_over_can():
     nmt, sync = db.get_message_by_name("Nmt"), db.get_message_by_name("Sync")
     brain.send(Frame(nmt.frame_id, nmt.encode({"Command": 1, "NodeId": 0})))
     pose = dict(zip(JOINT_NAMES, np.degrees(standing_pose_rad(0.3))))
-    plant_joint = {c.joint: c.plant_joint for m in robot.spec.mcus for c in m.channels}
-    setpoints = []
-    for m in db.messages:
-        if "_Setpoint" in m.name:
-            prefix = m.name.split("_")[0]
-            values = {"Mode": 2}
-            for s in m.signals:
-                if s.name.endswith("_Position"):
-                    values[s.name] = pose[plant_joint[f"{prefix}_{s.name[:-9]}"]]
-            setpoints.append(Frame(m.frame_id, m.encode(values)))
+    setpoints = position_setpoint_frames(db, robot.spec, pose)
     assert len(setpoints) == 8                          # 3 + 3 leg pairs, 2 spine frames
     for k in range(1000):                               # the Brain at 200 Hz (the DBC's cycle times)
         if k % 5 == 0:
