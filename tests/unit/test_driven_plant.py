@@ -155,3 +155,20 @@ def test_reset_starts_over_bit_for_bit():
     p.select([0])
     with pytest.raises(ValueError, match="reset"):
         p.reset()
+
+
+def test_evaluate_driven_lays_out_individuals_by_sets():
+    from hil.brain.driven_plant import evaluate_driven
+    from hil.brain.fitness import EpisodeConfig
+    from hil.brain.genome import CtrnnArch
+    arch = CtrnnArch(n_neurons=6)
+    genomes = arch.random(np.random.default_rng(1), 2)
+    sets = np.stack([PERT, -PERT])
+    episode = EpisodeConfig(episode_s=0.2)
+    res = evaluate_driven(arch, genomes, sets, episode)
+    assert res.score.shape == res.fall_time_s.shape == (2, 2)
+    # individual 1 on set 0 is robot 2 of the batch: the same as scoring it alone
+    score, fall, _ = run_episodes_driven(arch.controller(genomes[1:2]), sets[0:1], PostureParams(), episode)
+    assert res.score[1, 0] == score[0] and res.fall_time_s[1, 0] == fall[0]
+    with pytest.raises(ValueError, match="perturbations"):
+        evaluate_driven(arch, genomes, np.zeros((2, 7)), episode)
