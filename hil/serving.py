@@ -1,7 +1,7 @@
 """What ``hil serve`` runs: one simulated bus in realtime with its faces toward the outside.
 
 ``Service`` composes (it owns none of their logic): a ``World`` (scheduler + ``SimBus``), the
-emulated nodes (a heartbeat node until ``--robot`` wiring exists), a ``RealtimeRunner``, a
+emulated nodes (the MCUs of ``--robot``, else one heartbeat node), a ``RealtimeRunner``, a
 ``SocketcandServer``, optionally a ``Bridge`` to a python-can bus and a ``Recorder``.
 
 ``ThreadedService`` runs a ``Service`` on its own asyncio loop in a background thread, for tests and
@@ -38,11 +38,11 @@ class Service:
         self.robot = None
         self.heartbeat = None
         if robot is not None:
+            from hil.robot import build_robot
             try:
-                from hil.robot import build_robot  # wired by the robot package when it exists
-            except ImportError:
-                raise ValueError(f"--robot {robot}: the robot wiring (hil.robot) is not available yet") from None
-            self.robot = build_robot(self.world, robot)
+                self.robot = build_robot(self.world, robot)
+            except ValueError as exc:
+                raise ValueError(f"--robot {robot}: {exc}") from None
         elif heartbeat:
             self.heartbeat = HeartbeatNode(self.world.bus)
         if setup is not None:

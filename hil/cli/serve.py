@@ -6,7 +6,8 @@
 
 Any python-can program then joins with
 ``can.Bus(interface="socketcand", channel="hil0", host="127.0.0.1", port=29536)``.
-Until ``--robot`` wiring exists, the bus carries one heartbeat node.
+With ``--robot`` the bus carries that robot's MCUs (hil/robots/*.toml or a path), else one
+heartbeat node.
 """
 from __future__ import annotations
 
@@ -34,7 +35,7 @@ def add_subparser(subparsers) -> None:
     p.add_argument("--bridge-bitrate", metavar="B", type=int, help="its bit rate, if the interface takes one")
     p.add_argument("--duration", metavar="S", type=float, help="stop after S simulated seconds (default: until Ctrl-C)")
     p.add_argument("--log", metavar="FILE", help="record every frame (.asc, .blf, .log, ... by suffix)")
-    p.add_argument("--robot", metavar="NAME|PATH", help="robot description to emulate (needs hil.robot)")
+    p.add_argument("--robot", metavar="NAME|PATH", help="robot to emulate: posture_leg, biped15 or a robot TOML file")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=_do_serve)
 
