@@ -8,7 +8,9 @@
   MCU side alone).
 - biped15: three MCUs in POSITION mode holding the standing pose, Brain at 200 Hz (the DBC's
   cycle times), MuJoCo plant.
-Real-time factor = simulated seconds per wall second (best of ``--repeat``). ``--profile`` adds
+Real-time factor = simulated seconds per second of this process's CPU time (``time.process_time``,
+best of ``--repeat``): on a shared 2-core machine CPU time is the figure other processes disturb
+least; on an idle machine it equals the wall-clock factor (one thread). ``--profile`` adds
 where the time goes, by package (cProfile, own time).
 """
 from __future__ import annotations
@@ -43,16 +45,16 @@ def posture_leg(seconds: float, brain: bool) -> float:
             b = PostureBrain(bus, controller, db, clock=lambda: bus.sim_time_s)
             b.start()
             b.run(0.1)
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             b.run(seconds)
         else:
             sync = db.get_message_by_name("Sync")
             msg = can.Message(arbitration_id=sync.frame_id, data=b"\0", is_extended_id=False)
-            t0 = time.perf_counter()
+            t0 = time.process_time()
             for _ in range(int(seconds * 1000)):
                 bus.send(msg)
                 world.scheduler.run_for(1_000_000)
-        return seconds / (time.perf_counter() - t0)
+        return seconds / (time.process_time() - t0)
     finally:
         bus.shutdown()
         drop_world(channel)
@@ -76,14 +78,14 @@ def biped15(seconds: float) -> float:
         t0 = None
         for k in range(int((seconds + 0.1) * 1000)):
             if k == 100:
-                t0 = time.perf_counter()
+                t0 = time.process_time()
             if k % 5 == 0:
                 brain.send(Frame(sync.frame_id, bytes([k // 5 % 256])))
                 for f in frames:
                     brain.send(f)
             world.scheduler.run_for(1_000_000)
         assert not robot.plant.fallen
-        return seconds / (time.perf_counter() - t0)
+        return seconds / (time.process_time() - t0)
     finally:
         drop_world(channel)
 
@@ -115,7 +117,7 @@ def main() -> None:
              "biped15, POSITION mode, Brain at 200 Hz": lambda: biped15(args.seconds)}
     for name, case in cases.items():
         rtf = max(case() for _ in range(args.repeat))
-        print(f"  {name}: {rtf:.2f}x real time ({1000 / rtf:.0f} us wall per simulated ms)")
+        print(f"  {name}: {rtf:.2f}x real time ({1000 / rtf:.0f} us CPU per simulated ms)")
         if args.profile:
             profiler = cProfile.Profile()
             profiler.enable()
