@@ -7,6 +7,10 @@
     def test_under_faults(hil_bus, hil_fault):
         hil_fault("corrupt", can_id=0x181, count=3)
 
+    @pytest.mark.hil_robot("biped15")          # default: posture_leg; a robot TOML path works too
+    def test_the_leg_mcu(hil_robot, hil_can):
+        hil_can.send(...)                      # the emulated MCUs answer on the same bus
+
 Each test gets a fresh simulated bus on its own channel, so tests never share state.
 """
 from __future__ import annotations
@@ -44,6 +48,21 @@ def hil_can(hil_world):
     bus = can.Bus(interface="hilsim", channel=hil_world.bus.name, bitrate=hil_world.bus.bitrate_bps)
     yield bus
     bus.shutdown()
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "hil_robot(name, seed=0): the robot the hil_robot fixture builds")
+
+
+@pytest.fixture
+def hil_robot(request, hil_world):
+    """The emulated robot (``hil.robot.Robot``: MCU firmware, PDUs, actuators, plant) on
+    ``hil_world``'s bus; ``posture_leg`` unless the test is marked ``hil_robot(NAME, seed=N)``."""
+    from hil.robot import build_robot
+    marker = request.node.get_closest_marker("hil_robot")
+    name = marker.args[0] if marker and marker.args else "posture_leg"
+    seed = marker.kwargs.get("seed", 0) if marker else 0
+    return build_robot(hil_world, name, seed=seed)
 
 
 @pytest.fixture
