@@ -8,7 +8,9 @@ Loop (event-driven on the foot sensor, as the paper's controller reads only the 
 
 - at start: NMT START to the ankle MCU;
 - each ``<Foot>_Corners`` frame -> one controller step of ``period_s`` -> a ``Sync`` and a TORQUE
-  ``<Leg>_Setpoint0`` (ankle pitch = tau_y, ankle roll = tau_x) sent at once;
+  ``<Leg>_Setpoint0`` (ankle pitch = tau_y, ankle roll = tau_x) sent at once; a controller that
+  also reads the ankle angles gets the latest ``<Leg>_JointState0`` pot readings (they follow the
+  Corners frame on the bus, so they are one control period older);
 - a Corners frame that does not come within ``period_s * (1 + late_fraction)`` of the previous one
   is *missing*: the controller steps on the last forces (its clock keeps running) and the setpoint
   goes out anyway, so the MCU's watchdog stays fed; frames that arrive with a timestamp older than
@@ -32,6 +34,23 @@ NMT_START = 1
 # Clock readings this close count as equal: a simulated clock in integer ns read as float seconds
 # cannot advance by less than 1 ns, so waiting for a smaller remainder would never end.
 CLOCK_TOLERANCE_S = 1e-8
+
+
+class _LittleEndianField:
+    """One little-endian DBC signal, unpacked from the frame as an integer bit field."""
+
+    def __init__(self, signal) -> None:
+        if signal.byte_order != "little_endian":
+            raise ValueError(f"{signal.name}: only little-endian signals are unpacked here")
+        self.start, self.length, self.signed = signal.start, signal.length, signal.is_signed
+        self.scale, self.offset = signal.scale, signal.offset
+        self.mask = (1 << signal.length) - 1
+
+    def value(self, frame_int: int) -> float:
+        raw = (frame_int >> self.start) & self.mask
+        if self.signed and raw >> (self.length - 1):
+            raw -= 1 << self.length
+        return raw * self.scale + self.offset
 
 
 def _fast_layout(message, names: list[str]):
@@ -96,7 +115,15 @@ class PostureBrain:
         self._torque_mode = next((int(k) for k, v in choices.items() if str(v) == "TORQUE"), 3)
         self._torque_limits = [(self._setpoint.get_signal_by_name(n).minimum,
                                 self._setpoint.get_signal_by_name(n).maximum) for n in torque]
-        self.forces_n = np.zeros((1, 4))
+        # A controller may read the ankle potentiometers too (hil.brain.champion schema 2: inputs
+        # forces + ankle angles, x = (F_0..F_3, q_x, q_y) with q in rad): those come from the
+        # MCU's JointState frame of the ankle pair.
+        self.reads_ankle = getattr(controller, "n_inputs", 4) == 6
+        self._joint_state = db.get_message_by_name(f"{leg}_JointState0")
+        self._ankle_fields = [_LittleEndianField(self._joint_state.get_signal_by_name(f"{j}_Position"))
+                              for j in ("AnkleRoll", "AnklePitch")]   # (about x, about y)
+        self.inputs = np.zeros((1, 6 if self.reads_ankle else 4))
+        self.forces_n = self.inputs[:, :4]
         self.torques_nm = np.zeros(2)      # (tau_x, tau_y) last sent
         self._sync_counter = 0
         self._last_corner_t: float | None = None
@@ -112,16 +139,16 @@ class PostureBrain:
         self.controller.reset(1)
         self._send(self._nmt.frame_id, self._nmt.encode({"Command": NMT_START, "NodeId": self.node_id}))
 
-    def _decode_corners(self, data: bytes) -> np.ndarray | None:
+    def _decode_corners(self, data: bytes) -> list[float] | None:
         if len(data) != self._corners.length:
             return None
         fast = self._corner_fast
         if fast is not None:
             first, st, scales, offsets = fast
             raw = st.unpack_from(data, first)
-            return np.array([[r * s + o for r, s, o in zip(raw, scales, offsets)]])
+            return [r * s + o for r, s, o in zip(raw, scales, offsets)]
         values = self._corners.decode(data, decode_choices=False)
-        return np.array([[values[n] for n in self._corner_names]])
+        return [values[n] for n in self._corner_names]
 
     def _encode_setpoint(self, tau_pitch: float, tau_roll: float) -> bytes:
         values = []
@@ -136,7 +163,7 @@ class PostureBrain:
 
     # --------------------------------------------------------------- control
     def _step(self, t_s: float) -> None:
-        out = self.controller.step(self.forces_n, self.period_s)
+        out = self.controller.step(self.inputs, self.period_s)
         tau_x, tau_y = float(out[0, 0]), float(out[0, 1])
         self.torques_nm[0], self.torques_nm[1] = tau_x, tau_y
         self._send(self._sync.frame_id, bytes([self._sync_counter]))
@@ -158,11 +185,17 @@ class PostureBrain:
             forces = self._decode_corners(bytes(msg.data))
             if forces is None:
                 return False
-            self.forces_n = forces
+            self.forces_n[0] = forces
             self.stats.corner_frames += 1
             self._last_corner_t = msg.timestamp
             self._step(msg.timestamp)
             return True
+        if (self.reads_ankle and msg.arbitration_id == self._joint_state.frame_id
+                and len(msg.data) == self._joint_state.length):
+            bits = int.from_bytes(bytes(msg.data), "little")
+            for k, ankle in enumerate(self._ankle_fields):
+                self.inputs[0, 4 + k] = math.radians(ankle.value(bits))
+            return False
         if msg.arbitration_id == self._status.frame_id and len(msg.data) == self._status.length:
             values = self._status.decode(bytes(msg.data), decode_choices=False)
             self.stats.mcu_state = int(values.get("State", -1))

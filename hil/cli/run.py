@@ -103,8 +103,10 @@ def ideal_plant_run(controller, perturbation: np.ndarray, params, duration_s: fl
     target = np.degrees(params.target_leg_angles_rad)
     dev = np.empty(steps)
     fell = None
+    ankle = getattr(controller, "n_inputs", 4) == 6     # forces + ankle pots (champion schema 2)
     for k in range(steps):
-        plant.step(controller.step(plant.corner_forces_n, params.dt_s))
+        x = np.hstack([plant.corner_forces_n, plant.ankle_angles_rad]) if ankle else plant.corner_forces_n
+        plant.step(controller.step(x, params.dt_s))
         leg = np.degrees(plant.leg_angles_rad[0])
         dev[k] = math.hypot(leg[0] - target[0], leg[1] - target[1])
         if plant.fallen[0]:

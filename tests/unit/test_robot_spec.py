@@ -92,3 +92,18 @@ def test_compiled_adc_matches_pdu_model_sensors():
     pot_volts_into(angles, pot.angle_at_mid_rad, pot.electrical_travel_rad, pot.linearity_error_fraction,
                    pot.reference_v, v)
     np.testing.assert_allclose(v, [pot.wiper_voltage_v(a) for a in angles], rtol=0, atol=1e-12)
+
+
+def test_brain_unpacks_joint_state_fields_as_cantools_does():
+    import dbc
+    from hil.brain.runtime import _LittleEndianField
+    db = dbc.load()
+    msg = db.get_message_by_name("LeftLeg_JointState0")
+    fields = {s.name: _LittleEndianField(s) for s in msg.signals}
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        data = bytes(rng.integers(0, 256, msg.length, dtype=np.uint8))
+        bits = int.from_bytes(data, "little")
+        ref = msg.decode(data, decode_choices=False, scaling=True)
+        for name, f in fields.items():
+            assert f.value(bits) == pytest.approx(ref[name], abs=1e-9), name
