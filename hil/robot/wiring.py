@@ -70,7 +70,6 @@ class Robot:
     mcus: list[McuUnit]
     bank: object
     bank_state: object
-    bank_out: object = None
     on_step: list = field(default_factory=list)    # callbacks(t_ns) after each plant step
     steps: int = 0
     task: object = None
@@ -107,15 +106,23 @@ def _dbc_layout_check(db, mcu: McuSpec) -> None:
 
 
 def _firmware_config(mcu: McuSpec, actuators: list, pair_ratio: dict, foot_params, tx_cycle_ms: dict):
-    from mcu_emulator.config import (ChannelTunables, DifferentialPair, FirmwareConfig,
-                                     FootSensorConfig, TorquePerAmp)
+    from dataclasses import asdict
+    from mcu_emulator.config import (PARAMETERS, ChannelTunables, DifferentialPair, FirmwareConfig,
+                                     FootSensorConfig, TorquePerAmp, validate_value)
     names = list(mcu.joint_names)
     tunables = []
     for ch in mcu.channels:
         try:
-            tunables.append(ChannelTunables(**ch.tunables))
+            tun = ChannelTunables(**ch.tunables)
         except TypeError as exc:
             raise ValueError(f"robot {mcu.node}: channel {ch.joint} tunables: {exc}") from None
+        values = asdict(tun)
+        for param in PARAMETERS.values():   # the same checks as a configuration write over CAN
+            if param.per_channel and validate_value(param, values[param.field], values) != 0:
+                raise ValueError(f"robot {mcu.node}: channel {ch.joint} tunables: {param.field} = "
+                                 f"{values[param.field]!r} is outside [{param.minimum:g}, {param.maximum:g}] "
+                                 "or inconsistent")
+        tunables.append(tun)
     pairs = tuple(DifferentialPair(names.index(p), names.index(r), k) for (p, r), k in pair_ratio.items())
     grid = np.linspace(-60.0, 60.0, 25)
     tpa = tuple(TorquePerAmp(tuple(grid.tolist()),

@@ -107,3 +107,11 @@ def test_brain_unpacks_joint_state_fields_as_cantools_does():
         ref = msg.decode(data, decode_choices=False, scaling=True)
         for name, f in fields.items():
             assert f.value(bits) == pytest.approx(ref[name], abs=1e-9), name
+
+
+def test_out_of_range_firmware_tunables_in_a_robot_file_are_refused():
+    from hil.robot import build_robot
+    from hil.world import get_world
+    doc = _with(**{"mcu.0.channel.0.tunables": {"position_kp": -3.0}})
+    with pytest.raises(ValueError, match="position_kp = -3.0 is outside"):
+        build_robot(get_world("badtun", 1_000_000, 0), parse_robot(doc, "t.toml"))
