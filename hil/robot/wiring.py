@@ -174,7 +174,7 @@ def build_robot(world, robot: str | Path | RobotSpec, seed: int = 0,
     foot_params = LoadCellParams()
     all_params, joint_of_slot = [], []
     mcus = []
-    mixes = []    # per MCU: list of (slot_a, slot_b, plant_a, plant_b, k, kind)
+    mixes = []    # (slot_a, slot_b, plant joint a, plant joint b, k); slot_b = -1 for a single joint
     for mspec in spec.mcus:
         _dbc_layout_check(db, mspec)
         names = list(mspec.joint_names)
@@ -183,6 +183,9 @@ def build_robot(world, robot: str | Path | RobotSpec, seed: int = 0,
         slots = list(range(len(all_params), len(all_params) + len(acts)))
         all_params.extend(acts)
         plant_idx = [plant.joint_index(c.plant_joint) for c in mspec.channels]
+        for c, idx in zip(mspec.channels, plant_idx):
+            if idx in joint_of_slot:
+                raise ValueError(f"robot {spec.name}: plant joint {c.plant_joint!r} is driven by two channels")
         joint_of_slot.extend(plant_idx)
         paired = set()
         for (p, r), k in pair_ratio.items():
