@@ -154,18 +154,31 @@ class PosturePlantAdapter:
 class BipedPlantAdapter:
     """The 15-DOF MuJoCo biped (sim.biped). Joint names as ``sim.biped.JOINT_NAMES``.
 
-    The drive model's transmission inertia is the model's armature (sim/biped: armature =
-    reflected rotor inertia), so the actuators here take the torque-only path.
+    The drive model's transmission inertia becomes the model's armature (``use_drive_inertia``,
+    called by the wiring with the robot file's actuators), so the actuators take the torque-only
+    path as on the posture plant.
     Options: ``start`` ("standing": sim.biped.standing_pose_rad).
     """
 
     def __init__(self, options: dict, step_s: float, seed: int) -> None:
         from sim.biped import JOINT_NAMES, BipedParams, BipedPlant
         self.JOINTS = JOINT_NAMES
+        self._step_s, self._seed = step_s, seed
         self.plant = BipedPlant(BipedParams(dt_s=step_s), seed=seed)
         self.torques_nm = np.zeros(len(JOINT_NAMES))
         self.joint_angles_rad = np.zeros(len(JOINT_NAMES))
         self.joint_velocities_rad_s = np.zeros(len(JOINT_NAMES))
+        self._read()
+
+    def use_drive_inertia(self, joint_inertia_kgm2: np.ndarray) -> None:
+        """Rebuild the model (before the first step) with the drive's reflected inertia as its
+        armature: MuJoCo's armature is per joint, so the diagonal (identical actuators of a pair
+        have no cross term: k (J1 - J2) = 0)."""
+        from sim.biped import BipedParams, BipedPlant
+        if self.plant.t_s != 0.0:
+            raise ValueError("the drive inertia must be set before the first step")
+        armature = tuple(float(v) for v in np.diag(joint_inertia_kgm2))
+        self.plant = BipedPlant(BipedParams(dt_s=self._step_s, armature_kg_m2=armature), seed=self._seed)
         self._read()
 
     def joint_index(self, name: str) -> int:

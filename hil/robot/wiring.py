@@ -23,8 +23,8 @@ are tau_pitch = tau_q1 + tau_q2 and tau_roll = k (tau_q1 - tau_q2).
 
 The actuators take the torque-only path of ``pdu_model.actuator`` (stick spring), which needs the
 plant to carry the transmission's reflected inertia (``reflected_inertia_kgm2``, m_eq (dx/dq)^2:
-~0.48 kg m^2 per default actuator, against the foot plate's 0.0075). The biped model has it as its
-MuJoCo armature; the posture plant gets the joint-space matrix sum_i J_i m_i m_i^T (m_i the row of
+~0.48 kg m^2 per default actuator, against the foot plate's 0.0075). The biped model gets it as
+its MuJoCo armature (at q = 0, the diagonal); the posture plant gets the joint-space matrix sum_i J_i m_i m_i^T (m_i the row of
 actuator i in the q map) each period and solves it into the ankle torque within the step
 (``PosturePlantAdapter``).
 """
@@ -215,6 +215,8 @@ def build_robot(world, robot: str | Path | RobotSpec, seed: int = 0,
     robot = Robot(spec=spec, world=world, plant=plant, mcus=mcus, bank=bank,
                   bank_state=bank.initial_state())
     stepper = _Stepper(robot, mixes, np.array(joint_of_slot), rng)
+    if hasattr(plant, "use_drive_inertia"):
+        plant.use_drive_inertia(stepper.reflected_inertia_at_rest())
     stepper.warm_up()
     period_ns = spec.plant.step_us * 1000
     now = world.scheduler.now_ns
@@ -333,6 +335,12 @@ class _Stepper:
         plant = self.robot.plant
         np.dot(self.q_map, plant.joint_angles_rad, out=self.q)
         np.dot(self.q_map, plant.joint_velocities_rad_s, out=self.qd)
+
+    def reflected_inertia_at_rest(self) -> np.ndarray:
+        """Joint-space reflected inertia of the drive with every actuator at q = 0."""
+        params = self.robot.bank.params
+        j_q = np.array([p.reflected_inertia_kgm2(0.0) for p in params])
+        return (self.q_map.T * j_q) @ self.q_map
 
     def _drive_inertia(self) -> None:
         """Joint-space reflected inertia sum_i J_i m_i m_i^T, J_i = m_eq,i (dx/dq)^2 at the present q."""
