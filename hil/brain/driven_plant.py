@@ -996,6 +996,9 @@ def run_episodes_driven(controller, perturbations: np.ndarray, params: PosturePa
     (``n = len(perturbations)``; robots that fall leave the batch), the same fitness integrand.
     ``seed`` keys the sensor noise. Returns ``(score (n,), fall_time_s (n,), robot_steps)``."""
     from hil.brain.fitness import deviation_rad
+    if episode.sensor_model:
+        raise ValueError("episode: the driven plant has its own sensor path; input_delay_steps, "
+                         "force_noise_n and force_quantum_n must be 0")
     pert = np.ascontiguousarray(perturbations, dtype=float)
     if pert.ndim != 2 or pert.shape[1] != 8:
         raise ValueError(f"perturbations: expected shape (n, 8), got {pert.shape}")

@@ -172,3 +172,5 @@ def test_evaluate_driven_lays_out_individuals_by_sets():
     assert res.score[1, 0] == score[0] and res.fall_time_s[1, 0] == fall[0]
     with pytest.raises(ValueError, match="perturbations"):
         evaluate_driven(arch, genomes, np.zeros((2, 7)), episode)
+    with pytest.raises(ValueError, match="episode"):   # the drive's own sensors, not a second path
+        evaluate_driven(arch, genomes, sets, EpisodeConfig(episode_s=0.2, input_delay_steps=2))
