@@ -51,8 +51,8 @@ def _run(controller, perturbation, steps: int, seed: int):
                 fell[0] = plant.t_s
         robot.on_step.append(record)
         brain.start()
-        # one run() call: PostureBrain.run(d) loops forever when the float remainder of d is
-        # below half a nanosecond (hilsim rounds the recv timeout to 0 ns), e.g. in 0.1 s chunks
+        # one run() call for the whole span (a loop of 0.1 s run() calls hung here once under
+        # pytest; not reproduced outside it, cause unknown)
         brain.run(steps * 1e-3)
         world.scheduler.run_until(steps * 1_000_000)
         done = steps
