@@ -60,6 +60,7 @@ from sim.posture import PostureParams, PosturePlant
 from sim.posture.kernel import posture_step_inplace
 
 ENGINES = ("fused", "bank")
+JOINT_STATE_POSITION_DEG = 0.05   # dbc/robot.dbc JointState <Joint>_Position scale
 
 # rows of the per-actuator firmware float state
 FW_INTEGRAL, FW_DUTY, FW_SCALE, FW_THETA, FW_CURRENT, FW_TARGET, FW_APPLIED = range(7)
@@ -845,6 +846,7 @@ class DrivenPosturePlant:
         self._G = np.zeros((6, na))
         self._jac_prev = self._jac0.copy()
         self._torques = np.zeros((n, 2))
+        self._ankle_readings = np.zeros((n, 2))   # no JointState frame has arrived yet
         self._steps = 0
         self._t_s = 0.0
         self.fast_path_misses = 0
@@ -875,6 +877,9 @@ class DrivenPosturePlant:
             raise ValueError("torques_nm must be finite")
         new_pending = np.empty((self._n, 2))
         quantize_commands(cmd, self._C, self._T, new_pending)
+        # the JointState frame of this tick carries the pots sampled now; it reaches the Brain
+        # after the Corners frame it steps on, so the controller gets it one tick later
+        self._ankle_readings = self._pot_readings(self._state[:, 3:5] - self._state[:, 1:3])
         bs = self._bank_state
         kp = self._params.kernel_params
         if self._engine == "fused":
@@ -914,7 +919,7 @@ class DrivenPosturePlant:
             raise ValueError(f"index must be a 1-d array of robot indices in [0, {self._n})")
         slots = np.stack([2 * idx, 2 * idx + 1], axis=1).ravel()
         for name in ("_state", "_pert", "_fallen", "_forces", "_keys", "_readings", "_pending",
-                     "_mode", "_torques"):
+                     "_mode", "_torques", "_ankle_readings"):
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[idx]))
         for name in ("_fw", "_fi", "_buf", "_bbuf", "_G"):
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[:, slots]))
@@ -929,7 +934,28 @@ class DrivenPosturePlant:
             self._bank = ActuatorBank([self._act_params[s % 2] for s in range(slots.size)], backend="numba")
         self._n = int(idx.size)
 
+    def _pot_readings(self, ankle_rad: np.ndarray) -> np.ndarray:
+        """Ankle angles as the Brain reads them from JointState0: the pot's S-shaped linearity
+        error (pdu_model.sensors.PotentiometerParams), the 12-bit ADC with its INL bow (no noise),
+        the firmware's linear conversion and the DBC's 0.05 deg packing; rad."""
+        from pdu_model import AdcParams, PotentiometerParams
+        from mcu_emulator.config import ChannelTunables
+        pot, adc, tun = PotentiometerParams(), AdcParams(), ChannelTunables()
+        u = np.clip(0.5 + (ankle_rad - pot.angle_at_mid_rad) / pot.electrical_travel_rad, 0.0, 1.0)
+        volts = pot.reference_v * (u + pot.linearity_error_fraction * np.sin(2.0 * np.pi * u))
+        v = np.clip(volts, 0.0, adc.reference_v)
+        counts = np.clip(np.floor(v / adc.lsb_v + adc.inl_lsb * np.sin(np.pi * v / adc.reference_v)),
+                         0, adc.full_scale_code)
+        deg = (counts - tun.pot_zero_counts) * tun.pot_deg_per_count
+        return np.radians(np.round(deg / JOINT_STATE_POSITION_DEG) * JOINT_STATE_POSITION_DEG)
+
     # --- read-only outputs ---------------------------------------------------------------
+    @property
+    def ankle_readings_rad(self) -> np.ndarray:
+        """(n, 2) ankle angles (about x, about y) as the Brain has them from the pots: the
+        previous tick's JointState0 (zeros before the first)."""
+        return _read_only(self._ankle_readings)
+
     @property
     def params(self) -> PostureParams:
         return self._params
@@ -1012,8 +1038,10 @@ def run_episodes_driven(controller, perturbations: np.ndarray, params: PosturePa
     score = np.zeros(n)
     fall_time = np.full(n, np.inf)
     robot_steps = 0
+    ankle = getattr(controller, "n_inputs", 4) == 6     # forces + ankle pots (champion schema 2)
     for s in range(episode.steps(params)):
-        torques = controller.step(plant.corner_forces_n, dt)
+        x = np.hstack([plant.corner_forces_n, plant.ankle_readings_rad]) if ankle else plant.corner_forces_n
+        torques = controller.step(x, dt)
         plant.step(torques)
         robot_steps += ids.size
         fallen = plant.fallen

@@ -174,3 +174,18 @@ def test_evaluate_driven_lays_out_individuals_by_sets():
         evaluate_driven(arch, genomes, np.zeros((2, 7)), episode)
     with pytest.raises(ValueError, match="episode"):   # the drive's own sensors, not a second path
         evaluate_driven(arch, genomes, sets, EpisodeConfig(episode_s=0.2, input_delay_steps=2))
+
+
+def test_ankle_readings_are_the_previous_ticks_pots_as_the_hil_brain_gets_them():
+    import math
+    from hil.brain.driven_plant import DrivenPosturePlant
+    from sim.posture import PostureParams
+    plant = DrivenPosturePlant(PostureParams(), n=2, seed=0, perturbation=0)
+    assert np.all(plant.ankle_readings_rad == 0.0)        # no JointState frame yet
+    before = plant.state[:, 3:5] - plant.state[:, 1:3]
+    plant.step(np.zeros((2, 2)))
+    got = np.degrees(plant.ankle_readings_rad)
+    # 0.05 deg packing of a 340 deg pot with its +-1 % S-bow: within ~7 % of the angle + 0.1 deg
+    np.testing.assert_allclose(got, np.degrees(before), atol=0.1 + 0.07 * np.abs(np.degrees(before)).max())
+    assert np.all(np.abs(np.round(got / 0.05) * 0.05 - got) < 1e-9)
+    assert math.isclose(float(got[0, 1]), float(got[1, 1]))
