@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+import signal
 import sys
 import time
 import uuid
@@ -146,6 +147,10 @@ def _plot(trace: _Trace, target_deg, path: str, title: str) -> None:
     plt.close(fig)
 
 
+def _terminate(signum, frame):
+    raise KeyboardInterrupt
+
+
 def checked_duration_and_controller(args):
     """(path, controller, document) for ``--controller`` (default: the bundled champion), after
     checking ``--duration``; one-line CliErrors. Shared by ``hil run`` and ``hil brain``."""
@@ -181,6 +186,8 @@ def _do_run(args) -> int:
     channel = f"hil-run-{uuid.uuid4().hex[:8]}"
     world = get_world(channel, 1_000_000, args.seed)
     recorder = None
+    # SIGTERM takes the same way out as Ctrl-C, so the log is flushed and closed (nothing lost)
+    previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         robot = build_robot(world, spec, seed=args.seed)
         if args.log:
@@ -226,6 +233,7 @@ def _do_run(args) -> int:
                   f"{'balanced' if summary['balanced'] else 'fell at %.3f s' % summary['fell_at_s']}")
             summary["plot"] = args.plot
     finally:
+        signal.signal(signal.SIGTERM, previous)
         if recorder is not None:
             recorder.close()
         drop_world(channel)

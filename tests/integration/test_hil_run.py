@@ -80,3 +80,26 @@ def test_brain_runs_of_odd_lengths_end(tmp_path):
         brain.run(1e-3 / 3)
     assert abs(bus.sim_time_s - 0.7 - 7e-3 / 3) < 1e-6
     bus.shutdown()
+
+
+@pytest.mark.realtime
+def test_a_terminated_run_keeps_every_frame_it_logged(tmp_path):
+    import signal
+    import subprocess
+    import sys
+    import time
+    log = tmp_path / "run.asc"
+    proc = subprocess.Popen([sys.executable, "-m", "hil", "run", "--duration", "60", "--log", str(log)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 60
+    while (not log.exists() or log.stat().st_size < 200_000) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    _out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    text = log.read_text()
+    assert text.rstrip().endswith("End TriggerBlock")       # closed, not cut off
+    frames = list(can.ASCReader(str(log)))
+    assert len(frames) > 1000
+    stamps = [m.timestamp for m in frames]
+    assert stamps == sorted(stamps)
