@@ -26,7 +26,19 @@ Schema ``hil.controller`` version 1 (every key always present)::
     ga, episode     the GA and episode settings
     command         the exact command that made it (null when made through the Python API)
 
+Version 2 (beyond the paper) is version 1 plus ``inputs``, the sensor groups the controller reads,
+in the order of its input vector: ``["corner_forces_n"]`` or ``["corner_forces_n",
+"ankle_angles_rad"]``. A controller reading the ankle angles has ``sizes.n_inputs`` 6,
+``weights.ankle_in`` (N_max x 2: the weight of the scaled ankle angle about x, about y into each
+neuron's external input), ``parameters.ankle_offset_rad`` (2,) and ``parameters.ankle_ref_rad``:
+``step`` takes ``(F_0..F_3 in N, ankle angle about x, about y in rad)``, scales the angles as
+``v_j = (q_j - ankle_offset_rad[j]) / ankle_ref_rad`` and adds ``ankle_in[i] . v`` to neuron i's
+input (hil.brain.controllers). Files are written
+as version 1 when the controller reads only the forces (exactly as before version 2 existed) and
+as version 2 otherwise; a version 1 file loads as forces-only.
+
 Loading reads ``weights`` and ``parameters`` (not the genome), so a hand-edited file is honoured.
+The loaded controller says what it reads: ``controller.input_names``, ``controller.n_inputs``.
 """
 from __future__ import annotations
 
@@ -36,12 +48,16 @@ from pathlib import Path
 import numpy as np
 
 from hil.brain.controllers import (
-    DT_OVER_TAU_MAX, INPUT_NEURONS, N_INPUTS, N_OUTPUTS, OUTPUT_NEURONS, Ctrnn, CtrnnParams, Ffnn,
-    FfnnParams)
+    DT_OVER_TAU_MAX, INPUT_GROUPS, INPUT_NEURONS, N_INPUTS, N_OUTPUTS,
+    OUTPUT_NEURONS, Ctrnn, CtrnnParams, Ffnn, FfnnParams)
 from hil.brain.genome import CtrnnArch, FfnnArch
 
 CONTROLLER_SCHEMA = "hil.controller"
-CONTROLLER_VERSION = 1
+CONTROLLER_VERSION = 2          # the newest version this program writes (and reads)
+FORCES_ONLY_VERSION = 1         # written for controllers that read only the corner forces
+READABLE_VERSIONS = (1, 2)
+ANKLE_INPUT_SCALING = ("I_i += ankle_in[i][0] v_0 + ankle_in[i][1] v_1, v_j = (q_j - ankle_offset_rad[j]) / "
+                       "ankle_ref_rad, q = ankle angles (about x, about y), rad")
 INPUT_SCALING = "u_k = (F_k - force_offset_n[k]) / force_ref_n"
 INTEGRATOR = f"exponential Euler, dt <= {DT_OVER_TAU_MAX} * min(tau_s)"
 
@@ -68,9 +84,20 @@ def champion_document(arch, genome: np.ndarray, *, seed: int, fitness: dict, ga:
                       "torque_scale_nm": p.torque_scale_nm, "force_ref_n": p.force_ref_n,
                       "force_offset_n": p.offsets_n.tolist(), "settle_s": p.settle_s, "integrator": INTEGRATOR,
                       "input_scaling": INPUT_SCALING}
+        if p.reads_ankle:
+            sizes["n_inputs"] = p.n_inputs
+            weights["ankle_in"] = p.masked_ankle_weights[0].tolist()
+            parameters["ankle_offset_rad"] = list(p.ankle_offset_rad)
+            parameters["ankle_ref_rad"] = float(p.ankle_ref_rad)
+            parameters["ankle_input_scaling"] = ANKLE_INPUT_SCALING
+    sensors = getattr(arch, "sensors", "forces")
+    extra = {}
+    if sensors != "forces":
+        extra["inputs"] = list(INPUT_GROUPS[sensors])
     return {
         "schema": CONTROLLER_SCHEMA,
-        "schema_version": CONTROLLER_VERSION,
+        "schema_version": CONTROLLER_VERSION if extra else FORCES_ONLY_VERSION,
+        **extra,
         "arch": arch.name,
         "sizes": sizes,
         "weights": weights,
@@ -101,10 +128,21 @@ def read_controller_file(path: str | Path) -> dict:
     if not isinstance(doc, dict) or doc.get("schema") != CONTROLLER_SCHEMA:
         got = doc.get("schema") if isinstance(doc, dict) else type(doc).__name__
         raise ValueError(f"controller: {path} has schema {got!r}, expected {CONTROLLER_SCHEMA!r}")
-    if doc.get("schema_version") != CONTROLLER_VERSION:
+    if doc.get("schema_version") not in READABLE_VERSIONS:
         raise ValueError(f"controller: {path} has schema version {doc.get('schema_version')!r}, "
-                         f"this program reads version {CONTROLLER_VERSION}")
+                         f"this program reads versions {', '.join(map(str, READABLE_VERSIONS))}")
+    inputs = document_inputs(doc)
+    if inputs not in [list(v) for v in INPUT_GROUPS.values()]:
+        raise ValueError(f"controller: {path} reads inputs {inputs!r}, expected one of "
+                         + " or ".join(repr(list(v)) for v in INPUT_GROUPS.values()))
     return doc
+
+
+def document_inputs(doc: dict) -> list:
+    """The sensor groups a controller document reads (version 1: the corner forces only)."""
+    if doc.get("schema_version") == FORCES_ONLY_VERSION:
+        return list(INPUT_GROUPS["forces"])
+    return list(doc.get("inputs", INPUT_GROUPS["forces"]))
 
 
 def controller_from_document(doc: dict) -> Ffnn | Ctrnn:
@@ -121,6 +159,13 @@ def controller_from_document(doc: dict) -> Ffnn | Ctrnn:
                 b_hidden=np.array(p["hidden_bias"], dtype=float).reshape(1, -1),
                 w_out=np.array(w["out"], dtype=float)[None],
                 b_out=np.array(p["out_bias"], dtype=float)[None], **scales))
+        ankle = {}
+        if document_inputs(doc) == list(INPUT_GROUPS["forces+ankle"]):
+            if arch not in ("ctrnn", "ctrnn-var"):
+                raise ValueError(f"controller: the ankle inputs need a CTRNN, not {arch!r}")
+            ankle = {"ankle_weights": np.array(w["ankle_in"], dtype=float)[None],
+                     "ankle_offset_rad": tuple(float(v) for v in p["ankle_offset_rad"]),
+                     "ankle_ref_rad": float(p["ankle_ref_rad"])}
         if arch in ("ctrnn", "ctrnn-var"):
             return Ctrnn(CtrnnParams(
                 weights=np.array(w["w"], dtype=float)[None],
@@ -128,7 +173,7 @@ def controller_from_document(doc: dict) -> Ffnn | Ctrnn:
                 taus_s=np.array(p["tau_s"], dtype=float)[None],
                 gains=np.array([p["gain"]], dtype=float),
                 active=np.array(doc["sizes"]["active"], dtype=bool)[None],
-                settle_s=float(p.get("settle_s", 0.0)), **scales))
+                settle_s=float(p.get("settle_s", 0.0)), **ankle, **scales))
     except (KeyError, TypeError, IndexError) as exc:
         raise ValueError(f"controller: malformed {arch} controller file: missing or bad field {exc}") from None
     raise ValueError(f"controller: unknown arch {arch!r}")

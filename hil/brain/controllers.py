@@ -34,6 +34,18 @@ Initial neuron outputs: 0 (``settle_s = 0``, the default), or those after ``sett
 with u = 0 (``initial_outputs``); ``reset`` uses them, so the batched engines and the one-robot
 runtime start alike.
 
+Ankle inputs (``sensors="forces+ankle"``, beyond the paper): a CTRNN with ``ankle_weights`` set
+reads six inputs, ``x = (F_0, F_1, F_2, F_3, q_x, q_y)`` (N, N, N, N, rad, rad) with ``q`` the ankle
+joint angles (leg relative to foot, ``sim.posture.PosturePlant.ankle_angles_rad``: about x = roll,
+about y = pitch, what the ankle potentiometers read). They are scaled as
+``v_j = (q_j - ankle_offset_rad[j]) / ankle_ref_rad`` (offsets = the rest posture's ankle angles,
+``ankle_ref_rad`` = 1 degree by default) and enter *every* neuron as an external input with evolved
+weights: ``I_i = u_i [i < 4] + ankle_weights[i, 0] v_x + ankle_weights[i, 1] v_y``. Not through
+extra input neurons: a neuron's lag (tau >= 5 ms) on the ankle angle, unmatched on the force path,
+leaves a term ~ tau * dphi/dt of the fast foot roll in the leg-angle estimate and destabilises it
+(measured with hand-made controllers, docs/reproduction.md). ``controller.input_names`` /
+``n_inputs`` say what ``step`` takes.
+
 A variable-size CTRNN is the same network padded to ``n_max`` neurons with a boolean ``active``
 mask: inactive neurons have no connections and their output is held at 0.
 """
@@ -55,6 +67,14 @@ N_OUTPUTS = 2
 INPUT_NEURONS = (0, 1, 2, 3)
 OUTPUT_NEURONS = (4, 5)
 MIN_NEURONS = N_INPUTS + N_OUTPUTS
+# Beyond the paper: the two ankle joint angles (roll about x, pitch about y) as two more inputs.
+SENSORS = ("forces", "forces+ankle")
+N_ANKLE_INPUTS = 2
+DEFAULT_ANKLE_REF_RAD = float(np.radians(1.0))  # 1 degree of ankle angle per unit input
+FORCE_INPUT_NAMES = ("corner_force_0_n", "corner_force_1_n", "corner_force_2_n", "corner_force_3_n")
+ANKLE_INPUT_NAMES = ("ankle_angle_x_rad", "ankle_angle_y_rad")
+# The champion file's "inputs" groups, in the order of the controller's input vector.
+INPUT_GROUPS = {"forces": ("corner_forces_n",), "forces+ankle": ("corner_forces_n", "ankle_angles_rad")}
 
 
 def input_offsets(force_ref_n: float, force_offset_n=None) -> np.ndarray:
@@ -69,10 +89,11 @@ def scale_forces(corner_forces_n: np.ndarray, force_ref_n: float, force_offset_n
     return (corner_forces_n - input_offsets(force_ref_n, force_offset_n)) / force_ref_n
 
 
-def _check_forces(corner_forces_n: np.ndarray, n: int) -> np.ndarray:
+def _check_forces(corner_forces_n: np.ndarray, n: int, n_inputs: int = N_INPUTS) -> np.ndarray:
     forces = np.asarray(corner_forces_n, dtype=float)
-    if forces.shape != (n, N_INPUTS):
-        raise ValueError(f"corner_forces_n: expected shape ({n}, {N_INPUTS}), got {forces.shape}")
+    if forces.shape != (n, n_inputs):
+        what = "corner_forces_n" if n_inputs == N_INPUTS else "inputs (4 corner forces N, 2 ankle angles rad)"
+        raise ValueError(f"{what}: expected shape ({n}, {n_inputs}), got {forces.shape}")
     if not np.all(np.isfinite(forces)):
         raise ValueError("corner_forces_n: non-finite value")
     return forces
@@ -136,6 +157,9 @@ class Ffnn:
     """Batched feed-forward controller (stateless; ``reset`` only fixes the batch size)."""
 
     arch = "ffnn"
+    sensors = "forces"
+    input_names = FORCE_INPUT_NAMES
+    n_inputs = N_INPUTS
 
     def __init__(self, params: FfnnParams) -> None:
         self.params = params
@@ -186,8 +210,25 @@ class CtrnnParams:
     force_ref_n: float = DEFAULT_FORCE_REF_N
     force_offset_n: tuple | None = None
     settle_s: float = 0.0
+    ankle_weights: np.ndarray | None = None  # None: forces only; else (m, N, 2) ankle input weights
+    ankle_offset_rad: tuple | None = None    # (2,) rest ankle angles, rad (with ankle_weights)
+    ankle_ref_rad: float = DEFAULT_ANKLE_REF_RAD
 
     def __post_init__(self) -> None:
+        if (self.ankle_weights is None) != (self.ankle_offset_rad is None):
+            raise ValueError("ankle_weights: give both ankle_weights and ankle_offset_rad, or neither")
+        if self.ankle_offset_rad is not None:
+            off = np.asarray(self.ankle_offset_rad, dtype=float)
+            if off.shape != (N_ANKLE_INPUTS,) or not np.all(np.isfinite(off)):
+                raise ValueError(f"ankle_offset_rad: expected 2 finite angles, got {self.ankle_offset_rad!r}")
+            object.__setattr__(self, "ankle_offset_rad", tuple(float(v) for v in off))
+            if not (np.isfinite(self.ankle_ref_rad) and self.ankle_ref_rad > 0.0):
+                raise ValueError(f"ankle_ref_rad: must be a positive angle, got {self.ankle_ref_rad!r}")
+            if self.ankle_weights.shape != self.weights.shape[:2] + (N_ANKLE_INPUTS,):
+                raise ValueError(f"ankle_weights: expected shape {self.weights.shape[:2] + (N_ANKLE_INPUTS,)}, "
+                                 f"got {self.ankle_weights.shape}")
+            if not np.all(np.isfinite(self.ankle_weights)):
+                raise ValueError("ankle_weights: non-finite value")
         if not (np.isfinite(self.settle_s) and self.settle_s >= 0.0):
             raise ValueError(f"settle_s: must be a non-negative number of seconds, got {self.settle_s!r}")
         if self.weights.ndim != 3 or self.weights.shape[1] != self.weights.shape[2]:
@@ -214,6 +255,23 @@ class CtrnnParams:
     @property
     def offsets_n(self) -> np.ndarray:
         return input_offsets(self.force_ref_n, self.force_offset_n)
+
+    @property
+    def reads_ankle(self) -> bool:
+        return self.ankle_offset_rad is not None
+
+    @property
+    def sensors(self) -> str:
+        return "forces+ankle" if self.reads_ankle else "forces"
+
+    @property
+    def n_inputs(self) -> int:
+        return N_INPUTS + (N_ANKLE_INPUTS if self.reads_ankle else 0)
+
+    @property
+    def masked_ankle_weights(self) -> np.ndarray:
+        """Ankle input weights (m, N, 2), zero for inactive neurons."""
+        return np.where(self.active[:, :, None], self.ankle_weights, 0.0)
 
     @property
     def n_nets(self) -> int:
@@ -245,11 +303,26 @@ class Ctrnn:
 
     arch = "ctrnn"
 
+    @property
+    def sensors(self) -> str:
+        return self.params.sensors
+
+    @property
+    def n_inputs(self) -> int:
+        """Columns of ``step``'s input: 4 (forces) or 6 (forces, then ankle angles x, y)."""
+        return self.params.n_inputs
+
+    @property
+    def input_names(self) -> tuple:
+        """Names (units in the suffix) of ``step``'s input columns, in order."""
+        return FORCE_INPUT_NAMES + (ANKLE_INPUT_NAMES if self.params.reads_ankle else ())
+
     def __init__(self, params: CtrnnParams) -> None:
         self.params = params
         self._w = params.masked_weights
         self._active = params.active.astype(float)
         self._tau_min_s = params.tau_min_s
+        self._v = None if params.ankle_weights is None else params.masked_ankle_weights
         self._k = 1
         self._alpha_dt: float | None = None
         self._alpha: np.ndarray | None = None
@@ -274,7 +347,8 @@ class Ctrnn:
         p = self.params
         out = Ctrnn(CtrnnParams(p.weights[nets], p.biases[nets], p.taus_s[nets], p.gains[nets],
                                 p.active[nets], p.torque_scale_nm, p.force_ref_n, p.force_offset_n,
-                                p.settle_s))
+                                p.settle_s, None if p.ankle_weights is None else p.ankle_weights[nets],
+                                p.ankle_offset_rad, p.ankle_ref_rad))
         out.state = self.state[nets].copy()
         if self._alpha is not None:
             out._alpha, out._alpha_dt = self._alpha[nets], self._alpha_dt
@@ -292,15 +366,20 @@ class Ctrnn:
             self._alpha_dt = dt
         return self._alpha
 
-    def step(self, corner_forces_n: np.ndarray, dt_s: float) -> np.ndarray:
+    def step(self, inputs: np.ndarray, dt_s: float) -> np.ndarray:
+        """Torques (n, 2) from ``inputs`` (n, n_inputs): the four corner forces (N), then, for a
+        net reading the ankle angles, the ankle angles about x and y (rad)."""
         alpha = self.step_fraction(dt_s)
         p = self.params
         m, k = p.n_nets, self._k
-        u = scale_forces(_check_forces(corner_forces_n, m * k), p.force_ref_n,
-                         p.force_offset_n).reshape(m, k, N_INPUTS)
+        raw = _check_forces(inputs, m * k, p.n_inputs)
+        u = scale_forces(raw[:, :N_INPUTS], p.force_ref_n, p.force_offset_n).reshape(m, k, N_INPUTS)
         x = self.state
         z = np.einsum("mkj,mij->mki", x, self._w) + p.biases[:, None, :]
         z[:, :, :N_INPUTS] += u
+        if p.reads_ankle:
+            v = ((raw[:, N_INPUTS:] - np.asarray(p.ankle_offset_rad)) / p.ankle_ref_rad).reshape(m, k, N_ANKLE_INPUTS)
+            z += v[:, :, 0:1] * self._v[:, None, :, 0] + v[:, :, 1:2] * self._v[:, None, :, 1]
         x += alpha * (np.tanh(p.gains[:, None, None] * z) - x)
         return p.torque_scale_nm * x[:, :, OUTPUT_NEURONS[0]:OUTPUT_NEURONS[-1] + 1].reshape(m * k, N_OUTPUTS)
 

@@ -6,7 +6,10 @@ forces, the plant (``sim.posture``, 1 ms semi-implicit Euler) advances with the 
 torques plus the perturbation, and the fitness integrand (``hil.brain.fitness``) is added for
 every robot still up. A robot that falls leaves the batch; the episode ends when all have fallen.
 With ``EpisodeConfig.input_delay_steps / force_noise_n / force_quantum_n`` the controller reads
-the forces through the HIL sensor path of ``hil.brain.sensor`` (late, noisy, quantized).
+the forces through the HIL sensor path of ``hil.brain.sensor`` (late, noisy, quantized). A
+controller that reads the ankle angles too (``n_inputs == 6``, ``sensors="forces+ankle"``) gets
+``(forces (4), ankle angles (2))`` per robot, the angles through the same delay line and their own
+noise and quantization (``EpisodeConfig.angle_noise_deg / angle_quantum_deg``).
 
 Two engines compute the same thing (agreement ~1e-12, tested):
 - ``numpy``: the controller objects of ``hil.brain.controllers`` and ``sim.posture.dynamics.step_numpy``
@@ -29,7 +32,7 @@ import numpy as np
 
 from hil.brain.fitness import EpisodeConfig, deviation_rad
 from hil.brain.genome import CtrnnArch, FfnnArch, arch_from_spec
-from hil.brain.sensor import measure_numpy, noise_keys
+from hil.brain.sensor import measure_angles_numpy, measure_numpy, noise_keys
 from sim.posture import PostureParams
 from sim.posture import dynamics
 
@@ -80,11 +83,23 @@ def run_episodes_numpy(controller, perturbations: np.ndarray, params: PosturePar
     # the sensor path (hil.brain.sensor): delay line of readings, noise keys per perturbation set
     keys = noise_keys(pert)
     delay = episode.input_delay_steps
-    hist = np.repeat(measure_numpy(forces, keys, 0, 0.0, episode.force_quantum_n)[:, None, :], delay, axis=1)
+    ankle = getattr(controller, "n_inputs", 4) > 4
+
+    def measured(step, force_noise_n, angle_noise_rad):
+        f = measure_numpy(forces, keys, step, force_noise_n, episode.force_quantum_n)
+        if not ankle:
+            return f
+        q = measure_angles_numpy(state[:, 3:5] - state[:, 1:3], keys, step, angle_noise_rad,
+                                 episode.angle_quantum_rad)
+        return np.concatenate([f, q], axis=1)
+
+    hist = np.repeat(measured(0, 0.0, 0.0)[:, None, :], delay, axis=1)
     for s in range(episode.steps(params)):
         reading = forces
+        if ankle and not episode.sensor_model:
+            reading = np.concatenate([forces, state[:, 3:5] - state[:, 1:3]], axis=1)
         if episode.sensor_model:
-            reading = measure_numpy(forces, keys, s, episode.force_noise_n, episode.force_quantum_n)
+            reading = measured(s, episode.force_noise_n, episode.angle_noise_rad)
             if delay:
                 slot = s % delay
                 reading, hist[:, slot] = hist[:, slot].copy(), reading

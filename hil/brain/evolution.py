@@ -40,16 +40,31 @@ class RunSettings:
     episode: EpisodeConfig
     seed: int
     command: str | None = None
+    # Initial population (hil.brain.designed): "random" (the paper's GA), or "leg-p" = the
+    # hand-made leg-angle controller plus N(0, init_sigma) on every gene (forces + ankle CTRNNs).
+    init: str = "random"
+    init_sigma: float = 0.1
+
+    def __post_init__(self) -> None:
+        from hil.brain.designed import INIT_MODES
+        if self.init not in INIT_MODES:
+            raise ValueError(f"init: expected one of {', '.join(INIT_MODES)}, got {self.init!r}")
+        if not (np.isfinite(self.init_sigma) and self.init_sigma >= 0):
+            raise ValueError(f"init_sigma: must be a non-negative number, got {self.init_sigma!r}")
 
     def to_json(self) -> dict:
-        return {"arch_spec": dict(self.arch_spec), "ga": self.ga.to_dict(),
-                "episode": self.episode.to_dict(), "seed": self.seed, "command": self.command}
+        doc = {"arch_spec": dict(self.arch_spec), "ga": self.ga.to_dict(),
+               "episode": self.episode.to_dict(), "seed": self.seed, "command": self.command}
+        if self.init != "random":   # older runs' settings stay as they were
+            doc["init"], doc["init_sigma"] = self.init, float(self.init_sigma)
+        return doc
 
     @classmethod
     def from_json(cls, doc: dict) -> "RunSettings":
         return cls(arch_spec=dict(doc["arch_spec"]), ga=GaConfig(**doc["ga"]),
                    episode=EpisodeConfig(**doc["episode"]), seed=int(doc["seed"]),
-                   command=doc.get("command"))
+                   command=doc.get("command"), init=doc.get("init", "random"),
+                   init_sigma=float(doc.get("init_sigma", 0.1)))
 
 
 @dataclass
@@ -85,7 +100,11 @@ def heldout_perturbations(settings: RunSettings, params: PostureParams) -> np.nd
 def initial_state(settings: RunSettings) -> EvolutionState:
     arch = arch_from_spec(settings.arch_spec)
     rng = np.random.default_rng(settings.seed)
-    population = arch.random(rng, settings.ga.population)
+    if settings.init == "leg-p":
+        from hil.brain.designed import designed_population
+        population = designed_population(arch, rng, settings.ga.population, settings.init_sigma)
+    else:
+        population = arch.random(rng, settings.ga.population)
     return EvolutionState(run=settings.to_json(), generation=0, population=population,
                           rng_state=rng.bit_generator.state)
 

@@ -45,6 +45,10 @@ class EpisodeConfig:
     input_delay_steps: int = 0
     force_noise_n: float = 0.0
     force_quantum_n: float = 0.0
+    # Ankle-angle inputs (controllers with sensors "forces+ankle" only): noise std and quantization
+    # step in degrees (the bus: 0.05 deg, DBC LeftLeg_JointState0). Left out of to_dict() at 0.
+    angle_noise_deg: float = 0.0
+    angle_quantum_deg: float = 0.0
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.episode_s) and self.episode_s > 0):
@@ -59,6 +63,10 @@ class EpisodeConfig:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
                 raise ValueError(f"{name}: must be a non-negative number of newtons, got {value!r}")
+        for name in ("angle_noise_deg", "angle_quantum_deg"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise ValueError(f"{name}: must be a non-negative number of degrees, got {value!r}")
         if not (math.isfinite(self.deviation_ref_deg) and self.deviation_ref_deg > 0):
             raise ValueError(f"deviation_ref_deg: must be positive, got {self.deviation_ref_deg!r}")
         if self.engine not in ENGINES:
@@ -68,11 +76,26 @@ class EpisodeConfig:
         return int(round(self.episode_s / params.dt_s))
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        """The fields as a dict; the ankle-angle ones only when set (so documents of force-only
+        runs are what they were before those fields existed)."""
+        out = asdict(self)
+        for name in ("angle_noise_deg", "angle_quantum_deg"):
+            if not out[name]:
+                del out[name]
+        return out
 
     @property
     def sensor_model(self) -> bool:
-        return bool(self.input_delay_steps or self.force_noise_n or self.force_quantum_n)
+        return bool(self.input_delay_steps or self.force_noise_n or self.force_quantum_n
+                    or self.angle_noise_deg or self.angle_quantum_deg)
+
+    @property
+    def angle_noise_rad(self) -> float:
+        return math.radians(self.angle_noise_deg)
+
+    @property
+    def angle_quantum_rad(self) -> float:
+        return math.radians(self.angle_quantum_deg)
 
 
 def draw_perturbations(rng: np.random.Generator, count: int, params: PostureParams) -> np.ndarray:

@@ -5,7 +5,10 @@ The same computation as ``hil.brain.evaluate.run_episodes_numpy`` (controller eq
 ``hil.brain.fitness``), written as loops so numba compiles it whole. Robots that fall are
 compacted out of the working arrays at the end of the step in which they fall. The kernels
 hard-code the neuron roles of ``hil.brain.controllers`` (inputs 0-3, outputs 4-5). The sensor path
-(delay line, noise, quantization: ``hil.brain.sensor``) runs in the same loop.
+(delay line, noise, quantization: ``hil.brain.sensor``) runs in the same loop. A CTRNN that
+reads the ankle angles (``sensors="forces+ankle"``) gets them from the plant state (leg minus
+foot angles) as weighted inputs to every neuron, through the same delay line (``hist`` (n, D, 6)
+then).
 """
 from __future__ import annotations
 
@@ -22,7 +25,7 @@ from hil.brain.evaluate import initial_state
 from hil.brain.fitness import EpisodeConfig
 from hil.brain.controllers import initial_outputs
 from hil.brain.genome import CtrnnArch, FfnnArch
-from hil.brain.sensor import measure, measure_numpy, noise_keys
+from hil.brain.sensor import measure, measure_angle, measure_angles_numpy, measure_numpy, noise_keys
 import hil.brain.sensor as _sensor
 import sim.posture.kernel as _plant_kernel
 import sim.posture.params as _plant_params
@@ -64,7 +67,7 @@ def _score_and_compact(m, s, dt, ids, state, pert, forces, fallen, x, hist, keys
             for j in range(x.shape[1]):
                 x[kept, j] = x[r, j]
             for d in range(hist.shape[1]):
-                for j in range(4):
+                for j in range(hist.shape[2]):
                     hist[kept, d, j] = hist[r, d, j]
             keys[kept] = keys[r]
         kept += 1
@@ -88,10 +91,25 @@ def _read_inputs(r, s, forces, hist, keys, noise_n, quantum_n, force_off, force_
         u[j] = (f - force_off[j]) / force_ref
 
 
+@numba.njit(cache=True, inline="always")
+def _read_ankle(r, s, state, hist, keys, noise_rad, quantum_rad, ankle_off, ankle_ref, u):
+    """Ankle inputs ``u[4], u[5]`` of robot r at step s: the ankle angles (leg minus foot, about x
+    then y) through the sensor path, delay line columns 4-5 of ``hist`` (n, D, 6)."""
+    delay = hist.shape[1]
+    slot = s % delay if delay > 0 else 0
+    for j in range(2):
+        q = measure_angle(state[r, 3 + j] - state[r, 1 + j], keys[r], s, j, noise_rad, quantum_rad)
+        if delay > 0:
+            old = hist[r, slot, 4 + j]
+            hist[r, slot, 4 + j] = q
+            q = old
+        u[4 + j] = (q - ankle_off[j]) / ankle_ref
+
+
 @numba.njit(cache=True)
 def ctrnn_episodes(wt, bias, alpha, gains, torque_scale, force_ref, force_off, x_init, robots_per_net, pert,
                    state, forces, kp, steps, target_a, target_b, d_ref, score, fall_time, hist, keys,
-                   noise_n, quantum_n):
+                   noise_n, quantum_n, ankle, vw, ankle_off, ankle_ref, angle_noise_rad, angle_quantum_rad):
     """CTRNN (eq. 7-8, exponential Euler with per-neuron step fractions ``alpha``) episodes.
 
     ``wt`` (m, N, N) masked weights transposed, ``wt[q, j, i]`` = w_ij (so the inner loop runs
@@ -99,7 +117,9 @@ def ctrnn_episodes(wt, bias, alpha, gains, torque_scale, force_ref, force_off, x
     the same order j = 0..N-1 as a plain dot product), ``bias`` (m, N),
     ``alpha`` (m, N) = 1 - exp(-dt/tau) (0 for
     inactive neurons), ``gains`` (m,); robot r is driven by network r // robots_per_net.
-    ``pert``, ``state``, ``forces`` are working copies (modified). Returns robot-steps simulated.
+    ``pert``, ``state``, ``forces`` are working copies (modified). ``ankle``: the net also reads
+    the ankle angles (scaled by ``ankle_off`` (2,), ``ankle_ref``) into every neuron i with the
+    weights ``vw[q, i, :]`` (m, N, 2); ``hist`` then has 6 columns. Returns robot-steps simulated.
     """
     n = state.shape[0]
     nn = wt.shape[1]
@@ -111,7 +131,7 @@ def ctrnn_episodes(wt, bias, alpha, gains, torque_scale, force_ref, force_off, x
         for i in range(nn):
             x[r, i] = x_init[r // robots_per_net, i]
     xn = np.empty(nn)
-    u = np.empty(4)
+    u = np.empty(6)
     torques = np.zeros((n, 2))
     fallen = np.zeros(n, dtype=np.bool_)
     m = n
@@ -120,6 +140,9 @@ def ctrnn_episodes(wt, bias, alpha, gains, torque_scale, force_ref, force_off, x
         for r in range(m):
             q = ids[r] // robots_per_net
             _read_inputs(r, s, forces, hist, keys, noise_n, quantum_n, force_off, force_ref, u)
+            if ankle:
+                _read_ankle(r, s, state, hist, keys, angle_noise_rad, angle_quantum_rad, ankle_off,
+                            ankle_ref, u)
             for i in range(nn):
                 acc[i] = 0.0
             for j in range(nn):
@@ -130,6 +153,8 @@ def ctrnn_episodes(wt, bias, alpha, gains, torque_scale, force_ref, force_off, x
                 z = acc[i] + bias[q, i]
                 if i < 4:
                     z += u[i]
+                if ankle:
+                    z += u[4] * vw[q, i, 0] + u[5] * vw[q, i, 1]
                 xn[i] = x[r, i] + alpha[q, i] * (_tanh(gains[q] * z) - x[r, i])
             for i in range(nn):
                 x[r, i] = xn[i]
@@ -208,12 +233,20 @@ def run_episodes(arch: FfnnArch | CtrnnArch, genomes: np.ndarray, robots_per_net
     steps = episode.steps(params)
     # sensor path: delay line filled with the (measured) rest forces, noise keys per set
     keys = noise_keys(pert)
-    hist = np.repeat(forces[:, None, :], episode.input_delay_steps, axis=1).copy()
+    ankle = isinstance(arch, CtrnnArch) and arch.ankle_offset_rad is not None
+    rest = forces
+    if ankle:
+        rest = np.concatenate([forces, state[:, 3:5] - state[:, 1:3]], axis=1)
+    hist = np.repeat(rest[:, None, :], episode.input_delay_steps, axis=1).copy()
     if episode.input_delay_steps:
-        hist[:] = measure_numpy(forces, keys, 0, 0.0, episode.force_quantum_n)[:, None, :]
+        hist[:, :, :4] = measure_numpy(forces, keys, 0, 0.0, episode.force_quantum_n)[:, None, :]
+        if ankle:
+            hist[:, :, 4:] = measure_angles_numpy(rest[:, 4:], keys, 0, 0.0, episode.angle_quantum_rad)[:, None, :]
     sensor = (hist, keys, float(episode.force_noise_n), float(episode.force_quantum_n))
     if isinstance(arch, CtrnnArch):
         p = arch.decode(genomes)
+        ankle_off = np.zeros(2) if not ankle else np.array(p.ankle_offset_rad, dtype=float)
+        vw = np.zeros((1, 1, 2)) if not ankle else np.ascontiguousarray(p.masked_ankle_weights)
         ctl_alpha = -np.expm1(-params.dt_s / p.taus_s) * p.active
         _check_bound(p.tau_min_s, params.dt_s)
         robot_steps = ctrnn_episodes(
@@ -221,7 +254,8 @@ def run_episodes(arch: FfnnArch | CtrnnArch, genomes: np.ndarray, robots_per_net
             np.ascontiguousarray(ctl_alpha), np.ascontiguousarray(p.gains), p.torque_scale_nm,
             p.force_ref_n, np.ascontiguousarray(p.offsets_n), np.ascontiguousarray(initial_outputs(p)),
             robots_per_net, pert, state, forces, kp, steps, target_a, target_b, d_ref,
-            score, fall_time, *sensor)
+            score, fall_time, *sensor, ankle, vw, ankle_off, float(p.ankle_ref_rad),
+            float(episode.angle_noise_rad), float(episode.angle_quantum_rad))
     else:
         p = arch.decode(genomes)
         robot_steps = ffnn_episodes(

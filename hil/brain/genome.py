@@ -14,6 +14,14 @@ Input scaling is part of the architecture (``force_ref_n``, ``force_offset_n`` o
 ``hil.brain.controllers``; both ``None`` = the controllers' default ``F / 14.71 N - 1``).
 ``inputs="rest"`` (what ``hil evolve`` uses, ``input_scaling("rest")``): offsets = the corner forces of the
 rest posture of ``sim.posture.PostureParams()`` and a 1 N scale, stored as numbers in the spec.
+
+Sensors (beyond the paper, CTRNNs only): ``sensors="forces+ankle"`` adds the two ankle joint
+angles as weighted external inputs to every neuron (``hil.brain.controllers``), scaled around the
+rest posture's ankle angles (``rest_ankle_angles_rad``) by ``ankle_ref_rad`` (1 degree unless
+given). The genome then has ``2 N`` more parameter genes after the gain, the ankle input weights
+``WEIGHT_MAX * g`` (neuron-major: v_0x, v_0y, v_1x, ...); the spec holds ``sensors``,
+``ankle_offset_rad`` and ``ankle_ref_rad``. A spec without ``sensors`` reads the forces only
+(every older spec), with the genome layout it always had.
 """
 from __future__ import annotations
 
@@ -22,7 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from hil.brain.controllers import (
-    MIN_NEURONS, N_INPUTS, N_OUTPUTS, Ctrnn, CtrnnParams, Ffnn, FfnnParams)
+    DEFAULT_ANKLE_REF_RAD, MIN_NEURONS, N_INPUTS, N_OUTPUTS, SENSORS, Ctrnn,
+    CtrnnParams, Ffnn, FfnnParams)
 
 WEIGHT_MAX = 8.0
 TAU_MIN_S = 0.005
@@ -45,6 +54,16 @@ def rest_corner_forces_n(params=None) -> tuple:
     target = np.asarray(params.target_leg_angles_rad, dtype=float)[None, :]
     state = dynamics.static_state(target, params)
     return tuple(float(v) for v in dynamics.corner_forces(state, params.kernel_params)[0])
+
+
+def rest_ankle_angles_rad(params=None) -> tuple:
+    """Ankle joint angles (2,) (leg minus foot, about x then y) of the plant at rest in its target
+    posture: the leg's 10 degrees of pitch minus the foot's static pitch under the ankle torque."""
+    from sim.posture import PostureParams, dynamics
+    params = PostureParams() if params is None else params
+    target = np.asarray(params.target_leg_angles_rad, dtype=float)[None, :]
+    state = dynamics.static_state(target, params)
+    return tuple(float(v) for v in (state[0, 3:5] - state[0, 1:3]))
 
 
 def input_scaling(mode: str, force_scale_n: float | None = None) -> dict:
@@ -155,12 +174,34 @@ class CtrnnArch:
     force_ref_n: float | None = None
     force_offset_n: tuple | None = None
     settle_s: float = 0.0
+    ankle_offset_rad: tuple | None = None   # set: the net also reads the two ankle angles
+    ankle_ref_rad: float = DEFAULT_ANKLE_REF_RAD
 
     def __post_init__(self) -> None:
-        if not isinstance(self.n_neurons, int) or self.n_neurons < MIN_NEURONS:
-            raise ValueError(f"n_neurons: must be an integer >= {MIN_NEURONS}, got {self.n_neurons!r}")
+        if self.ankle_offset_rad is not None:
+            object.__setattr__(self, "ankle_offset_rad", tuple(float(v) for v in self.ankle_offset_rad))
+            if len(self.ankle_offset_rad) != 2:
+                raise ValueError(f"ankle_offset_rad: expected 2 angles, got {self.ankle_offset_rad!r}")
+            if not (np.isfinite(self.ankle_ref_rad) and self.ankle_ref_rad > 0):
+                raise ValueError(f"ankle_ref_rad: must be a positive angle, got {self.ankle_ref_rad!r}")
+        low = MIN_NEURONS
+        if not isinstance(self.n_neurons, int) or self.n_neurons < low:
+            raise ValueError(f"n_neurons: must be an integer >= {low}, got {self.n_neurons!r}")
         if self.force_offset_n is not None:
             object.__setattr__(self, "force_offset_n", tuple(float(v) for v in self.force_offset_n))
+
+    @property
+    def sensors(self) -> str:
+        return "forces" if self.ankle_offset_rad is None else "forces+ankle"
+
+    @property
+    def min_neurons(self) -> int:
+        """Input + output neurons (always present)."""
+        return MIN_NEURONS
+
+    @property
+    def reads_ankle(self) -> bool:
+        return self.ankle_offset_rad is not None
 
     @property
     def name(self) -> str:
@@ -169,7 +210,7 @@ class CtrnnArch:
     @property
     def n_param_genes(self) -> int:
         n = self.n_neurons
-        return n * n + 2 * n + 1
+        return n * n + 2 * n + 1 + (2 * n if self.reads_ankle else 0)
 
     @property
     def genome_length(self) -> int:
@@ -179,6 +220,10 @@ class CtrnnArch:
         spec = {"arch": self.name, "n_neurons": self.n_neurons, **_spec_scales(self)}
         if self.settle_s:
             spec["settle_s"] = float(self.settle_s)
+        if self.ankle_offset_rad is not None:
+            spec["sensors"] = self.sensors
+            spec["ankle_offset_rad"] = [float(v) for v in self.ankle_offset_rad]
+            spec["ankle_ref_rad"] = float(self.ankle_ref_rad)
         return spec
 
     def random(self, rng: np.random.Generator, size: int) -> np.ndarray:
@@ -187,10 +232,10 @@ class CtrnnArch:
             return genes
         n_max = self.n_neurons
         mask = np.zeros((size, n_max))
-        mask[:, :MIN_NEURONS] = 1.0
-        n_hidden = rng.integers(0, n_max - MIN_NEURONS + 1, size)
+        mask[:, :self.min_neurons] = 1.0
+        n_hidden = rng.integers(0, n_max - self.min_neurons + 1, size)
         for i in range(size):
-            hidden = rng.permutation(np.arange(MIN_NEURONS, n_max))[:n_hidden[i]]
+            hidden = rng.permutation(np.arange(self.min_neurons, n_max))[:n_hidden[i]]
             mask[i, hidden] = 1.0
         return np.concatenate([genes, mask], axis=1)
 
@@ -211,7 +256,7 @@ class CtrnnArch:
             mask = pop[:, self.n_param_genes:]
             if not np.all((mask == 0.0) | (mask == 1.0)):
                 raise ValueError("genomes: structural gene not 0 or 1")
-            if not np.all(mask[:, :MIN_NEURONS] == 1.0):
+            if not np.all(mask[:, :self.min_neurons] == 1.0):
                 raise ValueError("genomes: an input or output neuron is switched off")
         return pop
 
@@ -222,18 +267,18 @@ class CtrnnArch:
         if not self.variable:
             return genomes
         pop = np.array(genomes, dtype=float)
-        n, base = self.n_neurons, self.n_param_genes
+        n, base, low = self.n_neurons, self.n_param_genes, self.min_neurons
         draws = rng.random((pop.shape[0], 2))
         for i in range(pop.shape[0]):
             mask = pop[i, base:]
             if draws[i, 0] < p_add:
-                absent = np.flatnonzero(mask[MIN_NEURONS:] == 0.0) + MIN_NEURONS
+                absent = np.flatnonzero(mask[low:] == 0.0) + low
                 if absent.size:
                     j = int(absent[rng.integers(absent.size)])
                     mask[j] = 1.0
                     self._fresh_neuron(pop[i], j, rng)
             if draws[i, 1] < p_remove:
-                present = np.flatnonzero(mask[MIN_NEURONS:] == 1.0) + MIN_NEURONS
+                present = np.flatnonzero(mask[low:] == 1.0) + low
                 if present.size:
                     mask[int(present[rng.integers(present.size)])] = 0.0
         return pop
@@ -246,6 +291,9 @@ class CtrnnArch:
         w[:, j] = rng.uniform(-s, s, n)
         genome[n * n + j] = rng.uniform(-s, s)           # bias
         genome[n * n + n + j] = rng.uniform(-1.0, 1.0)   # time constant
+        if self.reads_ankle:                              # ankle input weights (drawn last)
+            start = n * n + 2 * n + 1 + 2 * j
+            genome[start:start + 2] = rng.uniform(-s, s, 2)
 
     def decode(self, genomes: np.ndarray) -> CtrnnParams:
         pop = _check_population(genomes, self.genome_length)
@@ -254,8 +302,14 @@ class CtrnnArch:
         biases = WEIGHT_MAX * pop[:, n * n:n * n + n]
         taus = _log_range(pop[:, n * n + n:n * n + 2 * n], TAU_MIN_S, TAU_MAX_S)
         gains = _log_range(pop[:, n * n + 2 * n], GAIN_MIN, GAIN_MAX)
+        ankle = {}
+        if self.reads_ankle:
+            start = n * n + 2 * n + 1
+            ankle = {"ankle_weights": WEIGHT_MAX * pop[:, start:start + 2 * n].reshape(m, n, 2),
+                     "ankle_offset_rad": self.ankle_offset_rad, "ankle_ref_rad": float(self.ankle_ref_rad)}
         return CtrnnParams(weights=w, biases=biases, taus_s=taus, gains=gains,
-                           active=self.active_mask(pop), settle_s=float(self.settle_s), **_scales(self))
+                           active=self.active_mask(pop), settle_s=float(self.settle_s), **ankle,
+                           **_scales(self))
 
     def controller(self, genomes: np.ndarray) -> Ctrnn:
         return Ctrnn(self.decode(genomes))
@@ -271,6 +325,14 @@ def arch_from_spec(spec: dict) -> FfnnArch | CtrnnArch:
         scales["force_offset_n"] = tuple(float(v) for v in spec["force_offset_n"])
     if name == "ffnn":
         return FfnnArch(n_hidden=int(spec.get("n_hidden", 0)), **scales)
+    sensors = spec.get("sensors", "forces")
+    if sensors not in SENSORS:
+        raise ValueError(f"sensors: expected one of {', '.join(SENSORS)}, got {sensors!r}")
+    if sensors != "forces":
+        if name not in ("ctrnn", "ctrnn-var"):
+            raise ValueError(f"sensors: {sensors} needs a CTRNN (ctrnn or ctrnn-var), not {name}")
+        scales["ankle_offset_rad"] = tuple(float(v) for v in spec["ankle_offset_rad"])
+        scales["ankle_ref_rad"] = float(spec["ankle_ref_rad"])
     if name in ("ctrnn", "ctrnn-var"):
         return CtrnnArch(n_neurons=int(spec.get("n_neurons", 8)), variable=name == "ctrnn-var",
                          settle_s=float(spec.get("settle_s", 0.0)), **scales)
@@ -278,12 +340,27 @@ def arch_from_spec(spec: dict) -> FfnnArch | CtrnnArch:
 
 
 def make_arch(name: str, n_hidden: int = 0, n_neurons: int | None = None, inputs: str = "share",
-              force_scale_n: float | None = None, settle_s: float = 0.0) -> FfnnArch | CtrnnArch:
+              force_scale_n: float | None = None, settle_s: float = 0.0, sensors: str = "forces",
+              ankle_scale_deg: float | None = None) -> FfnnArch | CtrnnArch:
     """Architectures of ``hil evolve``: ffnn (no hidden layer, as in the paper), ctrnn with 8
-    neurons, ctrnn-var with up to 12; ``inputs``/``force_scale_n``: see ``input_scaling``."""
+    neurons, ctrnn-var with up to 12; ``inputs``/``force_scale_n``: see ``input_scaling``.
+    ``sensors="forces+ankle"`` (CTRNNs): also the ankle angles, ``ankle_scale_deg`` (default 1)
+    degrees per unit input around the rest ankle angles."""
     scales = input_scaling(inputs, force_scale_n)
     if "force_offset_n" in scales:
         scales["force_offset_n"] = tuple(scales["force_offset_n"])
+    if sensors not in SENSORS:
+        raise ValueError(f"sensors: expected one of {', '.join(SENSORS)}, got {sensors!r}")
+    if sensors == "forces+ankle":
+        if name == "ffnn":
+            raise ValueError("sensors: forces+ankle needs a CTRNN (--arch ctrnn or ctrnn-var), not ffnn")
+        if ankle_scale_deg is not None and not (np.isfinite(ankle_scale_deg) and ankle_scale_deg > 0):
+            raise ValueError(f"ankle_scale_deg: must be a positive angle, got {ankle_scale_deg!r}")
+        scales["ankle_offset_rad"] = rest_ankle_angles_rad()
+        scales["ankle_ref_rad"] = (DEFAULT_ANKLE_REF_RAD if ankle_scale_deg is None
+                                   else float(np.radians(ankle_scale_deg)))
+    elif ankle_scale_deg is not None:
+        raise ValueError("ankle_scale_deg: only with sensors forces+ankle")
     if name == "ffnn":
         return FfnnArch(n_hidden=n_hidden, **scales)
     if name == "ctrnn":

@@ -12,6 +12,11 @@ The noise ``n`` is standard normal, drawn by a counter-based generator (splitmix
 its 8 constants), so every individual meets the same noise on the same set (common random
 numbers: the GA compares individuals, not luck), and the numbers never depend on chunking, the
 executor or the engine. All defaults 0 = the plain model.
+
+Ankle angles (controllers that read them, ``sensors="forces+ankle"``): the same path with
+``EpisodeConfig.angle_noise_deg`` / ``angle_quantum_deg`` (the bus carries them in 0.05 degree
+steps, DBC LeftLeg_JointState0), through the same delay line; their noise comes from the key
+``key ^ ANGLE_KEY_SALT`` so it never coincides with the force noise (``measure_angle``).
 """
 from __future__ import annotations
 
@@ -25,6 +30,7 @@ _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
 _MIX2 = np.uint64(0x94D049BB133111EB)
 _SECOND = np.uint64(0xD1B54A32D192ED03)
 _TWO_53 = 2.0 ** -53
+ANGLE_KEY_SALT = 0xA5C1E0F7A3B2C1D9  # ankle-angle noise keys: key ^ salt
 
 
 @numba.njit(cache=True, inline="always")
@@ -53,6 +59,38 @@ def measure(force, key, step, corner, noise_n, quantum_n):
     if quantum_n > 0.0:
         f = quantum_n * math.floor(f / quantum_n + 0.5)
     return f
+
+
+@numba.njit(cache=True, inline="always")
+def measure_angle(angle_rad, key, step, axis, noise_rad, quantum_rad):
+    """The potentiometer reading of one ankle angle (axis 0 = about x, 1 = about y)."""
+    q = angle_rad
+    if noise_rad > 0.0:
+        q += noise_rad * normal_draw(key ^ np.uint64(0xA5C1E0F7A3B2C1D9), step, axis)
+    if quantum_rad > 0.0:
+        q = quantum_rad * math.floor(q / quantum_rad + 0.5)
+    return q
+
+
+def measure_angles_numpy(angles_rad: np.ndarray, keys: np.ndarray, step: int, noise_rad: float,
+                         quantum_rad: float) -> np.ndarray:
+    """``measure_angle`` for (n, 2) ankle angles (same numbers as the njit path)."""
+    salted = keys ^ np.uint64(ANGLE_KEY_SALT)
+    q = np.array(angles_rad, dtype=float)
+    if noise_rad > 0.0:
+        q = q + noise_rad * _normal_numpy(salted, step, 2)
+    if quantum_rad > 0.0:
+        q = quantum_rad * np.floor(q / quantum_rad + 0.5)
+    return q
+
+
+def _normal_numpy(keys: np.ndarray, step: int, columns: int) -> np.ndarray:
+    with np.errstate(over="ignore"):
+        corner = np.arange(columns, dtype=np.uint64)
+        c = keys[:, None] + (np.uint64(step) * np.uint64(4) + corner)[None, :] * _GOLDEN
+        u1 = (_splitmix_np(c) >> np.uint64(11)).astype(float) * _TWO_53
+        u2 = (_splitmix_np(c ^ _SECOND) >> np.uint64(11)).astype(float) * _TWO_53
+    return np.sqrt(-2.0 * np.log(1.0 - u1)) * np.cos(2.0 * np.pi * u2)
 
 
 def noise_keys(perturbations: np.ndarray) -> np.ndarray:

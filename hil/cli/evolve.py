@@ -5,7 +5,10 @@ Writes into ``--out DIR``: ``checkpoint.json`` (after every generation, atomical
 ``--resume DIR`` continues a run from its checkpoint with the settings stored there.
 ``--inputs`` picks the network input scaling (default ``rest``: deviations from the rest-posture
 corner forces, 1 N per unit); ``--input-delay-steps/--force-noise-n/--force-quantum-n`` evolve
-through the HIL sensor path (hil.brain.sensor). See docs/reproduction.md.
+through the HIL sensor path (hil.brain.sensor). ``--sensors forces+ankle`` (beyond the paper,
+CTRNNs): the controller also reads the two ankle joint angles (``--ankle-scale-deg`` per unit input
+around the rest posture's; ``--angle-quantum-deg 0.05`` / ``--angle-noise-deg`` on their sensor
+path). See docs/reproduction.md.
 """
 from __future__ import annotations
 
@@ -21,6 +24,8 @@ from hil.brain.evolution import GenerationReport, RunSettings, run_evolution
 from hil.brain.executors import open_executor
 from hil.brain.fitness import DEFAULT_EPISODE_S, DEFAULT_HELDOUT_SETS, DEFAULT_TRAIN_SETS, ENGINES, EpisodeConfig
 from hil.brain.ga import GaConfig
+from hil.brain.controllers import SENSORS
+from hil.brain.designed import INIT_MODES
 from hil.brain.genome import ARCH_NAMES, INPUT_MODES, make_arch
 from hil.brain.plots import plot_fitness_curve
 
@@ -43,6 +48,12 @@ RUN_OPTIONS = (
     ("input_delay_steps", "--input-delay-steps", 0),
     ("force_noise_n", "--force-noise-n", 0.0),
     ("force_quantum_n", "--force-quantum-n", 0.0),
+    ("sensors", "--sensors", "forces"),
+    ("ankle_scale_deg", "--ankle-scale-deg", None),
+    ("angle_noise_deg", "--angle-noise-deg", 0.0),
+    ("angle_quantum_deg", "--angle-quantum-deg", 0.0),
+    ("init", "--init", "random"),
+    ("init_sigma", "--init-sigma", 0.1),
 )
 
 
@@ -77,6 +88,20 @@ def add_subparser(subparsers) -> None:
                    help="reality gap: Gaussian force noise, standard deviation in N (default 0)")
     p.add_argument("--force-quantum-n", type=float, default=None, metavar="N",
                    help="reality gap: force quantization step in N, e.g. 0.02 (default 0 = none)")
+    p.add_argument("--sensors", choices=SENSORS, default=None,
+                   help="what the controller reads: forces = the four corner forces (default, the paper); "
+                        "forces+ankle = also the two ankle joint angles (CTRNNs; inputs to neurons 6-7)")
+    p.add_argument("--ankle-scale-deg", type=float, default=None, metavar="DEG",
+                   help="ankle input scale, degrees per unit input around the rest ankle angles (default 1)")
+    p.add_argument("--angle-noise-deg", type=float, default=None, metavar="DEG",
+                   help="reality gap: Gaussian ankle-angle noise, standard deviation in degrees (default 0)")
+    p.add_argument("--angle-quantum-deg", type=float, default=None, metavar="DEG",
+                   help="reality gap: ankle-angle quantization step in degrees, e.g. 0.05 (the bus; default 0)")
+    p.add_argument("--init", choices=INIT_MODES, default=None,
+                   help="initial population: random (default, the paper) or leg-p = the hand-made leg-angle "
+                        "controller (hil.brain.designed; needs --sensors forces+ankle) plus noise")
+    p.add_argument("--init-sigma", type=float, default=None, metavar="S",
+                   help="--init leg-p: standard deviation of the noise added to every gene (default 0.1)")
     p.add_argument("--workers", type=int, default=None, help="evaluate in a pool of N processes")
     p.add_argument("--executor", default=None, metavar="URL", help="evaluate on a Dask cluster: dask://HOST:PORT")
     p.add_argument("--executor-timeout", type=float, default=5.0, metavar="S",
@@ -90,14 +115,19 @@ def _settings_from_args(args) -> RunSettings:
     values = {dest: (default if getattr(args, dest) is None else getattr(args, dest))
               for dest, _flag, default in RUN_OPTIONS}
     arch = make_arch(values["arch"], n_hidden=values["hidden"], n_neurons=values["neurons"],
-                     inputs=values["inputs"], force_scale_n=values["force_scale_n"])
+                     inputs=values["inputs"], force_scale_n=values["force_scale_n"],
+                     sensors=values["sensors"], ankle_scale_deg=values["ankle_scale_deg"])
+    if values["sensors"] == "forces" and (values["angle_noise_deg"] or values["angle_quantum_deg"]):
+        raise ValueError("sensors: --angle-noise-deg/--angle-quantum-deg need --sensors forces+ankle")
     ga = GaConfig(population=values["population"], generations=values["generations"],
                   tournament_size=values["tournament"], elitism=values["elitism"])
     episode = EpisodeConfig(episode_s=values["episode_s"], n_train_sets=values["train_sets"],
                             n_heldout_sets=values["heldout_sets"], engine=values["engine"],
                             input_delay_steps=values["input_delay_steps"],
                             force_noise_n=float(values["force_noise_n"]),
-                            force_quantum_n=float(values["force_quantum_n"]))
+                            force_quantum_n=float(values["force_quantum_n"]),
+                            angle_noise_deg=float(values["angle_noise_deg"]),
+                            angle_quantum_deg=float(values["angle_quantum_deg"]))
     if args.out is None:
         raise ValueError("out: --out DIR is required (or --resume DIR)")
     parts = ["hil", "evolve", "--arch", arch.name]
@@ -112,13 +142,29 @@ def _settings_from_args(args) -> RunSettings:
               "--engine", episode.engine, "--inputs", values["inputs"]]
     if values["force_scale_n"] is not None:
         parts += ["--force-scale-n", repr(float(values["force_scale_n"]))]
+    if values["sensors"] != "forces":
+        parts += ["--sensors", values["sensors"]]
+        if values["ankle_scale_deg"] is not None:
+            parts += ["--ankle-scale-deg", repr(float(values["ankle_scale_deg"]))]
     if episode.sensor_model:
         parts += ["--input-delay-steps", str(episode.input_delay_steps),
                   "--force-noise-n", repr(episode.force_noise_n),
                   "--force-quantum-n", repr(episode.force_quantum_n)]
+        if values["sensors"] != "forces":
+            parts += ["--angle-noise-deg", repr(episode.angle_noise_deg),
+                      "--angle-quantum-deg", repr(episode.angle_quantum_deg)]
+    if values["init"] != "random":
+        parts += ["--init", values["init"], "--init-sigma", repr(float(values["init_sigma"]))]
+    elif args.init_sigma is not None:
+        raise ValueError("init_sigma: only with --init leg-p")
     parts += ["--out", str(args.out)]
-    return RunSettings(arch_spec=arch.spec(), ga=ga, episode=episode, seed=int(values["seed"]),
-                       command=shlex.join(parts))
+    settings = RunSettings(arch_spec=arch.spec(), ga=ga, episode=episode, seed=int(values["seed"]),
+                           command=shlex.join(parts), init=values["init"],
+                           init_sigma=float(values["init_sigma"]))
+    if settings.init == "leg-p":
+        from hil.brain.designed import leg_angle_p_genome
+        leg_angle_p_genome(arch)   # a one-line error now rather than after the executor starts
+    return settings
 
 
 def _check_resume_flags(args) -> None:
