@@ -1,6 +1,7 @@
 """Neural posture controllers of the seed paper (§3.1), batched over many robots.
 
-Every controller maps the four foot corner forces to the two ankle torques and is stepped as
+Every controller maps the four foot corner forces (a CTRNN with ankle inputs: the forces and the
+two ankle angles, below) to the two ankle torques and is stepped as
 ``controller.reset(n)`` then ``controller.step(corner_forces_n (n, 4), dt_s) -> torques_nm (n, 2)``.
 A controller holds ``m`` networks (``m`` individuals of a population, or ``m = 1`` for the Brain
 runtime); ``reset(n)`` with ``n`` a multiple of ``m`` lets network ``i`` drive robots

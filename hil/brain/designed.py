@@ -143,7 +143,8 @@ def main(argv=None) -> int:
     if args.json:
         print(json.dumps(rows))
         return 0
-    print("| run | controller | seed | train fitness | plain: success / mean time up | sensor path: success / mean time up |")
+    print("| run | controller | seed | train fitness | plain: success / mean time up "
+          "| sensor path: success / mean time up |")
     print("|---|---|---|---|---|---|")
     for r in rows:
         p, s = r["plain"], r["sensor_path"]

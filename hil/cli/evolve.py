@@ -1,7 +1,8 @@
 """``hil evolve``: evolve a posture controller with the paper's GA (see hil.brain.evolution).
 
 Writes into ``--out DIR``: ``checkpoint.json`` (after every generation, atomically),
-``champion.json`` (schema ``hil.controller`` v1, see hil.brain.champion) and ``fitness.png``.
+``champion.json`` (schema ``hil.controller`` v1, v2 with ``--sensors forces+ankle``; see
+hil.brain.champion) and ``fitness.png``.
 ``--resume DIR`` continues a run from its checkpoint with the settings stored there.
 ``--inputs`` picks the network input scaling (default ``rest``: deviations from the rest-posture
 corner forces, 1 N per unit); ``--input-delay-steps/--force-noise-n/--force-quantum-n`` evolve
