@@ -846,7 +846,9 @@ class DrivenPosturePlant:
         self._G = np.zeros((6, na))
         self._jac_prev = self._jac0.copy()
         self._torques = np.zeros((n, 2))
-        self._ankle_readings = np.zeros((n, 2))   # no JointState frame has arrived yet
+        # the Brain waits for the first JointState0 before its first step (hil.brain.runtime), so
+        # the first reading is the pots at rest
+        self._ankle_readings = self._pot_readings(self._state[:, 3:5] - self._state[:, 1:3])
         self._steps = 0
         self._t_s = 0.0
         self.fast_path_misses = 0
@@ -953,7 +955,7 @@ class DrivenPosturePlant:
     @property
     def ankle_readings_rad(self) -> np.ndarray:
         """(n, 2) ankle angles (about x, about y) as the Brain has them from the pots: the
-        previous tick's JointState0 (zeros before the first)."""
+        previous tick's JointState0 (at t = 0: the pots at rest)."""
         return _read_only(self._ankle_readings)
 
     @property

@@ -128,7 +128,11 @@ def evaluate_chunk(task: tuple) -> EpisodeResult:
     genomes = np.asarray(genomes, dtype=float)
     p, k = genomes.shape[0], perturbations.shape[0]
     pert = np.tile(perturbations, (p, 1))  # robot i*K + k gets set k
-    if episode.engine == "numpy":
+    if episode.plant == "driven":
+        from hil.brain.driven_plant import run_episodes_driven
+        controller = arch.controller(np.repeat(genomes, k, axis=0))
+        score, fall, steps = run_episodes_driven(controller, pert, params, episode)
+    elif episode.engine == "numpy":
         controller = arch.controller(np.repeat(genomes, k, axis=0))
         score, fall, steps = run_episodes_numpy(controller, pert, params, episode)
     else:

@@ -28,6 +28,9 @@ DEFAULT_EPISODE_S = 20.0
 DEFAULT_TRAIN_SETS = 4
 DEFAULT_HELDOUT_SETS = 20
 ENGINES = ("fused", "numpy")
+# What an individual is scored on: the paper's ideal plant, or the driven plant (hil.brain.
+# driven_plant: the HIL's firmware torque mode, lead-screw drive, CAN delay and sensor path).
+PLANTS = ("ideal", "driven")
 
 
 @dataclass(frozen=True)
@@ -49,6 +52,7 @@ class EpisodeConfig:
     # step in degrees (the bus: 0.05 deg, DBC LeftLeg_JointState0). Left out of to_dict() at 0.
     angle_noise_deg: float = 0.0
     angle_quantum_deg: float = 0.0
+    plant: str = "ideal"   # left out of to_dict() when "ideal"
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.episode_s) and self.episode_s > 0):
@@ -71,6 +75,11 @@ class EpisodeConfig:
             raise ValueError(f"deviation_ref_deg: must be positive, got {self.deviation_ref_deg!r}")
         if self.engine not in ENGINES:
             raise ValueError(f"engine: expected one of {', '.join(ENGINES)}, got {self.engine!r}")
+        if self.plant not in PLANTS:
+            raise ValueError(f"plant: expected one of {', '.join(PLANTS)}, got {self.plant!r}")
+        if self.plant == "driven" and self.sensor_model:
+            raise ValueError("plant: the driven plant has its own sensor path (the HIL's); leave the "
+                             "delay, noise and quantum options at 0")
 
     def steps(self, params: PostureParams) -> int:
         return int(round(self.episode_s / params.dt_s))
@@ -82,6 +91,8 @@ class EpisodeConfig:
         for name in ("angle_noise_deg", "angle_quantum_deg"):
             if not out[name]:
                 del out[name]
+        if out["plant"] == "ideal":
+            del out["plant"]
         return out
 
     @property

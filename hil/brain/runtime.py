@@ -78,6 +78,7 @@ class BrainStats:
     out_of_order_frames: int = 0
     setpoints_sent: int = 0
     send_errors: int = 0
+    waiting_for_pots: int = 0     # Corners frames before the first JointState (ankle controllers)
     mcu_state: int | None = None
     mcu_faults: dict = field(default_factory=dict)
 
@@ -123,6 +124,7 @@ class PostureBrain:
         self._ankle_fields = [_LittleEndianField(self._joint_state.get_signal_by_name(f"{j}_Position"))
                               for j in ("AnkleRoll", "AnklePitch")]   # (about x, about y)
         self.inputs = np.zeros((1, 6 if self.reads_ankle else 4))
+        self._have_ankle = False
         self.forces_n = self.inputs[:, :4]
         self.torques_nm = np.zeros(2)      # (tau_x, tau_y) last sent
         self._sync_counter = 0
@@ -188,6 +190,9 @@ class PostureBrain:
             self.forces_n[0] = forces
             self.stats.corner_frames += 1
             self._last_corner_t = msg.timestamp
+            if self.reads_ankle and not self._have_ankle:
+                self.stats.waiting_for_pots += 1    # no ankle reading yet: wait for JointState0
+                return True
             self._step(msg.timestamp)
             return True
         if (self.reads_ankle and msg.arbitration_id == self._joint_state.frame_id
@@ -195,6 +200,7 @@ class PostureBrain:
             bits = int.from_bytes(bytes(msg.data), "little")
             for k, ankle in enumerate(self._ankle_fields):
                 self.inputs[0, 4 + k] = math.radians(ankle.value(bits))
+            self._have_ankle = True
             return False
         if msg.arbitration_id == self._status.frame_id and len(msg.data) == self._status.length:
             values = self._status.decode(bytes(msg.data), decode_choices=False)
@@ -220,6 +226,7 @@ class PostureBrain:
             now = clock()
             if now >= deadline - eps and now < t_end - eps:
                 self.stats.missing_frames += 1
-                self._step(now)
+                if self._have_ankle or not self.reads_ankle:
+                    self._step(now)
                 deadline += self.period_s
         return self.stats

@@ -23,7 +23,7 @@ from hil.brain.champion import dumps_champion
 from hil.brain.checkpoint import CHECKPOINT_NAME, atomic_write_text, load_checkpoint
 from hil.brain.evolution import GenerationReport, RunSettings, run_evolution
 from hil.brain.executors import open_executor
-from hil.brain.fitness import DEFAULT_EPISODE_S, DEFAULT_HELDOUT_SETS, DEFAULT_TRAIN_SETS, ENGINES, EpisodeConfig
+from hil.brain.fitness import DEFAULT_EPISODE_S, DEFAULT_HELDOUT_SETS, DEFAULT_TRAIN_SETS, ENGINES, PLANTS, EpisodeConfig
 from hil.brain.ga import GaConfig
 from hil.brain.controllers import SENSORS
 from hil.brain.designed import INIT_MODES
@@ -55,6 +55,7 @@ RUN_OPTIONS = (
     ("angle_quantum_deg", "--angle-quantum-deg", 0.0),
     ("init", "--init", "random"),
     ("init_sigma", "--init-sigma", 0.1),
+    ("plant", "--plant", "ideal"),
 )
 
 
@@ -103,6 +104,9 @@ def add_subparser(subparsers) -> None:
                         "controller (hil.brain.designed; needs --sensors forces+ankle) plus noise")
     p.add_argument("--init-sigma", type=float, default=None, metavar="S",
                    help="--init leg-p: standard deviation of the noise added to every gene (default 0.1)")
+    p.add_argument("--plant", choices=PLANTS, default=None,
+                   help="score on the ideal plant (default, the paper) or driven: the HIL's firmware "
+                        "torque mode, lead-screw drive, CAN delay and sensors (hil.brain.driven_plant)")
     p.add_argument("--workers", type=int, default=None, help="evaluate in a pool of N processes")
     p.add_argument("--executor", default=None, metavar="URL", help="evaluate on a Dask cluster: dask://HOST:PORT")
     p.add_argument("--executor-timeout", type=float, default=5.0, metavar="S",
@@ -128,7 +132,8 @@ def _settings_from_args(args) -> RunSettings:
                             force_noise_n=float(values["force_noise_n"]),
                             force_quantum_n=float(values["force_quantum_n"]),
                             angle_noise_deg=float(values["angle_noise_deg"]),
-                            angle_quantum_deg=float(values["angle_quantum_deg"]))
+                            angle_quantum_deg=float(values["angle_quantum_deg"]),
+                            plant=values["plant"])
     if args.out is None:
         raise ValueError("out: --out DIR is required (or --resume DIR)")
     parts = ["hil", "evolve", "--arch", arch.name]
@@ -154,6 +159,8 @@ def _settings_from_args(args) -> RunSettings:
         if values["sensors"] != "forces":
             parts += ["--angle-noise-deg", repr(episode.angle_noise_deg),
                       "--angle-quantum-deg", repr(episode.angle_quantum_deg)]
+    if episode.plant != "ideal":
+        parts += ["--plant", episode.plant]
     if values["init"] != "random":
         parts += ["--init", values["init"], "--init-sigma", repr(float(values["init_sigma"]))]
     elif args.init_sigma is not None:

@@ -181,8 +181,9 @@ def test_ankle_readings_are_the_previous_ticks_pots_as_the_hil_brain_gets_them()
     from hil.brain.driven_plant import DrivenPosturePlant
     from sim.posture import PostureParams
     plant = DrivenPosturePlant(PostureParams(), n=2, seed=0, perturbation=0)
-    assert np.all(plant.ankle_readings_rad == 0.0)        # no JointState frame yet
+    at_rest = plant.ankle_readings_rad.copy()              # the first JointState: pots at rest
     before = plant.state[:, 3:5] - plant.state[:, 1:3]
+    np.testing.assert_allclose(at_rest, before, atol=np.radians(0.5))
     plant.step(np.zeros((2, 2)))
     got = np.degrees(plant.ankle_readings_rad)
     # 0.05 deg packing of a 340 deg pot with its +-1 % S-bow: within ~7 % of the angle + 0.1 deg
