@@ -189,7 +189,10 @@ def load_controller(path: str | Path) -> tuple[Ffnn | Ctrnn, dict]:
         raise ValueError(msg if msg.startswith("controller:") else f"controller: {path}: {msg}") from None
 
 
-BUNDLED_CTRNN = "posture_ctrnn.json"
+BUNDLED_CTRNN = "posture_ctrnn.json"   # the paper's setup: forces only, ideal plant (docs/reproduction.md)
+# The champion ``hil run`` and ``hil brain`` use: forces + ankle pots, evolved on the driven plant
+# (the HIL's firmware, lead-screw drive, CAN delay and sensors; docs/hil_wiring.md).
+BUNDLED_HIL = "posture_ctrnn_hil.json"
 
 
 def bundled_champion_path(name: str = BUNDLED_CTRNN) -> Path:

@@ -37,7 +37,7 @@ def run_one(controller: str | None, seed: int, duration_s: float) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--controller", nargs="*", default=[None], help="controller files (default: the bundled one)")
+    parser.add_argument("--controller", nargs="*", default=[None], help="controller files (default: hil run's bundled one)")
     parser.add_argument("--seeds", nargs="*", type=int, default=[0, 1, 2, 3, 4])
     parser.add_argument("--duration", type=float, default=20.0)
     parser.add_argument("--json", action="store_true")

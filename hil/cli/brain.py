@@ -19,7 +19,8 @@ def add_subparser(subparsers) -> None:
     from hil.benchlib.busopen import add_bus_arguments
     p = subparsers.add_parser("brain", help="run the posture Brain against a python-can bus",
                               description=__doc__.split("\n\n")[0])
-    p.add_argument("--controller", metavar="FILE", help="controller JSON (default: the bundled CTRNN champion)")
+    p.add_argument("--controller", metavar="FILE",
+                   help="controller JSON (default: the bundled hil/champions/posture_ctrnn_hil.json)")
     p.add_argument("--duration", metavar="S", type=float, default=10.0, help="seconds to run (default 10)")
     p.add_argument("--json", action="store_true", help="print the Brain's statistics as JSON")
     add_bus_arguments(p)

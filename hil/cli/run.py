@@ -7,7 +7,8 @@ foot's corner forces, steps the evolved controller and sends ankle torque setpoi
 MCU firmware turns them into motor currents through its 10 kHz current loop, the LMD18200 PDUs
 drive the two lead-screw actuators of the differential ankle, the load cells and pots are read
 through their ADCs, and the paper's posture model moves. Default controller: the bundled CTRNN
-champion (made by ``hil evolve``; the file records the command).
+``hil/champions/posture_ctrnn_hil.json`` (corner forces + ankle pots, evolved by ``hil evolve
+--plant driven``; the file records the command and seed).
 """
 from __future__ import annotations
 
@@ -29,7 +30,8 @@ DEFAULT_DURATION_S = 20.0
 def add_subparser(subparsers) -> None:
     p = subparsers.add_parser("run", help="run the HIL posture experiment (the main job)",
                               description=__doc__.split("\n\n")[0])
-    p.add_argument("--controller", metavar="FILE", help="controller JSON (default: the bundled CTRNN champion)")
+    p.add_argument("--controller", metavar="FILE",
+                   help="controller JSON (default: the bundled hil/champions/posture_ctrnn_hil.json)")
     p.add_argument("--duration", metavar="S", type=float, default=DEFAULT_DURATION_S,
                    help=f"simulated seconds (default {DEFAULT_DURATION_S:g})")
     p.add_argument("--seed", type=int, default=0, help="seed of the perturbation and sensor noise (default 0)")
@@ -154,10 +156,10 @@ def _terminate(signum, frame):
 def checked_duration_and_controller(args):
     """(path, controller, document) for ``--controller`` (default: the bundled champion), after
     checking ``--duration``; one-line CliErrors. Shared by ``hil run`` and ``hil brain``."""
-    from hil.brain.champion import bundled_champion_path, load_controller
+    from hil.brain.champion import BUNDLED_HIL, bundled_champion_path, load_controller
     if not (math.isfinite(args.duration) and args.duration > 0):
         raise CliError(f"--duration must be a positive number of seconds, got {args.duration!r}")
-    path = args.controller or str(bundled_champion_path())
+    path = args.controller or str(bundled_champion_path(BUNDLED_HIL))
     try:
         controller, doc = load_controller(path)
     except (ValueError, OSError, KeyError) as exc:
