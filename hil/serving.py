@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import concurrent.futures
+import gc
 import threading
 from typing import Callable
 
@@ -78,6 +79,10 @@ class Service:
             flusher = asyncio.get_running_loop().create_task(self._flush_every(flush_interval_s))
         if ready is not None:
             ready()
+        # What exists now (models, firmware, the DBC, compiled kernels) lives for the whole run:
+        # move it out of the garbage collector's way, so its passes stay short in realtime.
+        gc.collect()
+        gc.freeze()
         try:
             self.report = await self.runner.run(duration_s)
         finally:
