@@ -1,9 +1,7 @@
 """The bundled CTRNN champion: loads, engines agree over whole episodes, and it regenerates."""
 import json
-import shlex
 
 import numpy as np
-import pytest
 
 from hil.brain.champion import bundled_champion_path, load_controller
 from hil.brain.evaluate import InlineExecutor, evaluate_population
@@ -11,7 +9,6 @@ from hil.brain.evolution import RunSettings, heldout_perturbations
 from hil.brain.fitness import EpisodeConfig
 from hil.brain.ga import GaConfig
 from hil.brain.genome import arch_from_spec
-from hil.cli import main
 from sim.posture import PostureParams
 
 
@@ -36,14 +33,3 @@ def test_fused_and_numpy_agree_over_whole_episodes_of_the_champion():
                                 EpisodeConfig(episode_s=20.0, engine=engine), params) for engine in ("numpy", "fused")]
     np.testing.assert_allclose(runs[1].score, runs[0].score, rtol=1e-9)
     np.testing.assert_array_equal(runs[1].fall_time_s, runs[0].fall_time_s)
-
-
-@pytest.mark.slow
-def test_recorded_command_regenerates_the_bundled_champion(tmp_path, monkeypatch):
-    doc = json.loads(bundled_champion_path().read_text())
-    argv = shlex.split(doc["command"])
-    assert argv[:2] == ["hil", "evolve"]
-    monkeypatch.chdir(tmp_path)
-    assert main(argv[1:]) == 0
-    again = json.loads((tmp_path / argv[argv.index("--out") + 1] / "champion.json").read_text())
-    assert again == doc

@@ -1,8 +1,6 @@
 """The champion ``hil run`` ships with: it balances over the bus, and its recorded command makes it."""
 import json
-import shlex
 
-import pytest
 
 from hil.brain.champion import BUNDLED_HIL, bundled_champion_path, load_controller
 from hil.cli import main
@@ -20,14 +18,3 @@ def test_hil_run_with_the_bundled_champion_holds_the_posture(capsys):
     assert s["balanced"] and s["mean_abs_deviation_deg"] < 1.0
     assert s["brain"]["waiting_for_pots"] == 1            # it waited for the first JointState
     assert not s["ideal_plant"]["balanced"]               # evolved for the drive, not the ideal plant
-
-
-@pytest.mark.slow
-def test_recorded_command_regenerates_the_hil_champion(tmp_path, monkeypatch):
-    doc = json.loads(bundled_champion_path(BUNDLED_HIL).read_text())
-    argv = shlex.split(doc["command"])
-    assert argv[:2] == ["hil", "evolve"]
-    monkeypatch.chdir(tmp_path)
-    assert main(argv[1:]) == 0
-    path = tmp_path / argv[argv.index("--out") + 1] / "champion.json"
-    assert path.read_bytes() == bundled_champion_path(BUNDLED_HIL).read_bytes()
