@@ -105,14 +105,17 @@ class Inputs:
 
 
 class Outputs:
-    """The PWM/DIR/BRAKE registers the firmware writes (one object, updated in place; a hardware
-    model may replace the lists by equally long numpy views of its own register arrays)."""
-    __slots__ = ("pwm_counts", "direction", "brake")
+    """The PWM/DIR/BRAKE registers the firmware writes (one object, updated in place).
+
+    ``written`` counts the register writes, so hardware models can skip re-reading unchanged
+    registers between ISRs."""
+    __slots__ = ("pwm_counts", "direction", "brake", "written")
 
     def __init__(self, n_channels: int):
         self.pwm_counts = [PWM_MAX_COUNTS] * n_channels
         self.direction = [True] * n_channels
         self.brake = [True] * n_channels
+        self.written = 0
 
 
 class Firmware:
@@ -241,6 +244,7 @@ class Firmware:
     # ------------------------------------------------------------------ helpers
     def _brake_all(self) -> None:
         out = self.outputs
+        out.written += 1
         for c in range(self.n):
             out.pwm_counts[c] = PWM_MAX_COUNTS
             out.direction[c] = True
@@ -618,6 +622,7 @@ class Firmware:
     def _write_outputs(self) -> Outputs:
         out, duty, scale, modes = self.outputs, self._duty, self._oc_scale, self._pair_mode
         pwm, direction, brake, applied = out.pwm_counts, out.direction, out.brake, self._applied_duty
+        out.written += 1
         for c in self._channels:
             if modes[c >> 1] == MODE_OFF:      # OFF: the braked safe state, as outside OPERATIONAL
                 pwm[c], direction[c], brake[c], applied[c] = PWM_MAX_COUNTS, True, True, 0.0
@@ -661,6 +666,7 @@ class Firmware:
         10 kHz path (tests/unit/test_mcu_firmware.py checks them against each other)."""
         dt, out = self._dt_current, self.outputs
         pwm, direction, brake, applied = out.pwm_counts, out.direction, out.brake, self._applied_duty
+        out.written += 1
         for c in self._torque_channels:
             limit = self._duty_limit_pct[c]
             if self._thermal_count[c] > 0:

@@ -43,18 +43,15 @@ def pot_volts_into(angles_rad, angle_at_mid_rad, travel_rad, linearity, referenc
 
 
 @numba.njit(cache=True)
-def drive_substep(pwm_counts, pwm_max_counts, duty, dir_b, brake, vs, q, qd, dt, i0, tj, tc, tsd,
-                  uvlo, ocoff, anchor, P, buf, bbuf, tau_acc, r_sense_ohm, noise_lsb, lsb_v,
-                  reference_v, inl_lsb, full_scale, codes):
-    """One electrical sub-step of the whole actuator bank: the PWM registers read as duty
-    (counts / max), pdu_model's compiled step (state updated in place), the joint torques
-    accumulated into ``tau_acc`` and the current-sense voltages (sense current x R_sense)
-    converted by the ADC into ``codes``.
+def drive_substep(duty, dir_b, brake, vs, q, qd, dt, i0, tj, tc, tsd, uvlo, ocoff, anchor, P, buf,
+                  bbuf, tau_acc, r_sense_ohm, noise_lsb, lsb_v, reference_v, inl_lsb, full_scale,
+                  codes):
+    """One electrical sub-step of the whole actuator bank (pdu_model's compiled step, state
+    updated in place), the joint torques accumulated into ``tau_acc`` and the current-sense
+    voltages (sense current x R_sense) converted by the ADC into ``codes``.
 
     Returns False, with nothing committed, when an actuator needs pdu_model's scalar reference
     path; the caller then does this sub-step the long way (ActuatorBank.step_inplace)."""
-    for k in range(duty.shape[0]):
-        duty[k] = pwm_counts[k] / pwm_max_counts
     if not _bank_step_inplace(duty, dir_b, brake, vs, q, qd, dt, i0, tj, tc, tsd, uvlo, ocoff,
                               anchor, P, buf, bbuf):
         return False

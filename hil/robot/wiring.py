@@ -267,8 +267,7 @@ class _Stepper:
         self.codes = np.zeros(n, np.int64)          # current-sense ADC register (10 kHz)
         self.pot_codes = np.zeros(n, np.int64)      # pot ADC register (1 kHz)
         self.buf, self.bbuf = robot.bank.new_buffers()
-        self.pwm_counts = np.full(n, PWM_MAX_COUNTS, np.int64)
-        self._share_registers()
+        self.seen_writes = [-1] * len(robot.mcus)
         self.joint_of_slot = joint_of_slot
         self.slot_angles = np.zeros(n)
         self._noise = np.empty((0, n))
@@ -286,20 +285,6 @@ class _Stepper:
         self._has_inertia_hook = hasattr(robot.plant, "reflected_inertia_kgm2")
         self._m_eq = None
 
-    def _share_registers(self) -> None:
-        """Let each firmware write its PWM/DIR/BRAKE registers straight into the bank's input
-        arrays and read its current-sense ADC register straight from the ADC's output (numpy
-        views of one array per register for the whole robot), so the 10 kHz loop copies nothing."""
-        for unit, (s0, s1) in zip(self.robot.mcus, self.slices):
-            out = unit.firmware.outputs
-            self.pwm_counts[s0:s1] = out.pwm_counts
-            self.dir[s0:s1] = out.direction
-            self.brake[s0:s1] = out.brake
-            out.pwm_counts = self.pwm_counts[s0:s1]
-            out.direction = self.dir[s0:s1]
-            out.brake = self.brake[s0:s1]
-            unit.inputs.current_counts = self.codes[s0:s1]
-
     def warm_up(self) -> None:
         """Compile (or load from numba's cache) every kernel of the tick on scratch copies, so the
         first real tick is not late by the compile time (matters in realtime serving)."""
@@ -311,8 +296,7 @@ class _Stepper:
         buf, bbuf = self.robot.bank.new_buffers()
         self.robot.bank.step_inplace(state, scratch, np.zeros(self.n, bool), np.ones(self.n, bool),
                                      self.supply_v, scratch, scratch, self.sub_s, buf, bbuf)
-        drive_substep(np.zeros(self.n, np.int64), 1023.0, scratch.copy(), np.zeros(self.n, bool),
-                      np.ones(self.n, bool), self.supply_v, scratch,
+        drive_substep(scratch, np.zeros(self.n, bool), np.ones(self.n, bool), self.supply_v, scratch,
                       scratch, self.sub_s, state.motor_current_a, state.junction_temperature_c,
                       state.case_temperature_c, state.thermal_shutdown, state.undervoltage_lockout,
                       state.overcurrent_off_remaining_s, state.stick_anchor_m,
@@ -396,20 +380,29 @@ class _Stepper:
         i0, tj, tc = state.motor_current_a, state.junction_temperature_c, state.case_temperature_c
         tsd, uvlo = state.thermal_shutdown, state.undervoltage_lockout
         ocoff, anchor, kernel_p = state.overcurrent_off_remaining_s, state.stick_anchor_m, bank.packed_params
-        pwm, pwm_max = self.pwm_counts, float(PWM_MAX_COUNTS)
-        isrs = [(u.firmware.current_isr, u.inputs) for u in units]
+        seen = self.seen_writes
+        outputs = [u.firmware.outputs for u in units]
+        isrs = [(u.firmware.current_isr, u.inputs, s0, s1) for u, (s0, s1) in zip(units, self.slices)]
         for j in range(self.divider):
-            # the firmware's PWM/DIR/BRAKE registers are views of pwm/dirs/brake (see _share_registers)
-            if not drive_substep(pwm, pwm_max, duty, dirs, brake, supply_v, q, qd, sub_s, i0, tj, tc,
-                                 tsd, uvlo, ocoff, anchor, kernel_p, buf, bbuf, tau, r_sense, noise[j],
-                                 lsb, ref, inl, fs, codes):
-                np.multiply(pwm, 1.0 / pwm_max, out=duty)
+            for i, o in enumerate(outputs):
+                if o.written != seen[i]:    # re-read the PWM/DIR/BRAKE registers only when written
+                    seen[i] = o.written
+                    s0, s1 = self.slices[i]
+                    duty[s0:s1] = o.pwm_counts
+                    duty[s0:s1] *= 1.0 / PWM_MAX_COUNTS   # 10-bit PWM register -> duty
+                    dirs[s0:s1] = o.direction
+                    brake[s0:s1] = o.brake
+            if not drive_substep(duty, dirs, brake, supply_v, q, qd, sub_s, i0, tj, tc, tsd, uvlo,
+                                 ocoff, anchor, kernel_p, buf, bbuf, tau, r_sense, noise[j], lsb,
+                                 ref, inl, fs, codes):
                 bank.step_inplace(state, duty, dirs, brake, supply_v, q, qd, sub_s, buf, bbuf)
                 tau += torque
                 np.multiply(sense, r_sense, out=volts)
                 adc_codes_into(volts, noise[j], lsb, ref, inl, fs, codes)
             t_sub = t_ns + (j + 1) * self.sub_ns
-            for isr, inputs in isrs:      # inputs.current_counts are views of codes
+            counts = codes.tolist()   # the firmware's ADC registers are plain lists (fast in its loops)
+            for isr, inputs, s0, s1 in isrs:
+                inputs.current_counts = counts[s0:s1]
                 isr(t_sub, inputs)
         tau *= 1.0 / self.divider
         np.dot(self.q_map_t, tau, out=robot.plant.torques_nm)

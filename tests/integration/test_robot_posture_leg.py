@@ -83,7 +83,7 @@ def test_watchdog_trips_at_its_deadline_when_the_brain_goes_silent(rig):
     deadline = last_rx[-1] + 50 * MS            # posture_leg.toml: watchdog_ms = 50
     assert fault_at == -(-deadline // MS) * MS  # the first control tick at or after the deadline
     fw = robot.mcus[0].firmware
-    assert list(fw.outputs.brake) == [True, True]     # safe state: bridge braked
+    assert fw.outputs.brake == [True, True]     # safe state: bridge braked
 
 
 def test_torque_mode_current_loop_follows_its_target(rig):

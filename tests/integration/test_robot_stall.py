@@ -60,7 +60,7 @@ def test_default_current_limit_faults_on_overcurrent():
     fw = robot.mcus[0].firmware
     assert fw.faults & FAULT_OVERCURRENT and not fw.faults & FAULT_THERMAL
     assert peak["a"] < 10.0                            # below the LMD18200's overcurrent shutdown
-    assert list(fw.outputs.brake) == [True, True]
+    assert fw.outputs.brake == [True, True]
 
 
 @pytest.mark.slow
