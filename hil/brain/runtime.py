@@ -87,7 +87,8 @@ class BrainStats:
 
 
 class PostureBrain:
-    """Runs a posture controller (``reset(1)``, ``step(forces (1, 4), dt_s) -> (1, 2)``) on a bus."""
+    """Runs a posture controller on a bus: ``reset(1)``, ``step(x, dt_s) -> (1, 2)`` torques, with
+    ``x`` the corner forces (1, 4), or forces and ankle angles (1, 6) when ``n_inputs == 6``."""
 
     def __init__(self, bus: can.BusABC, controller, db, clock: Callable[[], float], *,
                  leg: str = "LeftLeg", foot: str = "LeftFoot", node_id: int = 1,
