@@ -55,6 +55,7 @@ import math
 import numba
 import numpy as np
 
+from hil.robot._fast import ankle_torques_through_drive_inertia
 from pdu_model import _bank_numba
 from sim.posture import PostureParams, PosturePlant
 from sim.posture.kernel import posture_step_inplace
@@ -301,13 +302,20 @@ def _current_actuator(i, s, sense_a, torque_mode, fw, fi, keys, step, sub, C, T)
         fw[FW_SCALE, a] = C[C_OC_DERATE]
     if not torque_mode:
         return
+    _current_pi(fw, fi, a, s, cur, T, C[C_THERMAL_DERATE], C[C_DT_I], C[C_PWM_PER_PCT])
+
+
+@numba.njit(cache=True, inline="always")
+def _current_pi(fw, fi, a, s, cur, T, thermal_derate, dt_i, pwm_per_pct):
+    """The firmware's torque-mode PI on the sensed current (mcu_emulator.firmware._current_loop):
+    anti-windup, duty limit (derated while the thermal flag is up), PWM registers."""
     limit = T[T_DUTY_LIMIT, s]
     if fi[FI_THERMAL, a] > 0:
-        limit *= C[C_THERMAL_DERATE]
+        limit *= thermal_derate
     error = fw[FW_TARGET, a] - cur
     proportional = T[T_KP, s] * error
     integral = fw[FW_INTEGRAL, a]
-    candidate = integral + T[T_KI, s] * error * C[C_DT_I]
+    candidate = integral + T[T_KI, s] * error * dt_i
     if candidate > limit:
         candidate = limit
     elif candidate < -limit:
@@ -322,7 +330,7 @@ def _current_actuator(i, s, sense_a, torque_mode, fw, fi, keys, step, sub, C, T)
         u = -limit
     fw[FW_INTEGRAL, a] = candidate
     fw[FW_DUTY, a] = u
-    _write_pwm(fw, fi, a, u * fw[FW_SCALE, a], C[C_PWM_PER_PCT])
+    _write_pwm(fw, fi, a, u * fw[FW_SCALE, a], pwm_per_pct)
 
 
 @numba.njit(cache=True)
@@ -342,14 +350,9 @@ def current_tick(sense_a, mode, fw, fi, keys, step, sub, C, T, duty, dir_b, brak
 @numba.njit(cache=True, inline="always")
 def _ankle_torques_robot(i, state, pert, kp, t_s, forces, tau_q, jac_prev, m_eq, torques, C):
     """Robot i's ankle torques: the sub-step mean of the actuator torques mapped to the joints,
-    with the drive's reflected inertia solved in (PosturePlantAdapter._through_drive_inertia)."""
+    with the drive's reflected inertia solved in (as the wiring's PosturePlantAdapter does)."""
     k = C[C_K]
     inv_div = 1.0 / C[C_DIVIDER]
-    m_f, m, L, g = kp[0], kp[1], kp[2], kp[3]
-    hl, hw, ix, iy = kp[6], kp[7], kp[8], kp[9]
-    foot_fixed = kp[13] != 0.0
-    r2t = math.sqrt(2.0) * t_s
-    mll = m * L * L
     t0 = tau_q[2 * i] * inv_div
     t1 = tau_q[2 * i + 1] * inv_div
     drive_x = k * t0 + (-k) * t1        # tau_roll  = k (tau_q1 - tau_q2)
@@ -359,49 +362,10 @@ def _ankle_torques_robot(i, state, pert, kp, t_s, forces, tau_q, jac_prev, m_eq,
     j1 = m_eq[2 * i + 1] * jac_prev[2 * i + 1] * jac_prev[2 * i + 1]
     j11 = k * k * j0 + k * k * j1
     j12 = k * j0 - k * j1
-    j21 = j12
     j22 = j0 + j1
-    # PosturePlantAdapter._through_drive_inertia, per robot
-    a, b, da, db = state[i, 3], state[i, 4], state[i, 8], state[i, 9]
-    sa, ca, sb, cb = math.sin(a), math.cos(a), math.sin(b), math.cos(b)
-    f0, f1, f2, f3 = forces[i, 0], forces[i, 1], forces[i, 2], forces[i, 3]
-    fsum = f0 + f1 + f2 + f3
-    my = hw * (f0 + f1 - f2 - f3)
-    mx = hl * (f0 - f1 - f2 + f3)
-    p = pert[i]
-    ex = p[0] * math.cos(p[1] * t_s) + p[2] * math.sin(p[3] * r2t)
-    ey = p[4] * math.cos(p[5] * t_s) + p[6] * math.sin(p[7] * r2t)
-    d = m_f + m * (ca * cb) ** 2
-    r_z0 = fsum - (m_f + m) * g + m * L * (ca * cb * (da * da + db * db) - 2.0 * sa * sb * da * db)
-    ra0 = m * g * L * sa + 2.0 * mll * sb * da * db
-    rb0 = m * g * L * ca * sb - mll * sb * cb * da * da
-    z0 = (r_z0 + (sa * ra0 + ca * sb * rb0) / L) / d
-    zx, zy = (sa / cb) / (L * d), (ca * sb) / (L * d)
-    a0 = (m * L * (g + z0) * sa + 2.0 * mll * sb * da * db) / (mll * cb)
-    b0 = (m * L * (g + z0) * ca * sb - mll * sb * cb * da * da) / mll
-    ga_x = 1.0 / (mll * cb * cb) + sa * zx / (L * cb)
-    ga_y = sa * zy / (L * cb)
-    gb_x = ca * sb * zx / L
-    gb_y = 1.0 / mll + ca * sb * zy / L
-    if foot_fixed:
-        a0 = (m * L * g * sa + 2.0 * mll * sb * da * db) / (mll * cb)
-        b0 = (m * L * g * ca * sb - mll * sb * cb * da * da) / mll
-        ga_x, ga_y, gb_x, gb_y = 1.0 / (mll * cb * cb), 0.0, 0.0, 1.0 / mll
-        phi0, theta0, fx, fy = 0.0, 0.0, 0.0, 0.0
-    else:
-        phi0, theta0, fx, fy = my / ix, -mx / iy, -1.0 / ix, -1.0 / iy
-    g11, g12, g21, g22 = ga_x - fx, ga_y, gb_x, gb_y - fy
-    r1 = a0 - phi0 + g11 * ex + g12 * ey
-    r2 = b0 - theta0 + g21 * ex + g22 * ey
-    m11 = 1.0 + j11 * g11 + j12 * g21
-    m12 = j11 * g12 + j12 * g22
-    m21 = j21 * g11 + j22 * g21
-    m22 = 1.0 + j21 * g12 + j22 * g22
-    v1 = drive_x - (j11 * r1 + j12 * r2)
-    v2 = drive_y - (j21 * r1 + j22 * r2)
-    det = m11 * m22 - m12 * m21
-    torques[i, 0] = (m22 * v1 - m12 * v2) / det
-    torques[i, 1] = (m11 * v2 - m21 * v1) / det
+    torques[i, 0], torques[i, 1] = ankle_torques_through_drive_inertia(
+        state[i, 3], state[i, 4], state[i, 8], state[i, 9], forces[i, 0], forces[i, 1],
+        forces[i, 2], forces[i, 3], pert[i], t_s, kp, drive_x, drive_y, j11, j12, j12, j22)
 
 
 @numba.njit(cache=True)
@@ -616,28 +580,7 @@ def fused_tick(state, pert, kp, t_s, fallen, forces, pending, mode, fw, fi, keys
                 fw[FW_SCALE, a] = oc_derate
             if mode[i] != MODE_TORQUE:
                 continue
-            dlimit = T[T_DUTY_LIMIT, s]
-            if fi[FI_THERMAL, a] > 0:
-                dlimit *= th_derate
-            error = fw[FW_TARGET, a] - cur
-            proportional = T[T_KP, s] * error
-            integral = fw[FW_INTEGRAL, a]
-            candidate = integral + T[T_KI, s] * error * dt_i
-            if candidate > dlimit:
-                candidate = dlimit
-            elif candidate < -dlimit:
-                candidate = -dlimit
-            uu = proportional + candidate
-            if (uu > dlimit and error > 0.0) or (uu < -dlimit and error < 0.0):
-                candidate = integral if -dlimit <= integral <= dlimit else (dlimit if integral > 0 else -dlimit)
-                uu = proportional + candidate
-            if uu > dlimit:
-                uu = dlimit
-            elif uu < -dlimit:
-                uu = -dlimit
-            fw[FW_INTEGRAL, a] = candidate
-            fw[FW_DUTY, a] = uu
-            _write_pwm(fw, fi, a, uu * fw[FW_SCALE, a], ppp)
+            _current_pi(fw, fi, a, s, cur, T, th_derate, dt_i, ppp)
     for a in range(na):
         # LMD18200 junction/case: the implicit step of _bank_numba.electrical over the whole tick
         # with the tick's mean loss (time constants 0.3 s and 64 s >> 1 ms)

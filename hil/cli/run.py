@@ -62,7 +62,7 @@ class _Trace:
         plant = self.robot.plant.plant
         self.t[i] = plant.t_s
         self.leg_deg[i] = np.degrees(plant.leg_angles_rad[0])
-        self.tau_joint[i] = self.robot.plant._torques_2d[0]
+        self.tau_joint[i] = self.robot.plant.applied_torques_nm
         self.tau_cmd[i] = self.brain_torques
         self.forces[i] = plant.corner_forces_n[0]
         if self.fell_at_s is None and plant.fallen[0]:

@@ -61,3 +61,62 @@ def drive_substep(duty, dir_b, brake, vs, q, qd, dt, i0, tj, tc, tsd, uvlo, ocof
     volts = sense * r_sense_ohm
     adc_codes_into(volts, noise_lsb, lsb_v, reference_v, inl_lsb, full_scale, codes)
     return True
+
+
+@numba.njit(cache=True, inline="always")
+def ankle_torques_through_drive_inertia(a, b, da, db, f0, f1, f2, f3, p, t_s, kp, drive_x, drive_y,
+                                        j11, j12, j21, j22):
+    """The posture plant's ankle torques (tau_x, tau_y) once the drive's reflected inertia J_r
+    (joint space, 2 x 2) has taken its share of the drive torques.
+
+    The actuators' rotors turn with the ankle angles r = (a - phi, b - theta), so the joint gets
+    tau = tau_drive - J_r r''. For a given state r'' is affine in the ankle torque, r'' = r_eps +
+    G tau (eq. 1-6 of sim.posture with the perturbation eps(t) of eq. 4-5 added to tau; G from the
+    same equations), so tau = (I + J_r G)^-1 (tau_drive - J_r r_eps), solved within the step
+    (implicit: stable however much heavier the rotors are than the light foot plate).
+    a, b, da, db: leg angles and rates; f0..f3: corner forces (CCW from front-left); p: the eight
+    perturbation constants; kp: PostureParams.kernel_params.
+    """
+    m_f, m, L, g = kp[0], kp[1], kp[2], kp[3]
+    hl, hw, ix, iy = kp[6], kp[7], kp[8], kp[9]
+    sa, ca, sb, cb = math.sin(a), math.cos(a), math.sin(b), math.cos(b)
+    fsum = f0 + f1 + f2 + f3
+    my = hw * (f0 + f1 - f2 - f3)          # sum y_i F_i
+    mx = hl * (f0 - f1 - f2 + f3)          # sum x_i F_i
+    r2t = math.sqrt(2.0) * t_s
+    ex = p[0] * math.cos(p[1] * t_s) + p[2] * math.sin(p[3] * r2t)   # eq. 4-5
+    ey = p[4] * math.cos(p[5] * t_s) + p[6] * math.sin(p[7] * r2t)
+    mll = m * L * L
+    d = m_f + m * (ca * cb) ** 2
+    r_z0 = fsum - (m_f + m) * g + m * L * (ca * cb * (da * da + db * db) - 2.0 * sa * sb * da * db)
+    ra0 = m * g * L * sa + 2.0 * mll * sb * da * db
+    rb0 = m * g * L * ca * sb - mll * sb * cb * da * da
+    # z'' = z0 + zx tx + zy ty (the heave couples both torques into the pendulum's gravity)
+    z0 = (r_z0 + (sa * ra0 + ca * sb * rb0) / L) / d
+    zx, zy = (sa / cb) / (L * d), (ca * sb) / (L * d)
+    # a'' and b'' (sim.posture.dynamics.accelerations, split into constant + torque parts)
+    a0 = (m * L * (g + z0) * sa + 2.0 * mll * sb * da * db) / (mll * cb)
+    b0 = (m * L * (g + z0) * ca * sb - mll * sb * cb * da * da) / mll
+    ga_x = 1.0 / (mll * cb * cb) + sa * zx / (L * cb)
+    ga_y = sa * zy / (L * cb)
+    gb_x = ca * sb * zx / L
+    gb_y = 1.0 / mll + ca * sb * zy / L
+    if kp[13] != 0.0:   # foot held (analysis switch): no heave, no foot rotation
+        a0 = (m * L * g * sa + 2.0 * mll * sb * da * db) / (mll * cb)
+        b0 = (m * L * g * ca * sb - mll * sb * cb * da * da) / mll
+        ga_x, ga_y, gb_x, gb_y = 1.0 / (mll * cb * cb), 0.0, 0.0, 1.0 / mll
+        phi0, theta0, fx, fy = 0.0, 0.0, 0.0, 0.0
+    else:
+        phi0, theta0, fx, fy = my / ix, -mx / iy, -1.0 / ix, -1.0 / iy
+    # relative accelerations r'' = r0 + G tau_total, tau_total = tau + eps
+    g11, g12, g21, g22 = ga_x - fx, ga_y, gb_x, gb_y - fy
+    r1 = a0 - phi0 + g11 * ex + g12 * ey
+    r2 = b0 - theta0 + g21 * ex + g22 * ey
+    m11 = 1.0 + j11 * g11 + j12 * g21
+    m12 = j11 * g12 + j12 * g22
+    m21 = j21 * g11 + j22 * g21
+    m22 = 1.0 + j21 * g12 + j22 * g22
+    v1 = drive_x - (j11 * r1 + j12 * r2)
+    v2 = drive_y - (j21 * r1 + j22 * r2)
+    det = m11 * m22 - m12 * m21
+    return (m22 * v1 - m12 * v2) / det, (m11 * v2 - m21 * v1) / det

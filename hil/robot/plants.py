@@ -39,12 +39,17 @@ class PosturePlantAdapter:
             kwargs["leg_angles_rad"] = np.radians(np.asarray(options["leg_angles_deg"], float))
         self.plant = PosturePlant(params, n=1, seed=seed, backend=options.get("backend", "numba"), **kwargs)
         self.reflected_inertia_kgm2 = None   # (2, 2) joint-space drive inertia, set by the wiring
-        self._kp = params.kernel_params.tolist()
+        self._kp = params.kernel_params
         self.torques_nm = np.zeros(2)
         self._torques_2d = self.torques_nm.reshape(1, 2)
         self.joint_angles_rad = np.zeros(2)
         self.joint_velocities_rad_s = np.zeros(2)
         self._read()
+
+    @property
+    def applied_torques_nm(self) -> np.ndarray:
+        """(2,) ankle torques (tau_x, tau_y) the last step applied (after the inertia solve)."""
+        return self._torques_2d[0]
 
     def warm_up(self) -> None:
         """Compile the plant's numba step on a scratch copy (the real state is untouched)."""
@@ -79,63 +84,16 @@ class PosturePlantAdapter:
         self._read()
 
     def _through_drive_inertia(self, drive_torques_nm: np.ndarray) -> tuple[float, float]:
-        """Ankle torques once the drive's reflected inertia J_r has taken its share.
-
-        The actuators' rotors turn with the ankle angles r = (a - phi, b - theta), so the joint gets
-        tau = tau_drive - J_r r''. For a given state r'' is affine in the ankle torque,
-        r'' = r_eps + G tau (eq. 1-6 with the perturbation eps(t) added to tau; G from the same
-        equations), so tau = (I + J_r G)^-1 (tau_drive - J_r r_eps), solved within the step
-        (implicit: stable however much heavier the rotors are than the light foot plate).
-        """
-        kp = self._kp
-        m_f, m, L, g = kp[0], kp[1], kp[2], kp[3]
-        hl, hw, ix, iy = kp[6], kp[7], kp[8], kp[9]
+        """Ankle torques once the drive's reflected inertia has taken its share
+        (``hil.robot._fast.ankle_torques_through_drive_inertia``, solved within the step)."""
+        from hil.robot._fast import ankle_torques_through_drive_inertia
         s = self.plant.state[0]
-        a, b, da, db = s[3], s[4], s[8], s[9]
-        sa, ca, sb, cb = math.sin(a), math.cos(a), math.sin(b), math.cos(b)
         f = self.plant.corner_forces_n[0]
-        fsum = f[0] + f[1] + f[2] + f[3]
-        my = hw * (f[0] + f[1] - f[2] - f[3])          # sum y_i F_i (corners CCW from front-left)
-        mx = hl * (f[0] - f[1] - f[2] + f[3])          # sum x_i F_i
-        p = self.plant.perturbation[0]
-        t, r2t = self.plant.t_s, math.sqrt(2.0) * self.plant.t_s
-        ex = p[0] * math.cos(p[1] * t) + p[2] * math.sin(p[3] * r2t)   # eq. 4-5
-        ey = p[4] * math.cos(p[5] * t) + p[6] * math.sin(p[7] * r2t)
-        mll = m * L * L
-        d = m_f + m * (ca * cb) ** 2
-        r_z0 = fsum - (m_f + m) * g + m * L * (ca * cb * (da * da + db * db) - 2.0 * sa * sb * da * db)
-        ra0 = m * g * L * sa + 2.0 * mll * sb * da * db
-        rb0 = m * g * L * ca * sb - mll * sb * cb * da * da
-        # z'' = z0 + zx tx + zy ty (the heave couples both torques into the pendulum's gravity)
-        z0 = (r_z0 + (sa * ra0 + ca * sb * rb0) / L) / d
-        zx, zy = (sa / cb) / (L * d), (ca * sb) / (L * d)
-        # a'' and b'' (accelerations() in sim.posture.dynamics, split into constant + torque parts)
-        a0 = (m * L * (g + z0) * sa + 2.0 * mll * sb * da * db) / (mll * cb)
-        b0 = (m * L * (g + z0) * ca * sb - mll * sb * cb * da * da) / mll
-        ga_x = 1.0 / (mll * cb * cb) + sa * zx / (L * cb)
-        ga_y = sa * zy / (L * cb)
-        gb_x = ca * sb * zx / L
-        gb_y = 1.0 / mll + ca * sb * zy / L
-        if kp[13] != 0.0:   # foot held (analysis switch): no heave, no foot rotation
-            a0, b0 = (m * L * g * sa + 2.0 * mll * sb * da * db) / (mll * cb), (m * L * g * ca * sb - mll * sb * cb * da * da) / mll
-            ga_x, ga_y, gb_x, gb_y = 1.0 / (mll * cb * cb), 0.0, 0.0, 1.0 / mll
-            phi0 = theta0 = fx = fy = 0.0
-        else:
-            phi0, theta0, fx, fy = my / ix, -mx / iy, -1.0 / ix, -1.0 / iy
-        # relative accelerations r'' = r0 + G tau_total, tau_total = tau + eps
-        g11, g12, g21, g22 = ga_x - fx, ga_y, gb_x, gb_y - fy
-        r1 = a0 - phi0 + g11 * ex + g12 * ey
-        r2 = b0 - theta0 + g21 * ex + g22 * ey
         j = self.reflected_inertia_kgm2
-        j11, j12, j21, j22 = j[0, 0], j[0, 1], j[1, 0], j[1, 1]
-        m11 = 1.0 + j11 * g11 + j12 * g21
-        m12 = j11 * g12 + j12 * g22
-        m21 = j21 * g11 + j22 * g21
-        m22 = 1.0 + j21 * g12 + j22 * g22
-        v1 = drive_torques_nm[0] - (j11 * r1 + j12 * r2)
-        v2 = drive_torques_nm[1] - (j21 * r1 + j22 * r2)
-        det = m11 * m22 - m12 * m21
-        return (m22 * v1 - m12 * v2) / det, (m11 * v2 - m21 * v1) / det
+        return ankle_torques_through_drive_inertia(
+            s[3], s[4], s[8], s[9], f[0], f[1], f[2], f[3], self.plant.perturbation[0],
+            self.plant.t_s, self._kp, float(drive_torques_nm[0]), float(drive_torques_nm[1]),
+            j[0, 0], j[0, 1], j[1, 0], j[1, 1])
 
     @property
     def fallen(self) -> bool:

@@ -110,8 +110,7 @@ def _dataclass_with(obj, overrides: dict, where: str):
         else:
             if isinstance(current, float) and isinstance(value, int) and not isinstance(value, bool):
                 value = float(value)
-            if type(value) is not type(current) and not (
-                    isinstance(current, float) and isinstance(value, float)):
+            if type(value) is not type(current):
                 raise ValueError(f"{where}.{key}: expected {type(current).__name__}, got {value!r}")
             changes[key] = value
     try:

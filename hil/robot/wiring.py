@@ -244,7 +244,6 @@ class _Stepper:
     def __init__(self, robot: Robot, mixes, joint_of_slot: np.ndarray, rng: np.random.Generator) -> None:
         from pdu_model import AdcParams, CurrentSenseParams, PotentiometerParams
         self.robot = robot
-        self.mixes = mixes
         n = self.n = robot.bank.n
         self.rng = rng
         self.pot = PotentiometerParams()
@@ -283,7 +282,9 @@ class _Stepper:
                 self.q_map[b, pa], self.q_map[b, pb] = 1.0, -k
         self.q_map_t = np.ascontiguousarray(self.q_map.T)
         self._has_inertia_hook = hasattr(robot.plant, "reflected_inertia_kgm2")
-        self._m_eq = None
+        params = robot.bank.params
+        self._m_eq = np.array([p.screw_equivalent_mass_kg for p in params])
+        self._jac_rest = np.array([p.linkage.jacobian_m_per_rad(0.0) for p in params])
 
     def warm_up(self) -> None:
         """Compile (or load from numba's cache) every kernel of the tick on scratch copies, so the
@@ -320,22 +321,19 @@ class _Stepper:
         np.dot(self.q_map, plant.joint_angles_rad, out=self.q)
         np.dot(self.q_map, plant.joint_velocities_rad_s, out=self.qd)
 
-    def reflected_inertia_at_rest(self) -> np.ndarray:
-        """Joint-space reflected inertia of the drive with every actuator at q = 0."""
-        params = self.robot.bank.params
-        j_q = np.array([p.reflected_inertia_kgm2(0.0) for p in params])
+    def _joint_inertia(self, j_q: np.ndarray) -> np.ndarray:
+        """Joint-space reflected inertia sum_i J_i m_i m_i^T of actuator inertias J_i on q."""
         return (self.q_map.T * j_q) @ self.q_map
 
+    def reflected_inertia_at_rest(self) -> np.ndarray:
+        """Joint-space reflected inertia of the drive with every actuator at q = 0."""
+        return self._joint_inertia(self._m_eq * self._jac_rest * self._jac_rest)
+
     def _drive_inertia(self) -> None:
-        """Joint-space reflected inertia sum_i J_i m_i m_i^T, J_i = m_eq,i (dx/dq)^2 at the present q."""
-        jac = self.robot.bank.params
-        if self._m_eq is None:
-            self._m_eq = np.array([p.screw_equivalent_mass_kg for p in jac])
-            self._jac = np.array([p.linkage.jacobian_m_per_rad(0.0) for p in jac])
-        elif self.robot.steps:
-            self._jac = self.buf[1]
-        j_q = self._m_eq * self._jac * self._jac
-        self.robot.plant.reflected_inertia_kgm2 = (self.q_map.T * j_q) @ self.q_map
+        """The plant's reflected inertia at the present q: J_i = m_eq,i (dx/dq)^2 with the bank's
+        Jacobians of the last sub-step (at q = 0 before the first period)."""
+        jac = self.buf[1] if self.robot.steps else self._jac_rest
+        self.robot.plant.reflected_inertia_kgm2 = self._joint_inertia(self._m_eq * jac * jac)
 
     def _sample(self) -> None:
         """Joint pots (each channel's pot reads its own joint), foot load cells, thermal flags."""
