@@ -61,7 +61,12 @@ def test_efficiencies_in_the_unit_interval(mu, pitch_mm, diameter_mm, starts, al
         assert screw.back_drive_efficiency < 1.0
         assert (screw.back_drive_efficiency > 0.0) == (not screw.is_self_locking) or \
             abs(screw.back_drive_efficiency) < 1e-12
-        assert screw.back_drive_efficiency <= screw.forward_efficiency + 1e-12
+        # back-driving is the harder way for every screw with a lead angle up to 45 deg (all
+        # practical lead screws); beyond 45 deg the inclined plane favours the load (Shigley)
+        if screw.lead_angle_rad <= math.pi / 4:
+            assert screw.back_drive_efficiency <= screw.forward_efficiency + 1e-12
+        else:
+            assert screw.back_drive_efficiency >= screw.forward_efficiency - 1e-12
     act = LeadScrewActuatorParams(screw=screw, gearbox=GearboxParams(efficiency=gear_eta))
     if mu > 0 or gear_eta < 1:
         assert 0.0 < act.forward_efficiency < 1.0
