@@ -12,6 +12,12 @@ Real-time factor = simulated seconds per second of this process's CPU time (``ti
 best of ``--repeat``): on a shared 2-core machine CPU time is the figure other processes disturb
 least; on an idle machine it equals the wall-clock factor (one thread). ``--profile`` adds
 where the time goes, by package (cProfile, own time).
+
+Each case is followed by its floor: the bus and the scheduler alone carrying the very frames the
+case put on the wire (recorded per simulated ms, from the same nodes, every node listening), with
+no firmware, drive, plant or Brain — what any lockstep run of that traffic costs before a single
+control loop runs. (Frames a python-can program sent on ``hilsim`` are sent there again, and
+everything on the wire is read back with ``recv``, as the Brain does.)
 """
 from __future__ import annotations
 
@@ -25,6 +31,61 @@ import uuid
 from collections import defaultdict
 
 import numpy as np
+
+
+class TrafficRecorder:
+    """Records every frame queued on any node: (simulated ms, sender node name, frame)."""
+
+    def __init__(self) -> None:
+        from hil.bus.bus import Node
+        self.frames: list[tuple[int, str, object]] = []
+        self._node_class, self._send = Node, Node.send
+        recorder = self
+
+        def send(node, frame):
+            recorder.frames.append((node.bus.scheduler.now_ns // 1_000_000, node.name, frame))
+            return recorder._send(node, frame)
+        Node.send = send
+
+    def stop(self) -> None:
+        self._node_class.send = self._send
+
+
+def traffic_floor(frames) -> float:
+    """CPU seconds per simulated second for the bus + scheduler replaying ``frames`` (see module doc)."""
+    import can
+    from hil.world import drop_world, get_world
+    channel = f"floor-{uuid.uuid4().hex[:6]}"
+    world = get_world(channel, 1_000_000, 0)
+    pycan_sender = next((name for _ms, name, _f in frames if name.startswith("pycan")), None)
+    nodes = {}
+    for _ms, name, _f in frames:
+        if name not in nodes and name != pycan_sender:
+            nodes[name] = world.bus.attach(name, queue_size=256)
+            nodes[name].listeners.append(lambda frame, t_ns: None)
+    bus = can.Bus(interface="hilsim", channel=channel) if pycan_sender else None
+    by_ms = defaultdict(list)
+    for ms, name, f in frames:
+        by_ms[ms].append((name, f))
+    first, last = min(by_ms), max(by_ms)
+    world.scheduler.run_for(first * 1_000_000)
+    try:
+        t0 = time.process_time()
+        for ms in range(first, last + 1):
+            for name, f in by_ms.get(ms, ()):
+                if name == pycan_sender:
+                    bus.send(can.Message(arbitration_id=f.can_id, data=f.data, is_extended_id=f.is_extended))
+                else:
+                    nodes[name].send(f)
+            world.scheduler.run_for(1_000_000)
+            if bus is not None:
+                while bus.recv(0.0) is not None:
+                    pass
+        return (time.process_time() - t0) / ((last + 1 - first) * 1e-3)
+    finally:
+        if bus is not None:
+            bus.shutdown()
+        drop_world(channel)
 
 
 def posture_leg(seconds: float, brain: bool) -> float:
@@ -116,8 +177,19 @@ def main() -> None:
              "posture_leg, MCU side alone (SYNC only)": lambda: posture_leg(args.seconds, False),
              "biped15, POSITION mode, Brain at 200 Hz": lambda: biped15(args.seconds)}
     for name, case in cases.items():
-        rtf = max(case() for _ in range(args.repeat))
-        print(f"  {name}: {rtf:.2f}x real time ({1000 / rtf:.0f} us CPU per simulated ms)")
+        recorder = TrafficRecorder()   # an untimed run records the traffic
+        try:
+            case()
+        finally:
+            recorder.stop()
+        rtfs, floors = [], []
+        for _ in range(args.repeat):   # case and floor interleaved
+            rtfs.append(case())
+            floors.append(1.0 / traffic_floor(recorder.frames))
+        rtf, floor = max(rtfs), max(floors)
+        print(f"  {name}: {rtf:.2f}x real time ({1000 / rtf:.0f} us CPU per simulated ms); "
+              f"floor, bus + scheduler alone with its {len(recorder.frames) / (args.seconds + 0.1):.0f} frames/s: "
+              f"{floor:.1f}x ({1000 / floor:.1f} us per simulated ms)")
         if args.profile:
             profiler = cProfile.Profile()
             profiler.enable()
