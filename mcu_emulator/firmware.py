@@ -639,6 +639,22 @@ class Firmware:
         return out
 
     # ------------------------------------------------------------------ current ISR (10 kHz)
+    @property
+    def amps_per_current_count(self) -> float:
+        return self._amps_per_count
+
+    def passive_current_limits_a(self) -> list[float] | None:
+        """The channels' current limits (A) while the current ISR is passive, else None.
+
+        Passive: no torque loop runs (no channel in TORQUE mode, or not OPERATIONAL), so a reading
+        only replaces the last one unless its amps (counts x ``amps_per_current_count``) exceed its
+        channel's limit. Sampling several times and calling the ISR once, with the last reading or
+        at the first reading over a limit, then leaves the firmware exactly as calling it every
+        time would (tests/integration/test_robot_wiring_batched.py)."""
+        if self._torque_channels and self.state == State.OPERATIONAL:
+            return None
+        return self._current_limit_a
+
     def current_isr(self, t_ns: int, inputs: Inputs) -> Outputs:
         """Current-sense sampling, cycle-by-cycle overcurrent derating, torque-mode PI loop."""
         apc, derate = self._amps_per_count, self.config.overcurrent_derate

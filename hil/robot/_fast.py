@@ -63,6 +63,26 @@ def drive_substep(duty, dir_b, brake, vs, q, qd, dt, i0, tj, tc, tsd, uvlo, ocof
     return True
 
 
+@numba.njit(cache=True)
+def drive_substeps_passive(n_sub, duty, dir_b, brake, vs, q, qd, dt, i0, tj, tc, tsd, uvlo, ocoff,
+                           anchor, P, buf, bbuf, tau_acc, r_sense_ohm, noise_lsb, lsb_v, reference_v,
+                           inl_lsb, full_scale, codes, amps_per_count, limit_a):
+    """Up to ``n_sub`` sub-steps of ``drive_substep`` (noise row j for sub-step j) while the
+    firmware's current ISR is passive (``Firmware.passive_current_limits_a``): its only effect would
+    be to record each reading, so it need not run between them. Stops after the first sub-step
+    whose reading is over a channel's limit (that ISR acts), or before a sub-step that needs the
+    scalar path. Returns (sub-steps done, stopped at a reading over a limit)."""
+    for j in range(n_sub):
+        if not drive_substep(duty, dir_b, brake, vs, q, qd, dt, i0, tj, tc, tsd, uvlo, ocoff, anchor,
+                             P, buf, bbuf, tau_acc, r_sense_ohm, noise_lsb[j], lsb_v, reference_v,
+                             inl_lsb, full_scale, codes):
+            return j, False
+        for k in range(codes.shape[0]):
+            if codes[k] * amps_per_count[k] > limit_a[k]:   # the ISR's overcurrent test
+                return j + 1, True
+    return n_sub, False
+
+
 @numba.njit(cache=True, inline="always")
 def ankle_torques_through_drive_inertia(a, b, da, db, f0, f1, f2, f3, p, t_s, kp, drive_x, drive_y,
                                         j11, j12, j21, j22):

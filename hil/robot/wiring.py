@@ -9,7 +9,10 @@ hardware event at ``PRIORITY_HARDWARE`` does, at t = k * period:
 2. each MCU's ``control_isr(t)``;
 3. ``current_loop_divider`` electrical sub-steps over [t, t + period): the actuator bank (LMD18200,
    motor, gearbox, lead screw, lever; all channels of the robot in one ``ActuatorBank``) with the
-   PWM/DIR/BRAKE registers, then the current-sense ADC and each MCU's ``current_isr``;
+   PWM/DIR/BRAKE registers, then the current-sense ADC and each MCU's ``current_isr``. While no
+   torque loop runs the ISR is passive (``Firmware.passive_current_limits_a``): the sub-steps run
+   in one compiled call up to the first reading over a current limit, and the ISR sees that
+   reading or the period's last — the firmware ends in the same state as with ten calls;
 4. the plant advances one step over [t, t + period) with the sub-step mean of the joint torques;
 5. each MCU's due frames (``poll_tx(t)``) go into its bus node's transmit queue.
 
@@ -267,6 +270,8 @@ class _Stepper:
         self.pot_codes = np.zeros(n, np.int64)      # pot ADC register (1 kHz)
         self.buf, self.bbuf = robot.bank.new_buffers()
         self.seen_writes = [-1] * len(robot.mcus)
+        self.amps_per_count = np.array([u.firmware.amps_per_current_count for u in robot.mcus for _ in u.bank_slots])
+        self.limit_a = np.zeros(n)
         self.joint_of_slot = joint_of_slot
         self.slot_angles = np.zeros(n)
         self._noise = np.empty((0, n))
@@ -289,7 +294,7 @@ class _Stepper:
     def warm_up(self) -> None:
         """Compile (or load from numba's cache) every kernel of the tick on scratch copies, so the
         first real tick is not late by the compile time (matters in realtime serving)."""
-        from hil.robot._fast import adc_codes_into, drive_substep, pot_volts_into
+        from hil.robot._fast import adc_codes_into, drive_substep, drive_substeps_passive, pot_volts_into
         scratch = np.zeros(self.n)
         pot_volts_into(scratch, 0.0, 1.0, 0.0, 5.0, scratch.copy())
         adc_codes_into(scratch, scratch, 1.0, 5.0, 0.0, 4095.0, np.zeros(self.n, np.int64))
@@ -303,6 +308,14 @@ class _Stepper:
                       state.overcurrent_off_remaining_s, state.stick_anchor_m,
                       self.robot.bank.packed_params, buf, bbuf, np.zeros(self.n), 2000.0, scratch,
                       1.0, 5.0, 0.0, 4095.0, np.zeros(self.n, np.int64))
+        drive_substeps_passive(1, scratch, np.zeros(self.n, bool), np.ones(self.n, bool), self.supply_v,
+                               scratch, scratch, self.sub_s, state.motor_current_a,
+                               state.junction_temperature_c, state.case_temperature_c,
+                               state.thermal_shutdown, state.undervoltage_lockout,
+                               state.overcurrent_off_remaining_s, state.stick_anchor_m,
+                               self.robot.bank.packed_params, buf, bbuf, np.zeros(self.n), 2000.0,
+                               np.zeros((1, self.n)), 1.0, 5.0, 0.0, 4095.0, np.zeros(self.n, np.int64),
+                               scratch, scratch)
         warm = getattr(self.robot.plant, "warm_up", None)
         if warm is not None:
             warm()
@@ -356,8 +369,20 @@ class _Stepper:
                 unit.inputs.foot_counts = unit.foot_cells.counts(
                     robot.plant.corner_forces_n(unit.spec.foot)).tolist()
 
+    def _read_registers(self, outputs) -> None:
+        """Re-read the MCUs' PWM/DIR/BRAKE registers, those written since the last read only."""
+        seen, duty = self.seen_writes, self.duty
+        for i, o in enumerate(outputs):
+            if o.written != seen[i]:
+                seen[i] = o.written
+                s0, s1 = self.slices[i]
+                duty[s0:s1] = o.pwm_counts
+                duty[s0:s1] *= 1.0 / PWM_MAX_COUNTS   # 10-bit PWM register -> duty
+                self.dir[s0:s1] = o.direction
+                self.brake[s0:s1] = o.brake
+
     def tick(self, t_ns: int) -> None:
-        from hil.robot._fast import adc_codes_into, drive_substep
+        from hil.robot._fast import adc_codes_into, drive_substep, drive_substeps_passive
         robot = self.robot
         self._sample()
         self._coordinates()
@@ -378,18 +403,27 @@ class _Stepper:
         i0, tj, tc = state.motor_current_a, state.junction_temperature_c, state.case_temperature_c
         tsd, uvlo = state.thermal_shutdown, state.undervoltage_lockout
         ocoff, anchor, kernel_p = state.overcurrent_off_remaining_s, state.stick_anchor_m, bank.packed_params
-        seen = self.seen_writes
         outputs = [u.firmware.outputs for u in units]
         isrs = [(u.firmware.current_isr, u.inputs, s0, s1) for u, (s0, s1) in zip(units, self.slices)]
-        for j in range(self.divider):
-            for i, o in enumerate(outputs):
-                if o.written != seen[i]:    # re-read the PWM/DIR/BRAKE registers only when written
-                    seen[i] = o.written
-                    s0, s1 = self.slices[i]
-                    duty[s0:s1] = o.pwm_counts
-                    duty[s0:s1] *= 1.0 / PWM_MAX_COUNTS   # 10-bit PWM register -> duty
-                    dirs[s0:s1] = o.direction
-                    brake[s0:s1] = o.brake
+        start = 0
+        limits = [u.firmware.passive_current_limits_a() for u in units]
+        if None not in limits:   # no torque loop: the sub-steps up to a reading over a limit in one call
+            self._read_registers(outputs)
+            limit_a = self.limit_a
+            for lim, (s0, s1) in zip(limits, self.slices):
+                limit_a[s0:s1] = lim
+            start, _over_limit = drive_substeps_passive(
+                self.divider, duty, dirs, brake, supply_v, q, qd, sub_s, i0, tj, tc, tsd, uvlo, ocoff,
+                anchor, kernel_p, buf, bbuf, tau, r_sense, noise, lsb, ref, inl, fs, codes,
+                self.amps_per_count, limit_a)
+            if start:
+                t_sub = t_ns + start * self.sub_ns
+                counts = codes.tolist()
+                for isr, inputs, s0, s1 in isrs:
+                    inputs.current_counts = counts[s0:s1]
+                    isr(t_sub, inputs)
+        for j in range(start, self.divider):
+            self._read_registers(outputs)
             if not drive_substep(duty, dirs, brake, supply_v, q, qd, sub_s, i0, tj, tc, tsd, uvlo,
                                  ocoff, anchor, kernel_p, buf, bbuf, tau, r_sense, noise[j], lsb,
                                  ref, inl, fs, codes):
