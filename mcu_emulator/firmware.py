@@ -176,6 +176,7 @@ class Firmware:
         self.last_config_result = RESULT_OK
         self._tx_queue: list[tuple[int, bytes]] = []
         self._tx_due: list[int] | None = None
+        self._next_tx_ns = 0                      # min(self._tx_due): poll_tx's early exit
         self._heartbeat = 0
         self._last_feed_ns = 0
         self._pair_mode = [MODE_OFF] * 8
@@ -480,6 +481,7 @@ class Firmware:
             self._tx_due = [t_ns] * len(self._periodic)
             status = self._periodic[self._status_index]   # boot-up Status already queued
             self._tx_due[self._status_index] = t_ns + int(round(status.cycle_ms * 1_000_000))
+            self._next_tx_ns = min(self._tx_due)
             if self._faults:
                 self._transition(Event.FAULT_DETECTED, t_ns)
             return self.outputs
@@ -723,7 +725,7 @@ class Firmware:
 
     def poll_tx(self, t_ns: int) -> list[tuple[int, bytes]]:
         frames, self._tx_queue = self._tx_queue, []
-        if self._tx_due is None or self.state == State.BOOT:
+        if self._tx_due is None or self.state == State.BOOT or t_ns < self._next_tx_ns:
             return frames
         for i, tx in enumerate(self._periodic):
             due = self._tx_due[i]
@@ -732,6 +734,7 @@ class Firmware:
             period = int(round(tx.cycle_ms * 1_000_000))
             self._tx_due[i] = due + period * (1 + (t_ns - due) // period)
             frames.append((tx.frame_id, self._build(tx)))
+        self._next_tx_ns = min(self._tx_due)
         return frames
 
     def _build(self, tx) -> bytes:

@@ -270,6 +270,9 @@ class _Stepper:
         self.pot_codes = np.zeros(n, np.int64)      # pot ADC register (1 kHz)
         self.buf, self.bbuf = robot.bank.new_buffers()
         self.seen_writes = [-1] * len(robot.mcus)
+        self.outputs = [u.firmware.outputs for u in robot.mcus]    # the register objects, updated in place
+        self.isrs = [(u.firmware.current_isr, u.inputs, s0, s1) for u, (s0, s1) in zip(robot.mcus, self.slices)]
+        self.passive_limits = [u.firmware.passive_current_limits_a for u in robot.mcus]
         self.amps_per_count = np.array([u.firmware.amps_per_current_count for u in robot.mcus for _ in u.bank_slots])
         self.limit_a = np.zeros(n)
         self.joint_of_slot = joint_of_slot
@@ -366,8 +369,7 @@ class _Stepper:
             if flags is not None:
                 unit.inputs.thermal_flag = flags[s0:s1]
             if unit.foot_cells is not None:
-                unit.inputs.foot_counts = unit.foot_cells.counts(
-                    robot.plant.corner_forces_n(unit.spec.foot)).tolist()
+                unit.inputs.foot_counts = unit.foot_cells.sample(robot.plant.corner_forces_n(unit.spec.foot))
 
     def _read_registers(self, outputs) -> None:
         """Re-read the MCUs' PWM/DIR/BRAKE registers, those written since the last read only."""
@@ -403,10 +405,9 @@ class _Stepper:
         i0, tj, tc = state.motor_current_a, state.junction_temperature_c, state.case_temperature_c
         tsd, uvlo = state.thermal_shutdown, state.undervoltage_lockout
         ocoff, anchor, kernel_p = state.overcurrent_off_remaining_s, state.stick_anchor_m, bank.packed_params
-        outputs = [u.firmware.outputs for u in units]
-        isrs = [(u.firmware.current_isr, u.inputs, s0, s1) for u, (s0, s1) in zip(units, self.slices)]
+        outputs, isrs = self.outputs, self.isrs
         start = 0
-        limits = [u.firmware.passive_current_limits_a() for u in units]
+        limits = [limits_of() for limits_of in self.passive_limits]
         if None not in limits:   # no torque loop: the sub-steps up to a reading over a limit in one call
             self._read_registers(outputs)
             limit_a = self.limit_a

@@ -3,10 +3,12 @@ the linear counts -> newtons calibration the MCU firmware applies.
 
 Each corner is a full-bridge strain-gauge load cell (rated output in mV/V at rated capacity, as on
 load-cell data sheets), an instrumentation amplifier and an ADC, sharing ``BridgeChainParams`` with
-the cylinder sensor. Cheap enough for 1 kHz: a handful of numpy operations per call.
+the cylinder sensor. Cheap enough for 1 kHz: a handful of numpy operations per call (``LoadCellArray.sample``: plain
+floats for one foot).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -88,6 +90,8 @@ class LoadCellArray:
         self._gain = chain.counts_per_bridge_volt
         self._noise = chain.input_noise_v_rms
         self._full = chain.adc_full_scale_counts
+        self._v_per_n_list = np.broadcast_to(self._v_per_n, (N_CORNERS,)).tolist()
+        self._offset_v_list = np.broadcast_to(self._offset_v, (N_CORNERS,)).tolist()
 
     def counts(self, corner_forces_n) -> np.ndarray:
         f = np.asarray(corner_forces_n, dtype=float)
@@ -99,6 +103,18 @@ class LoadCellArray:
         if self._rng is not None and self._noise > 0:
             v = v + self._rng.normal(0.0, self._noise, size=v.shape)
         return np.clip(np.rint(self._zero + v * self._gain), 0, self._full).astype(np.int64)
+
+    def sample(self, corner_forces_n) -> list[int]:
+        """``counts`` of one foot's four forces as a list, for the 1 kHz hot path: the same numbers
+        and noise draws, in plain floats (four channels cost less than numpy's per-call overhead)."""
+        f = [float(x) for x in corner_forces_n]
+        if len(f) != N_CORNERS or not all(map(math.isfinite, f)):
+            raise ValueError(f"corner_forces_n must be {N_CORNERS} finite forces, got {corner_forces_n!r}")
+        v = [x * k + o for x, k, o in zip(f, self._v_per_n_list, self._offset_v_list)]
+        if self._rng is not None and self._noise > 0:
+            v = [x + e for x, e in zip(v, self._rng.normal(0.0, self._noise, size=N_CORNERS).tolist())]
+        zero, gain, full = self._zero, self._gain, self._full
+        return [round(min(max(zero + x * gain, 0.0), full)) for x in v]   # half to even, as np.rint
 
 
 @dataclass(frozen=True)

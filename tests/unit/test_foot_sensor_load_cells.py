@@ -78,3 +78,20 @@ def test_bad_input():
         LoadCellCalibration(counts_per_newton=(0.0, 1.0, 1.0, 1.0), offset_counts=(0.0,) * 4)
     with pytest.raises(ValueError, match="corner 2"):
         fit_load_cell_calibration(np.array([[0, 0, 5, 0], [1, 1, 5, 1.0]]), np.zeros((2, 4)))
+
+
+def test_sample_is_counts_of_one_foot_with_the_same_noise_draws():
+    params = LoadCellParams(sensitivity_ratio=(1.0, 0.98, 1.03, 1.0), zero_offset_v=(1e-4, 0.0, -2e-4, 0.0))
+    fast, ref = (LoadCellArray(params, np.random.default_rng(7)) for _ in range(2))
+    rng = np.random.default_rng(1)
+    forces = np.concatenate([rng.uniform(-50.0, 400.0, (500, 4)), [[0.0] * 4, [1e300, -1e300, 1e6, -1e6]]])
+    for f in forces:
+        got = fast.sample(f)
+        assert got == ref.counts(f).tolist() and all(type(c) is int for c in got)
+
+
+def test_sample_rejects_bad_forces():
+    cells = LoadCellArray()
+    for bad in ([1.0, 2.0, 3.0], [0.0, float("nan"), 0.0, 0.0], [float("inf")] * 4):
+        with pytest.raises(ValueError, match="corner_forces_n"):
+            cells.sample(bad)
