@@ -55,9 +55,13 @@ import math
 import numba
 import numpy as np
 
+import hil.robot._fast
+import sim.posture.params
+from hil.numba_cache import compiled_in, flush_if_sources_changed
 from hil.robot._fast import ankle_torques_through_drive_inertia
 from pdu_model import _bank_numba
 from sim.posture import PostureParams, PosturePlant
+import sim.posture.kernel
 from sim.posture.kernel import posture_step_inplace
 
 ENGINES = ("fused", "bank")
@@ -1019,3 +1023,8 @@ def evaluate_driven(arch, genomes: np.ndarray, perturbations: np.ndarray, episod
     score, fall, steps = run_episodes_driven(controller, np.tile(perturbations, (p, 1)), params,
                                              episode, seed)
     return EpisodeResult(score.reshape(p, k), fall.reshape(p, k), steps)
+
+
+# compiled in from other files: the bank, the plant kernel, the ankle solve (hil.numba_cache)
+CACHE_SOURCES = (_bank_numba, sim.posture.kernel, sim.posture.params, hil.robot._fast)
+flush_if_sources_changed(compiled_in(globals()), CACHE_SOURCES, "hil_brain_driven_plant.sources-sha256")

@@ -12,11 +12,7 @@ then).
 """
 from __future__ import annotations
 
-import hashlib
 import math
-import os
-import tempfile
-from pathlib import Path
 
 import numba
 import numpy as np
@@ -26,6 +22,7 @@ from hil.brain.fitness import EpisodeConfig
 from hil.brain.controllers import initial_outputs
 from hil.brain.genome import CtrnnArch, FfnnArch
 from hil.brain.sensor import measure, measure_angle, measure_angles_numpy, measure_numpy, noise_keys
+from hil.numba_cache import flush_if_sources_changed
 import hil.brain.sensor as _sensor
 import sim.posture.kernel as _plant_kernel
 import sim.posture.params as _plant_params
@@ -273,42 +270,9 @@ def _check_bound(tau_min_s: float, dt_s: float) -> None:
                          f"tau_min = {DT_OVER_TAU_MAX * tau_min_s} s")
 
 
-# numba's on-disk cache (cache=True) is keyed on this file only: a change to the plant kernel (or
-# the sensor functions, hil.brain.sensor) it compiles in would go unnoticed and the fused engine
-# would silently run the old plant. So the cache is stamped with a hash of those sources and
-# flushed whenever they change.
+# numba's cache is keyed on this file only; the plant kernel and the sensor functions compiled in
+# come from other files (hil.numba_cache).
 _CACHED = (ctrnn_episodes, ffnn_episodes)
+_CACHE_SOURCES = (_plant_kernel, _plant_params, _sensor)
 _STAMP_NAME = "hil_brain_fused.plant-sha256"
-
-
-def _plant_source_hash() -> str:
-    digest = hashlib.sha256()
-    for module in (_plant_kernel, _plant_params, _sensor):
-        digest.update(Path(module.__file__).read_bytes())
-    return digest.hexdigest()
-
-
-def _guard_cache_against_plant_changes() -> None:
-    try:
-        cache_dir = Path(ctrnn_episodes._cache._cache_path)
-    except AttributeError:  # no on-disk cache in use
-        return
-    stamp = _plant_source_hash()
-    marker = cache_dir / _STAMP_NAME
-    try:
-        if marker.read_text() == stamp:
-            return
-    except OSError:
-        pass
-    for dispatcher in _CACHED:
-        dispatcher._cache.flush()
-    try:
-        fd, tmp = tempfile.mkstemp(dir=cache_dir, prefix=".stamp.")
-        with os.fdopen(fd, "w") as fh:
-            fh.write(stamp)
-        os.replace(tmp, marker)
-    except OSError:
-        pass
-
-
-_guard_cache_against_plant_changes()
+flush_if_sources_changed(_CACHED, _CACHE_SOURCES, _STAMP_NAME)

@@ -11,6 +11,8 @@ import math
 
 import numba
 
+import pdu_model._bank_numba
+from hil.numba_cache import compiled_in, flush_if_sources_changed
 from pdu_model._bank_numba import step_inplace as _bank_step_inplace   # the bank's compiled step
 
 
@@ -140,3 +142,8 @@ def ankle_torques_through_drive_inertia(a, b, da, db, f0, f1, f2, f3, p, t_s, kp
     v2 = drive_y - (j21 * r1 + j22 * r2)
     det = m11 * m22 - m12 * m21
     return (m22 * v1 - m12 * v2) / det, (m11 * v2 - m21 * v1) / det
+
+
+# compiled in from another file: the actuator bank's step (hil.numba_cache)
+CACHE_SOURCES = (pdu_model._bank_numba,)
+flush_if_sources_changed(compiled_in(globals()), CACHE_SOURCES, "hil_robot_fast.sources-sha256")

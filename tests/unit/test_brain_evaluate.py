@@ -109,18 +109,20 @@ def test_bad_perturbation_shape():
 
 def test_fused_cache_is_flushed_when_the_plant_source_changes():
     from hil.brain import fused
-    marker = __import__("pathlib").Path(fused.ctrnn_episodes._cache._cache_path) / fused._STAMP_NAME
+    from hil.numba_cache import flush_if_sources_changed, source_hash, stamp_path
+    marker = stamp_path(fused._CACHED, fused._STAMP_NAME)
     marker.write_text("stale")
     flushed = []
     original = [d._cache.flush for d in fused._CACHED]
     try:
         for d in fused._CACHED:
             d._cache.flush = lambda d=d: flushed.append(d)
-        fused._guard_cache_against_plant_changes()
+        assert flush_if_sources_changed(fused._CACHED, fused._CACHE_SOURCES, fused._STAMP_NAME)
     finally:
         for d, f in zip(fused._CACHED, original):
             d._cache.flush = f
     assert flushed == list(fused._CACHED)
-    assert marker.read_text() == fused._plant_source_hash()
-    fused._guard_cache_against_plant_changes()  # stamp matches now: nothing flushed again
+    assert marker.read_text() == source_hash(fused._CACHE_SOURCES)
+    # the stamp matches now: nothing flushed again
+    assert not flush_if_sources_changed(fused._CACHED, fused._CACHE_SOURCES, fused._STAMP_NAME)
     assert len(flushed) == 2
