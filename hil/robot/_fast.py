@@ -13,23 +13,28 @@ import numba
 
 import pdu_model._bank_numba
 from hil.numba_cache import compiled_in, flush_if_sources_changed
+from pdu_model._bank_numba import SENSE, TORQUE   # rows of the bank's work array
 from pdu_model._bank_numba import step_inplace as _bank_step_inplace   # the bank's compiled step
+
+
+@numba.njit(cache=True, inline="always")
+def _adc_code(v, noise_lsb, lsb_v, reference_v, inl_lsb, full_scale):
+    if v > reference_v:
+        v = reference_v
+    elif v < 0.0:
+        v = 0.0
+    x = math.floor(v / lsb_v + inl_lsb * math.sin(math.pi * v / reference_v) + noise_lsb)
+    if x > full_scale:
+        x = full_scale
+    elif x < 0.0:
+        x = 0.0
+    return int(x)
 
 
 @numba.njit(cache=True)
 def adc_codes_into(volts, noise_lsb, lsb_v, reference_v, inl_lsb, full_scale, out):
     for k in range(volts.shape[0]):
-        v = volts[k]
-        if v > reference_v:
-            v = reference_v
-        elif v < 0.0:
-            v = 0.0
-        x = math.floor(v / lsb_v + inl_lsb * math.sin(math.pi * v / reference_v) + noise_lsb[k])
-        if x > full_scale:
-            x = full_scale
-        elif x < 0.0:
-            x = 0.0
-        out[k] = int(x)
+        out[k] = _adc_code(volts[k], noise_lsb[k], lsb_v, reference_v, inl_lsb, full_scale)
 
 
 @numba.njit(cache=True)
@@ -57,11 +62,10 @@ def drive_substep(duty, dir_b, brake, vs, q, qd, dt, i0, tj, tc, tsd, uvlo, ocof
     if not _bank_step_inplace(duty, dir_b, brake, vs, q, qd, dt, i0, tj, tc, tsd, uvlo, ocoff,
                               anchor, P, buf, bbuf):
         return False
-    torque, sense = buf[11], buf[7]
     for k in range(tau_acc.shape[0]):
-        tau_acc[k] += torque[k]
-    volts = sense * r_sense_ohm
-    adc_codes_into(volts, noise_lsb, lsb_v, reference_v, inl_lsb, full_scale, codes)
+        tau_acc[k] += buf[TORQUE, k]
+        codes[k] = _adc_code(buf[SENSE, k] * r_sense_ohm, noise_lsb[k], lsb_v, reference_v, inl_lsb,
+                             full_scale)
     return True
 
 
