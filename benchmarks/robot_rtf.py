@@ -11,7 +11,9 @@
 Real-time factor = simulated seconds per second of this process's CPU time (``time.process_time``,
 best of ``--repeat``): on a shared 2-core machine CPU time is the figure other processes disturb
 least; on an idle machine it equals the wall-clock factor (one thread). ``--profile`` adds
-where the time goes, by package (cProfile, own time).
+where the time goes, by package (cProfile, own time). Every case also reports the CPU time inside
+a few parts (``time.process_time`` around them): the plant step, the compiled drive kernels, and
+the Brain's own handlers (``PostureBrain._step``/``_handle``: CTRNN, cantools, python-can send).
 
 Each case is followed by its floor: the bus and the scheduler alone carrying the very frames the
 case put on the wire (recorded per simulated ms, from the same nodes, every node listening), with
@@ -88,6 +90,57 @@ def traffic_floor(frames) -> float:
         drop_world(channel)
 
 
+PARTS_US_PER_MS: list[dict] = []   # per timed run: CPU us per simulated ms inside named parts
+
+
+class CpuTimer:
+    """Adds up the CPU time spent inside the functions it wraps."""
+
+    def __init__(self) -> None:
+        self.spent_s = 0.0
+
+    def wrap(self, fn):
+        def timed(*args):
+            t = time.process_time()
+            try:
+                return fn(*args)
+            finally:
+                self.spent_s += time.process_time() - t
+        return timed
+
+
+class Parts:
+    """CPU time inside a few named parts of a run: the plant step, the compiled drive kernels,
+    the Brain's own handlers (wrapped for the run, unwrapped by ``restore``)."""
+
+    def __init__(self) -> None:
+        self.timers: dict[str, CpuTimer] = {}
+        self._undo = []
+
+    def wrap(self, label: str, owner, name: str) -> None:
+        timer = self.timers.setdefault(label, CpuTimer())
+        original = getattr(owner, name)
+        setattr(owner, name, timer.wrap(original))
+        self._undo.append((owner, name, original))
+
+    def wrap_robot(self, robot) -> None:
+        import hil.robot._fast as fast
+        self.wrap("plant step", robot.plant, "step")
+        for kernel in ("drive_substep", "drive_substeps_passive"):   # looked up at each tick
+            self.wrap("compiled drive", fast, kernel)
+
+    def start(self) -> None:
+        for timer in self.timers.values():
+            timer.spent_s = 0.0
+
+    def record(self, seconds: float) -> None:
+        PARTS_US_PER_MS.append({k: t.spent_s / seconds * 1e3 for k, t in self.timers.items()})
+
+    def restore(self) -> None:
+        for owner, name, original in reversed(self._undo):
+            setattr(owner, name, original)
+
+
 def posture_leg(seconds: float, brain: bool) -> float:
     import can
     import dbc
@@ -97,7 +150,8 @@ def posture_leg(seconds: float, brain: bool) -> float:
     from hil.world import drop_world, get_world
     channel = f"rtf-{uuid.uuid4().hex[:6]}"
     world = get_world(channel, 1_000_000, 0)
-    build_robot(world, "posture_leg", seed=0)
+    parts = Parts()
+    parts.wrap_robot(build_robot(world, "posture_leg", seed=0))
     bus = can.Bus(interface="hilsim", channel=channel)
     db = dbc.load()
     try:
@@ -106,17 +160,24 @@ def posture_leg(seconds: float, brain: bool) -> float:
             b = PostureBrain(bus, controller, db, clock=lambda: bus.sim_time_s)
             b.start()
             b.run(0.1)
+            for handler in ("_step", "_handle"):   # CTRNN, cantools decode/encode, python-can send
+                parts.wrap("the Brain's own handlers", b, handler)
+            parts.start()
             t0 = time.process_time()
             b.run(seconds)
         else:
             sync = db.get_message_by_name("Sync")
             msg = can.Message(arbitration_id=sync.frame_id, data=b"\0", is_extended_id=False)
+            parts.start()
             t0 = time.process_time()
             for _ in range(int(seconds * 1000)):
                 bus.send(msg)
                 world.scheduler.run_for(1_000_000)
-        return seconds / (time.process_time() - t0)
+        rtf = seconds / (time.process_time() - t0)
+        parts.record(seconds)
+        return rtf
     finally:
+        parts.restore()
         bus.shutdown()
         drop_world(channel)
 
@@ -130,6 +191,8 @@ def biped15(seconds: float) -> float:
     channel = f"rtf-{uuid.uuid4().hex[:6]}"
     world = get_world(channel, 1_000_000, 0)
     robot = build_robot(world, "biped15", seed=0)
+    parts = Parts()
+    parts.wrap_robot(robot)
     db = dbc.load()
     brain = world.bus.attach("brain", queue_size=256)
     nmt, sync = db.get_message_by_name("Nmt"), db.get_message_by_name("Sync")
@@ -139,6 +202,7 @@ def biped15(seconds: float) -> float:
         t0 = None
         for k in range(int((seconds + 0.1) * 1000)):
             if k == 100:
+                parts.start()
                 t0 = time.process_time()
             if k % 5 == 0:
                 brain.send(Frame(sync.frame_id, bytes([k // 5 % 256])))
@@ -146,8 +210,11 @@ def biped15(seconds: float) -> float:
                     brain.send(f)
             world.scheduler.run_for(1_000_000)
         assert not robot.plant.fallen
-        return seconds / (time.process_time() - t0)
+        rtf = seconds / (time.process_time() - t0)
+        parts.record(seconds)
+        return rtf
     finally:
+        parts.restore()
         drop_world(channel)
 
 
@@ -163,6 +230,15 @@ def by_package(stats: pstats.Stats) -> dict:
             groups["other"] += tt
     total = sum(groups.values())
     return {k: v / total * 100 for k, v in sorted(groups.items(), key=lambda kv: -kv[1])}
+
+
+def brain_share(stats: pstats.Stats) -> float:
+    """Percent of the profiled time inside the Brain's own handlers (``PostureBrain._step`` and
+    ``_handle``, cumulative: CTRNN, cantools decode/encode, python-can send)."""
+    total = sum(tt for (_cc, _nc, tt, _ct, _callers) in stats.stats.values())
+    own = sum(ct for (path, _line, name), (_cc, _nc, _tt, ct, _callers) in stats.stats.items()
+              if path.endswith("hil/brain/runtime.py") and name in ("_step", "_handle"))
+    return own / total * 100
 
 
 def main() -> None:
@@ -187,16 +263,22 @@ def main() -> None:
             rtfs.append(case())
             floors.append(1.0 / traffic_floor(recorder.frames))
         rtf, floor = max(rtfs), max(floors)
-        print(f"  {name}: {rtf:.2f}x real time ({1000 / rtf:.0f} us CPU per simulated ms); "
-              f"floor, bus + scheduler alone with its {len(recorder.frames) / (args.seconds + 0.1):.0f} frames/s: "
+        best = PARTS_US_PER_MS[-args.repeat:][rtfs.index(rtf)]   # the parts of the best run
+        PARTS_US_PER_MS.clear()
+        inside = "; ".join(f"{k} {v:.0f}" for k, v in best.items())
+        print(f"  {name}: {rtf:.2f}x real time ({1000 / rtf:.0f} us CPU per simulated ms; inside: {inside})\n"
+              f"    floor, bus + scheduler alone with its {len(recorder.frames) / (args.seconds + 0.1):.0f} frames/s: "
               f"{floor:.1f}x ({1000 / floor:.1f} us per simulated ms)")
         if args.profile:
             profiler = cProfile.Profile()
             profiler.enable()
             case()
             profiler.disable()
-            shares = by_package(pstats.Stats(profiler))
+            stats = pstats.Stats(profiler)
+            shares = by_package(stats)
             print("    own time by package: " + ", ".join(f"{k} {v:.0f} %" for k, v in shares.items() if v >= 1))
+            if "Brain +" in name:
+                print(f"    inside the Brain's own handlers (CTRNN, cantools, python-can send): {brain_share(stats):.0f} %")
 
 
 if __name__ == "__main__":
