@@ -3,8 +3,8 @@ the linear counts -> newtons calibration the MCU firmware applies.
 
 Each corner is a full-bridge strain-gauge load cell (rated output in mV/V at rated capacity, as on
 load-cell data sheets), an instrumentation amplifier and an ADC, sharing ``BridgeChainParams`` with
-the cylinder sensor. Cheap enough for 1 kHz: a handful of numpy operations per call (``LoadCellArray.sample``: plain
-floats for one foot).
+the cylinder sensor. Cheap enough for 1 kHz: a handful of numpy operations per call, or plain
+floats for one foot (``LoadCellArray.sample``).
 """
 from __future__ import annotations
 
@@ -107,8 +107,9 @@ class LoadCellArray:
     def sample(self, corner_forces_n) -> list[int]:
         """``counts`` of one foot's four forces as a list, for the 1 kHz hot path: the same numbers
         and noise draws, in plain floats (four channels cost less than numpy's per-call overhead)."""
-        f = [float(x) for x in corner_forces_n]
-        if len(f) != N_CORNERS or not all(map(math.isfinite, f)):
+        a = np.asarray(corner_forces_n, dtype=float)
+        f = a.tolist()
+        if a.shape != (N_CORNERS,) or not all(map(math.isfinite, f)):
             raise ValueError(f"corner_forces_n must be {N_CORNERS} finite forces, got {corner_forces_n!r}")
         v = [x * k + o for x, k, o in zip(f, self._v_per_n_list, self._offset_v_list)]
         if self._rng is not None and self._noise > 0:

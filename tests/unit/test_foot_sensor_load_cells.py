@@ -92,6 +92,6 @@ def test_sample_is_counts_of_one_foot_with_the_same_noise_draws():
 
 def test_sample_rejects_bad_forces():
     cells = LoadCellArray()
-    for bad in ([1.0, 2.0, 3.0], [0.0, float("nan"), 0.0, 0.0], [float("inf")] * 4):
+    for bad in ([1.0, 2.0, 3.0], [[1.0, 2.0], [3.0, 4.0]], [0.0, float("nan"), 0.0, 0.0], [float("inf")] * 4):
         with pytest.raises(ValueError, match="corner_forces_n"):
             cells.sample(bad)
