@@ -19,5 +19,9 @@ def test_brain_drives_the_served_leg_over_socketcand(capsys):
     r = json.loads(out)
     assert r["bus"] == "socketcand hil0"
     # 1 kHz corner frames for ~1 s of wall time; the server shares this process (and the GIL)
-    assert r["corner_frames"] > 300 and r["setpoints_sent"] >= r["corner_frames"]
+    # one setpoint per Corners frame, except those that came before the first JointState (the
+    # ankle-pot controller waits for it; where the client joins the stream decides how many)
+    assert r["corner_frames"] > 300
+    assert r["setpoints_sent"] + r["waiting_for_pots"] >= r["corner_frames"]
+    assert r["waiting_for_pots"] <= 2
     assert r["mcu_state"] in (2, 3)      # started (OPERATIONAL), or FAULT if realtime fell behind
