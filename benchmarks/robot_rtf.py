@@ -232,15 +232,6 @@ def by_package(stats: pstats.Stats) -> dict:
     return {k: v / total * 100 for k, v in sorted(groups.items(), key=lambda kv: -kv[1])}
 
 
-def brain_share(stats: pstats.Stats) -> float:
-    """Percent of the profiled time inside the Brain's own handlers (``PostureBrain._step`` and
-    ``_handle``, cumulative: CTRNN, cantools decode/encode, python-can send)."""
-    total = sum(tt for (_cc, _nc, tt, _ct, _callers) in stats.stats.values())
-    own = sum(ct for (path, _line, name), (_cc, _nc, _tt, ct, _callers) in stats.stats.items()
-              if path.endswith("hil/brain/runtime.py") and name in ("_step", "_handle"))
-    return own / total * 100
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=5.0)
@@ -274,11 +265,8 @@ def main() -> None:
             profiler.enable()
             case()
             profiler.disable()
-            stats = pstats.Stats(profiler)
-            shares = by_package(stats)
+            shares = by_package(pstats.Stats(profiler))
             print("    own time by package: " + ", ".join(f"{k} {v:.0f} %" for k, v in shares.items() if v >= 1))
-            if "Brain +" in name:
-                print(f"    inside the Brain's own handlers (CTRNN, cantools, python-can send): {brain_share(stats):.0f} %")
 
 
 if __name__ == "__main__":

@@ -55,8 +55,10 @@ import math
 import numba
 import numpy as np
 
+import hil.brain.sensor
 import hil.robot._fast
 import sim.posture.params
+from hil.brain.sensor import noise_keys, splitmix64   # the GA sensor path's hash and keys
 from hil.numba_cache import compiled_in, flush_if_sources_changed
 from hil.robot._fast import ankle_torques_through_drive_inertia
 from pdu_model import _bank_numba
@@ -89,18 +91,10 @@ MODE_BOOT, MODE_TORQUE, MODE_FAULT = 0, 1, 2
 
 # ----------------------------------------------------------------------------- compiled pieces
 @numba.njit(cache=True, inline="always")
-def _splitmix(x):
-    z = x + np.uint64(0x9E3779B97F4A7C15)
-    z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-    z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-    return z ^ (z >> np.uint64(31))
-
-
-@numba.njit(cache=True, inline="always")
 def _gauss(key, step, sid):
     """Unit-variance noise for (robot key, step, channel id): the sum of the four 16-bit uniforms
     of one splitmix64 hash, centred and scaled (Irwin-Hall, n = 4: near-Gaussian, |x| < 3.47)."""
-    h = _splitmix(key + np.uint64(step * 64 + sid) * np.uint64(0xD1B54A32D192ED03))
+    h = splitmix64(key + np.uint64(step * 64 + sid) * np.uint64(0xD1B54A32D192ED03))
     m = np.uint64(0xFFFF)
     total = (h & m) + ((h >> np.uint64(16)) & m) + ((h >> np.uint64(32)) & m) + (h >> np.uint64(48))
     return (float(total) + 2.0) * (1.0 / 65536.0) * 1.7320508075688772 - 2.0 * 1.7320508075688772
@@ -612,20 +606,6 @@ def fused_tick(state, pert, kp, t_s, fallen, forces, pending, mode, fw, fi, keys
 
 
 # ----------------------------------------------------------------------------- the plant
-def _keys(seed: int, perturbation: np.ndarray) -> np.ndarray:
-    """(n,) uint64 noise key per robot: splitmix64 folded over the seed and its perturbation row."""
-    rows = np.ascontiguousarray(perturbation, dtype=np.float64)
-    bits = rows.view(np.uint64).reshape(rows.shape[0], -1)
-    mask = (1 << 64) - 1
-    out = np.empty(rows.shape[0], dtype=np.uint64)
-    for r in range(rows.shape[0]):
-        z = (int(seed) * 0x9E3779B97F4A7C15) & mask
-        for b in bits[r].tolist():
-            z = int(_splitmix(np.uint64(z ^ b)))
-        out[r] = z
-    return out
-
-
 def _f32(x: float) -> float:
     return float(np.float32(x))
 
@@ -773,7 +753,7 @@ class DrivenPosturePlant:
         self._pert = np.ascontiguousarray(ideal.perturbation)
         self._fallen = np.array(ideal.fallen)
         self._forces = np.array(ideal.corner_forces_n)
-        self._keys = _keys(self._seed, self._pert)
+        self._keys = noise_keys(self._pert, self._seed)   # per robot: seed and perturbation row
         self._readings = np.full((n, 4), self._boot_reading)
         self._pending = np.zeros((n, 2))
         self._mode = np.zeros(n, np.int64)
@@ -1025,6 +1005,6 @@ def evaluate_driven(arch, genomes: np.ndarray, perturbations: np.ndarray, episod
     return EpisodeResult(score.reshape(p, k), fall.reshape(p, k), steps)
 
 
-# compiled in from other files: the bank, the plant kernel, the ankle solve (hil.numba_cache)
-CACHE_SOURCES = (_bank_numba, sim.posture.kernel, sim.posture.params, hil.robot._fast)
+# compiled in from other files: the bank, the plant kernel, the ankle solve, splitmix64 (hil.numba_cache)
+CACHE_SOURCES = (_bank_numba, sim.posture.kernel, sim.posture.params, hil.robot._fast, hil.brain.sensor)
 flush_if_sources_changed(compiled_in(globals()), CACHE_SOURCES, "hil_brain_driven_plant.sources-sha256")

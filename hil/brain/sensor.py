@@ -34,7 +34,7 @@ ANGLE_KEY_SALT = 0xA5C1E0F7A3B2C1D9  # ankle-angle noise keys: key ^ salt
 
 
 @numba.njit(cache=True, inline="always")
-def _splitmix(x):
+def splitmix64(x):
     z = x + np.uint64(0x9E3779B97F4A7C15)
     z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
     z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
@@ -45,8 +45,8 @@ def _splitmix(x):
 def normal_draw(key, step, corner):
     """One standard normal number for (key uint64, step, corner), Box-Muller on two hashed uniforms."""
     c = key + (np.uint64(step) * np.uint64(4) + np.uint64(corner)) * np.uint64(0x9E3779B97F4A7C15)
-    u1 = (_splitmix(c) >> np.uint64(11)) * 1.1102230246251565e-16
-    u2 = (_splitmix(c ^ np.uint64(0xD1B54A32D192ED03)) >> np.uint64(11)) * 1.1102230246251565e-16
+    u1 = (splitmix64(c) >> np.uint64(11)) * 1.1102230246251565e-16
+    u2 = (splitmix64(c ^ np.uint64(0xD1B54A32D192ED03)) >> np.uint64(11)) * 1.1102230246251565e-16
     return math.sqrt(-2.0 * math.log(1.0 - u1)) * math.cos(2.0 * math.pi * u2)
 
 
@@ -93,11 +93,12 @@ def _normal_numpy(keys: np.ndarray, step: int, columns: int) -> np.ndarray:
     return np.sqrt(-2.0 * np.log(1.0 - u1)) * np.cos(2.0 * np.pi * u2)
 
 
-def noise_keys(perturbations: np.ndarray) -> np.ndarray:
-    """(n,) uint64 key per perturbation row: splitmix64 folded over the row's 8 float64 bit patterns."""
+def noise_keys(perturbations: np.ndarray, seed: int = 0) -> np.ndarray:
+    """(n,) uint64 key per perturbation row: splitmix64 folded over the row's 8 float64 bit
+    patterns, starting from ``seed`` x the golden-ratio constant (mod 2^64)."""
     rows = np.ascontiguousarray(perturbations, dtype=np.float64)
     bits = rows.view(np.uint64).reshape(rows.shape[0], -1)
-    key = np.zeros(rows.shape[0], dtype=np.uint64)
+    key = np.full(rows.shape[0], (int(seed) * int(_GOLDEN)) & ((1 << 64) - 1), dtype=np.uint64)
     with np.errstate(over="ignore"):
         for j in range(bits.shape[1]):
             key = _splitmix_np(key ^ bits[:, j])
