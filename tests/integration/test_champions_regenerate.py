@@ -9,6 +9,9 @@ from hil.cli import main
 
 
 @pytest.mark.slow
+# the --plant driven evolution takes 240-310 s of one core on the 2-core CI machine (it varies by the hour):
+# the suite's 300 s default would fail it on a slow hour
+@pytest.mark.timeout(900)
 @pytest.mark.parametrize("name", [BUNDLED_CTRNN, "posture_ctrnn_ankle.json", BUNDLED_HIL])
 def test_recorded_command_regenerates_the_bundled_champion(name, tmp_path, monkeypatch):
     bundled = bundled_champion_path(name)
