@@ -31,6 +31,7 @@ from __future__ import annotations
 import pathlib
 
 import can
+from can.util import channel2int
 
 from hil.bus import Frame, SimBus
 from hil.clock import NS_PER_S
@@ -79,7 +80,18 @@ class Recorder:
         self._buses.append(bus)
         if self.channel is None:
             self.channel = bus.name
+        self.channel = self._writer_channel(self.channel)
         return self
+
+    def _writer_channel(self, name: str | int) -> str | int:
+        """The channel as the format stores it. .blf and .asc store a number, which python-can's
+        writers take from the name's trailing digits plus one: "hil0" is channel 1, but a name
+        ending in many digits ("hil-run-16033830") overflows the .blf's 16-bit field. Such names,
+        and names without digits, are written as channel 1 (a one-bus log); .log keeps the name."""
+        if self.format not in ("blf", "asc"):
+            return name
+        number = channel2int(name)
+        return number if number is not None and 0 <= number < 0xFFFF else 0
 
     def detach(self) -> None:
         for bus in self._buses:

@@ -194,7 +194,7 @@ def _do_run(args) -> int:
         robot = build_robot(world, spec, seed=args.seed)
         if args.log:
             try:
-                recorder = Recorder(args.log).attach(world.bus)
+                recorder = Recorder(args.log, channel="hil-run").attach(world.bus)  # same seed, same file
             except ValueError as exc:
                 raise CliError(f"--log {args.log}: {exc}") from None
         bus = can.Bus(interface="hilsim", channel=channel, bitrate=1_000_000)

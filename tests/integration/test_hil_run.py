@@ -31,16 +31,21 @@ def test_hil_run_reports_logs_and_plots(tmp_path, capsys):
     assert png.stat().st_size > 10_000
 
 
-def test_hil_run_is_deterministic(capsys):
-    runs = []
-    for _ in range(2):
-        code, out, _ = _run(capsys, "--duration", "0.2", "--seed", "7", "--json")
+def test_hil_run_is_deterministic(tmp_path, capsys):
+    runs, logs = [], []
+    for i in range(2):
+        logs.append(tmp_path / f"run{i}.log")
+        code, out, _ = _run(capsys, "--duration", "0.2", "--seed", "7", "--json", "--log", str(logs[-1]))
         assert code == 0
         s = json.loads(out)
         for volatile in ("realtime_factor", "wall_s"):
             s.pop(volatile)
+        s.pop("log")
         runs.append(s)
     assert runs[0] == runs[1]
+    # the log names a fixed channel, not the run's private in-process bus: same seed, same bytes
+    assert logs[0].read_bytes() == logs[1].read_bytes()
+    assert " hil-run " in logs[0].read_text().splitlines()[0]
 
 
 @pytest.mark.parametrize("argv, message", [

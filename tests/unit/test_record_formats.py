@@ -89,3 +89,22 @@ def test_dropped_frames_are_not_recorded(tmp_path):
 def test_unknown_suffix_is_a_one_line_error(tmp_path):
     with pytest.raises(ValueError, match="path"):
         Recorder(tmp_path / "x.nope")
+
+
+@pytest.mark.parametrize("suffix", FORMATS)
+@pytest.mark.parametrize("bus_name, blf_channel", [("hil0", 0), ("hil-run-16033830", 0), ("can3", 3),
+                                                    ("named", 0)])
+def test_any_bus_name_records(tmp_path, suffix, bus_name, blf_channel):
+    """.blf/.asc store a channel number taken from the name's trailing digits; a name ending in many
+    digits once overflowed the .blf's 16-bit field (a uuid-named run bus, CI)."""
+    sched = Scheduler()
+    bus = SimBus(sched, name=bus_name)
+    a, _ = bus.attach("a"), bus.attach("b")     # b acknowledges
+    path = tmp_path / f"n.{suffix}"
+    rec = Recorder(path).attach(bus)
+    a.send(Frame(0x123, b"\x01"))
+    sched.run_until(NS_PER_MS)
+    rec.close()
+    [msg] = list(can.LogReader(str(path)))
+    assert msg.arbitration_id == 0x123
+    assert msg.channel == (bus_name if suffix == "log" else blf_channel)
