@@ -50,7 +50,7 @@ import numpy as np
 from hil.brain.controllers import (
     DT_OVER_TAU_MAX, INPUT_GROUPS, INPUT_NEURONS, N_INPUTS, N_OUTPUTS,
     OUTPUT_NEURONS, Ctrnn, CtrnnParams, Ffnn, FfnnParams)
-from hil.brain.genome import CtrnnArch, FfnnArch
+from hil.brain.genome import FfnnArch
 
 CONTROLLER_SCHEMA = "hil.controller"
 CONTROLLER_VERSION = 2          # the newest version this program writes (and reads)

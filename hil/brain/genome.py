@@ -267,7 +267,7 @@ class CtrnnArch:
         if not self.variable:
             return genomes
         pop = np.array(genomes, dtype=float)
-        n, base, low = self.n_neurons, self.n_param_genes, self.min_neurons
+        base, low = self.n_param_genes, self.min_neurons
         draws = rng.random((pop.shape[0], 2))
         for i in range(pop.shape[0]):
             mask = pop[i, base:]

@@ -82,7 +82,7 @@ def test_sense_is_377ua_per_amp_of_sourcing_current_only(i0, emf, vs, p, scheme,
     i = i0
     for _ in range(steps):
         state, out = bridge_step(params, state, i, duty, dir_high, brake_high, vs, R, L, emf, 125e-6)
-        i_start, i = i, out.current_end_a
+        i = out.current_end_a
     if out.overcurrent_tripped or state.overcurrent_off_remaining_s > 0 or out.outputs_enabled_fraction < 1:
         return
     if scheme == "sign_magnitude":

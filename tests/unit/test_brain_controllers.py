@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from hil.brain.controllers import (
-    DEFAULT_FORCE_REF_N, DT_OVER_TAU_MAX, Ctrnn, CtrnnParams, Ffnn, FfnnParams)
+    DEFAULT_FORCE_REF_N, DT_OVER_TAU_MAX, Ctrnn, CtrnnParams, FfnnParams)
 from hil.brain.genome import TAU_MIN_S, CtrnnArch, FfnnArch, make_arch
 
 

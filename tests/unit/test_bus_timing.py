@@ -65,7 +65,6 @@ def test_error_confinement_passive_bus_off_and_recovery_exact_times():
     error_occupancy = (bits - 10) + 14 + 3  # CRC error flag after ACK delimiter, error frame, IFS
     bus.add_fault(FaultRule("corrupt", can_id=0x0AA, count=32))
     states = []
-    tx_listener_times = []
     tx.send(frame)
     # watch the counters after every error frame
     bus.taps.append(lambda kind, f, t, s: states.append((kind, t)))
