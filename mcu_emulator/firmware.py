@@ -484,7 +484,7 @@ class Firmware:
             self._next_tx_ns = min(self._tx_due)
             if self._faults:
                 self._transition(Event.FAULT_DETECTED, t_ns)
-            return self.outputs
+            # and on to the sampling below: the frames sent at the boot tick carry readings
         dt = self._dt
         pots, flags = inputs.pot_counts, inputs.thermal_flag
         theta, vel = self._theta, self._velocity

@@ -7,7 +7,8 @@ mcu_emulator/firmware.py, robot file hil/robots/posture_leg.toml), for n robots 
 
 1. the CAN round trip: the command computed from the forces of tick k acts from tick k + 1 (the
    Corners frame leaves after the tick's plant step, the Setpoint arrives before the next ISR);
-   the very first period the MCU is still booting (bridges braked). Commands are packed as the
+   the very first period the MCU is still booting (bridges braked), and it stays braked until a
+   setpoint has arrived (``step(None)``: no setpoint this tick). Commands are packed as the
    DBC's 0.002 Nm raw values (clamped to +/- 60 Nm) and clamped by the firmware to its
    ``torque_limit_nm``;
 2. the firmware's TORQUE mode (``Firmware._control_law``): soft joint limits, the differential
@@ -24,8 +25,9 @@ mcu_emulator/firmware.py, robot file hil/robots/posture_leg.toml), for n robots 
    Jacobian, as the wiring does), one step of ``sim.posture``;
 5. what the controller reads next: the corner forces through the 12-bit load cells
    (``sim.foot_sensor.LoadCellParams``: 0.061 N/count, input noise), the firmware's calibration
-   and the DBC's 0.02 N packing. After ``reset`` it reads the boot Corners frame (the MCU sends its
-   first Corners before it has latched a sample: every corner at -offset = -12.5 N), as on the bench.
+   and the DBC's 0.02 N packing. After ``reset`` it reads the boot Corners frame: the forces at
+   t = 0, which the MCU samples at its boot tick as at every tick. (A Brain whose controller also
+   reads the ankle skips that frame, having no JointState yet; here the controller steps on it.)
 
 Two engines compute the same thing: ``"fused"`` (default) is one numba-compiled call per 1 ms for
 all robots, with the equations of ``pdu_model._bank_numba.electrical``/``mechanics`` for the
@@ -45,8 +47,9 @@ noise whatever batch it is in (n batched robots = n single runs, bit for bit) an
 individual meets the same noise on the same perturbation set (common random numbers).
 
 Agreement with the full HIL (tests/integration/test_driven_plant_vs_hil.py): the same scripted
-torque commands over 1.2 s give leg angles within 0.007 deg (the leg moves 45 deg; the ideal
-plant with the same commands ends 80 deg away).
+torque commands over 1.2 s give leg angles within 0.0005 deg (0.002 deg without sensor noise;
+the leg swings 12 deg; the ideal plant with the same commands ends 47 deg away; measured
+2026-12-16).
 """
 from __future__ import annotations
 
@@ -76,7 +79,8 @@ FW_FLOAT_ROWS = 7
 FI_PWM, FI_DIR, FI_BRAKE, FI_OC_SEEN, FI_OC_COUNT, FI_THERMAL, FI_STUCK, FI_LAST_POT, FI_POT, FI_SENSE = range(10)
 FW_INT_ROWS = 10
 # per-robot firmware state
-MODE_BOOT, MODE_TORQUE, MODE_FAULT = 0, 1, 2
+# BRAKED: booting, or operational before the first setpoint (the firmware's MODE_OFF); bridges braked
+MODE_BRAKED, MODE_TORQUE, MODE_FAULT = 0, 1, 2
 # rows of the constant vector C (see DrivenPosturePlant._constants)
 (C_K, C_PWM_PER_PCT, C_INV_PWM, C_APC, C_DT_I, C_OC_DERATE, C_THERMAL_DERATE, C_OC_TICKS,
  C_THERMAL_TICKS, C_STUCK_TICKS, C_STUCK_DUTY, C_THERMAL_FLAG_C, C_SUPPLY_V, C_SUB_S, C_DIVIDER,
@@ -200,13 +204,7 @@ def _control_robot(i, state, pending, mode, fw, fi, tj, q, qd, keys, step, C, T,
         v = C[C_POT_REF] * (u + C[C_POT_LIN] * s2)
         nz = C[C_ADC_NOISE] * _gauss(keys[i], step, 4 + s) if noise_on else 0.0
         fi[FI_POT, a] = _adc(v, nz, C[C_ADC_LSB], C[C_ADC_REF], C[C_ADC_INL], C[C_ADC_FS])
-    if m == MODE_BOOT:
-        if step > 0:
-            mode[i] = MODE_TORQUE     # NMT START arrived during the boot period
-            m = MODE_TORQUE
-        else:
-            return                    # the BOOT ISR returns before reading the ADCs
-    fault = False
+    fault = False                     # braked (boot tick included) the ISR samples too
     for s in range(2):
         a = 2 * i + s
         counts = fi[FI_POT, a]
@@ -743,7 +741,6 @@ class DrivenPosturePlant:
         self._m_eq = np.array([acts[s % 2].screw_equivalent_mass_kg for s in range(na)])
         self._jac0 = np.array([acts[s % 2].linkage.jacobian_m_per_rad(0.0) for s in range(na)])
         self._vs = np.full(na, float(mcu.supply_v))
-        self._boot_reading = float(np.rint((0 * C[C_CAL_M] + C[C_CAL_OFF]) / FOOT_N) * FOOT_N)
 
     def reset_drive(self) -> None:
         """Back to t = 0 with the ideal plant's present start state: MCUs booting, drive at rest."""
@@ -754,7 +751,8 @@ class DrivenPosturePlant:
         self._fallen = np.array(ideal.fallen)
         self._forces = np.array(ideal.corner_forces_n)
         self._keys = noise_keys(self._pert, self._seed)   # per robot: seed and perturbation row
-        self._readings = np.full((n, 4), self._boot_reading)
+        self._readings = np.empty((n, 4))
+        _readings(self._forces, self._keys, -1, self._C, self._readings)   # the boot tick's sample
         self._pending = np.zeros((n, 2))
         self._mode = np.zeros(n, np.int64)
         self._fw = np.zeros((FW_FLOAT_ROWS, na))
@@ -795,7 +793,12 @@ class DrivenPosturePlant:
     # --- stepping ------------------------------------------------------------------------
     def step(self, torques_nm) -> None:
         """Hand over the controller's (n, 2) ankle torques (tau_x, tau_y) for the present reading
-        and advance every robot one tick (the previous command acts now, this one next tick)."""
+        and advance every robot one tick (the previous command acts now, this one next tick).
+        ``None``: the Brain sends no setpoint this tick (it waits for its first JointState);
+        robots that have had no setpoint yet stay braked."""
+        if torques_nm is None:
+            self._advance(None)
+            return
         try:
             cmd = np.array(torques_nm, dtype=float)
         except (TypeError, ValueError):
@@ -806,6 +809,9 @@ class DrivenPosturePlant:
             raise ValueError("torques_nm must be finite")
         new_pending = np.empty((self._n, 2))
         quantize_commands(cmd, self._C, self._T, new_pending)
+        self._advance(new_pending)
+
+    def _advance(self, new_pending) -> None:
         # the JointState frame of this tick carries the pots sampled now; it reaches the Brain
         # after the Corners frame it steps on, so the controller gets it one tick later
         self._ankle_readings = self._pot_readings(self._state[:, 3:5] - self._state[:, 1:3])
@@ -837,7 +843,9 @@ class DrivenPosturePlant:
                         self._tau_q, self._jac_prev, self._m_eq, self._torques, self._keys,
                         self._steps, self._C, self._readings)
             self._jac_prev[:] = self._buf[1]
-        self._pending = new_pending
+        if new_pending is not None:
+            self._pending = new_pending
+            self._mode[self._mode == MODE_BRAKED] = MODE_TORQUE   # the setpoint sets the pair's mode
         self._steps += 1
         self._t_s = self._steps * self._params.dt_s
 
@@ -969,9 +977,13 @@ def run_episodes_driven(controller, perturbations: np.ndarray, params: PosturePa
     robot_steps = 0
     ankle = getattr(controller, "n_inputs", 4) == 6     # forces + ankle pots (champion schema 2)
     for s in range(episode.steps(params)):
-        x = np.hstack([plant.corner_forces_n, plant.ankle_readings_rad]) if ankle else plant.corner_forces_n
-        torques = controller.step(x, dt)
-        plant.step(torques)
+        if ankle and s == 0:
+            # hil.brain.runtime: the boot Corners frame comes before any JointState, so a Brain
+            # that reads the pots skips it and sends its first setpoint on the next tick's
+            plant.step(None)
+        else:
+            x = np.hstack([plant.corner_forces_n, plant.ankle_readings_rad]) if ankle else plant.corner_forces_n
+            plant.step(controller.step(x, dt))
         robot_steps += ids.size
         fallen = plant.fallen
         up = ~fallen

@@ -12,7 +12,7 @@ from _driven_hil import run_hil
 
 PERT = np.array([0.3, 2.0, -0.2, 3.0, 0.4, 1.5, 0.3, 2.5])
 STEPS = 1200
-TOL_DEG = 0.05     # measured: 0.006 deg at 1.2 s (independent sensor-noise draws, leg at -28 deg)
+TOL_DEG = 0.05     # measured: 0.0005 deg over 1.2 s (independent sensor-noise draws; 0.002 without)
 
 
 def _script(k, forces):
@@ -49,9 +49,10 @@ def test_leg_angles_follow_the_full_hil(hil):
     for k in range(STEPS):
         ideal.step(np.array([_script(k, None)]))
     assert np.degrees(np.abs(ideal.leg_angles_rad[0] - legs_hil[-1])).max() > 20 * TOL_DEG
-    # the readings: the boot frame, then the same forces up to sensor noise and 0.02 N packing
-    np.testing.assert_array_equal(seen[0], seen_hil[0])
-    assert np.abs(seen[1:50] - seen_hil[1:50]).max() < 0.2
+    # the readings, from the boot frame on (the MCU samples at its boot tick): the same forces up
+    # to sensor noise and 0.02 N packing
+    assert seen_hil[0].min() > 1.0          # the forces at rest, not an unsampled -offset
+    assert np.abs(seen[:50] - seen_hil[:50]).max() < 0.2
 
 
 @pytest.mark.slow
@@ -59,3 +60,31 @@ def test_without_sensor_noise_it_still_follows(hil):
     legs_hil, _seen, _stats = hil
     legs, _ = _driven(STEPS, sensor_noise=False)
     assert np.degrees(np.abs(legs - legs_hil)).max() < TOL_DEG
+
+
+def test_a_controller_that_reads_the_pots_sees_what_the_hil_brain_sees():
+    """The bundled HIL champion (forces + ankle pots) in the full HIL and on the driven plant, stepped
+    as ``run_episodes_driven`` steps it: the Brain skips the boot Corners frame (no JointState yet),
+    so its first setpoint goes out on tick 1 and the MCU stays braked until tick 2. Measured: the leg
+    angles agree to 1e-18 deg over the first 50 ms, then the two runs' independent sensor-noise
+    draws take over (0.03 deg at 300 ms). When the MCU's boot frames carried no sample (JointState
+    0 deg, the Brain's first ankle reading) they differed by 0.016 deg within 50 ms."""
+    from hil.brain.champion import BUNDLED_HIL, bundled_champion_path, load_controller
+    from _driven_hil import _run
+    steps = 300
+    controller, _ = load_controller(bundled_champion_path(BUNDLED_HIL))
+    legs_hil, fell, stats = _run(controller, PERT, steps, 0)
+    assert fell is None and stats.waiting_for_pots == 1
+    controller, _ = load_controller(bundled_champion_path(BUNDLED_HIL))
+    controller.reset(1)
+    plant = DrivenPosturePlant(n=1, seed=0, perturbation=PERT[None])
+    legs = np.empty((steps, 2))
+    for k in range(steps):
+        if k == 0:
+            plant.step(None)
+        else:
+            plant.step(controller.step(np.hstack([plant.corner_forces_n, plant.ankle_readings_rad]), 1e-3))
+        legs[k] = plant.leg_angles_rad[0]
+    err = np.degrees(np.abs(legs - legs_hil)).max(axis=1)
+    assert err[:50].max() < 1e-9
+    assert err.max() < 0.2

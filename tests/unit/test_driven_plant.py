@@ -26,13 +26,13 @@ def _drive(plant, steps):
 
 def test_boot_reading_then_calibrated_packed_forces():
     p = DrivenPosturePlant(n=2, seed=0, perturbation=0)
-    # the MCU's first Corners frame leaves before it has latched a sample: -offset on every corner
-    np.testing.assert_array_equal(p.corner_forces_n, -12.5)
-    p.step(np.zeros((2, 2)))
-    f, true = p.corner_forces_n, p.true_corner_forces_n
-    assert np.all(np.abs(f - true) < 0.2)                     # 0.061 N counts, ~0.02 N noise
-    raw = f / 0.02
-    np.testing.assert_allclose(raw, np.rint(raw), atol=1e-9)  # DBC packing, 0.02 N per raw
+    for _ in range(2):   # the boot tick's Corners frame (the MCU samples at its boot tick), the next
+        f, true = p.corner_forces_n, p.true_corner_forces_n
+        assert np.all(true > 1.0)                                 # the robot stands on the plate
+        assert np.all(np.abs(f - true) < 0.2)                     # 0.061 N counts, ~0.02 N noise
+        raw = f / 0.02
+        np.testing.assert_allclose(raw, np.rint(raw), atol=1e-9)  # DBC packing, 0.02 N per raw
+        p.step(np.zeros((2, 2)))
 
 
 def test_command_acts_one_tick_late_and_first_tick_is_braked():
@@ -49,6 +49,22 @@ def test_command_acts_one_tick_late_and_first_tick_is_braked():
     a.step([[0.0, 0.0]])
     b.step([[0.0, 0.0]])
     assert a.leg_angles_rad[0, 1] > b.leg_angles_rad[0, 1]   # +tau_y drives the leg angle b up
+
+
+def test_no_setpoint_keeps_the_bridges_braked():
+    """step(None): the Brain skipped the tick (no JointState yet); the MCU has had no setpoint and
+    stays braked (the firmware's MODE_OFF), then a command acts one tick after it was sent."""
+    a, braked = (DrivenPosturePlant(n=1, seed=0, perturbation=0, sensor_noise=False) for _ in range(2))
+    a.step(None)                                         # tick 0: booting
+    braked.step(None)
+    a.step([[0.0, 5.0]])                                 # tick 1: no setpoint has arrived yet
+    braked.step(None)
+    np.testing.assert_array_equal(a.state, braked.state)
+    np.testing.assert_array_equal(a.motor_currents_a, braked.motor_currents_a)
+    a.step([[0.0, 0.0]])                                 # tick 2: a's 5 Nm of tick 1 drives
+    braked.step(None)
+    assert np.all(a.motor_currents_a > 0.1)
+    assert np.all(np.abs(braked.motor_currents_a) < 0.5)  # only what the moving leg induces
 
 
 def test_torque_commands_are_clamped_to_the_firmware_limit():
@@ -122,6 +138,32 @@ def test_run_episodes_driven_scores_and_fall_times():
     assert steps == int(np.rint(np.minimum(fall, 0.3) / 1e-3).sum())
 
 
+def test_run_episodes_driven_skips_the_boot_frame_for_a_controller_that_reads_the_pots():
+    """As the Brain: the first step is on tick 1's Corners with tick 0's JointState."""
+    from hil.brain.fitness import EpisodeConfig
+
+    class Recorder:
+        n_inputs = 6
+
+        def __init__(self):
+            self.inputs = []
+
+        def reset(self, n):
+            pass
+
+        def step(self, x, dt):
+            self.inputs.append(np.array(x))
+            return np.zeros((x.shape[0], 2))
+
+    ctl = Recorder()
+    run_episodes_driven(ctl, PERT[None], PostureParams(), EpisodeConfig(episode_s=0.005))
+    assert len(ctl.inputs) == 4                      # ticks 1..4 of 5
+    plant = DrivenPosturePlant(n=1, seed=0, perturbation=PERT[None])
+    rest_pots = plant.ankle_readings_rad.copy()
+    plant.step(None)
+    np.testing.assert_array_equal(ctl.inputs[0], np.hstack([plant.corner_forces_n, rest_pots]))
+
+
 @pytest.mark.parametrize("kwargs, word", [
     ({"n": 0}, "n"), ({"n": 1.5}, "n"), ({"params": "x"}, "params"), ({"engine": "gpu"}, "engine"),
     ({"seed": -1}, "seed"), ({"perturbation": np.zeros((2, 8))}, "perturbation"),
@@ -148,9 +190,10 @@ def test_select_rejects_bad_indices():
 
 def test_reset_starts_over_bit_for_bit():
     p = DrivenPosturePlant(n=2, seed=4, perturbation=np.stack([PERT, -PERT]))
+    boot = p.corner_forces_n.copy()
     first = _drive(p, 40)
     p.reset(perturbation=np.stack([PERT, -PERT]))
-    np.testing.assert_array_equal(p.corner_forces_n, -12.5)
+    np.testing.assert_array_equal(p.corner_forces_n, boot)
     np.testing.assert_array_equal(_drive(p, 40), first)
     p.select([0])
     with pytest.raises(ValueError, match="reset"):

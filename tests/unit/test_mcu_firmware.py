@@ -387,22 +387,23 @@ def test_joint_state_and_foot_frames_carry_the_sampled_values():
     foot = FootSensorConfig(calibration_n_per_count=((0.01, 0, 0, 0), (0, 0.01, 0, 0), (0, 0, 0.01, 0), (0, 0, 0, 0.01)))
     rig = Rig(foot=foot)
     dpc = ChannelTunables().pot_deg_per_count
-    rig.inputs.pot_counts = [2048 + 100, 2048 - 50]
-    rig.inputs.foot_counts = [1000, 2000, 3000, 4000]
-    rig.fw.control_isr(0, rig.inputs)      # boot tick: no sampling yet
-    rig.fw.poll_tx(0)
-    rig.fw.control_isr(10 * MS, rig.inputs)
-    frames = rig.fw.poll_tx(10 * MS)
-    (js,) = dec(frames, "LeftLeg_JointState0")
-    assert js["AnklePitch_Position"] == pytest.approx(100 * dpc, abs=0.025)
-    assert js["AnkleRoll_Position"] == pytest.approx(-50 * dpc, abs=0.025)
-    (corners,) = dec(frames, "LeftFoot_Corners")
-    assert [corners[f"Force_{n}"] for n in ("FrontLeft", "RearLeft", "RearRight", "FrontRight")] == pytest.approx(
-        [10, 20, 30, 40])
-    (wrench,) = dec(frames, "LeftFoot_Wrench")
-    assert wrench["Fz"] == pytest.approx(100)
-    assert wrench["Mx"] == pytest.approx(0.05 * (10 + 20 - 30 - 40), abs=0.002)
-    assert wrench["My"] == pytest.approx(-0.15 * (10 - 20 - 30 + 40), abs=0.002)
+    for t_ms, pot_offsets, forces in ((0, (100, -50), [10, 20, 30, 40]),   # the boot tick samples too
+                                      (10, (-30, 70), [40, 30, 20, 10])):
+        rig.inputs.pot_counts = [2048 + pot_offsets[0], 2048 + pot_offsets[1]]
+        rig.inputs.foot_counts = [100 * f for f in forces]
+        rig.fw.control_isr(t_ms * MS, rig.inputs)
+        frames = rig.fw.poll_tx(t_ms * MS)
+        (js,) = dec(frames, "LeftLeg_JointState0")
+        assert js["AnklePitch_Position"] == pytest.approx(pot_offsets[0] * dpc, abs=0.025)
+        assert js["AnkleRoll_Position"] == pytest.approx(pot_offsets[1] * dpc, abs=0.025)
+        (corners,) = dec(frames, "LeftFoot_Corners")
+        assert [corners[f"Force_{n}"] for n in ("FrontLeft", "RearLeft", "RearRight", "FrontRight")] == pytest.approx(
+            forces)
+        (wrench,) = dec(frames, "LeftFoot_Wrench")
+        f_fl, f_rl, f_rr, f_fr = forces
+        assert wrench["Fz"] == pytest.approx(100)
+        assert wrench["Mx"] == pytest.approx(0.05 * (f_fl + f_rl - f_rr - f_fr), abs=0.002)
+        assert wrench["My"] == pytest.approx(-0.15 * (f_fl - f_rl - f_rr + f_fr), abs=0.002)
 
 
 def test_bad_config_raises_value_error_naming_the_argument():
