@@ -9,8 +9,8 @@ from hil.cli import main
 
 
 @pytest.mark.slow
-# the --plant driven evolution takes 240-310 s of one core on the 2-core CI machine (it varies by the hour):
-# the suite's 300 s default would fail it on a slow hour
+# the --plant driven evolution takes ~430 s of one core here (2026-12-16; its robots stand longer than
+# the champion's before, 240-310 s): over the suite's 300 s default
 @pytest.mark.timeout(900)
 @pytest.mark.parametrize("name", [BUNDLED_CTRNN, "posture_ctrnn_ankle.json", BUNDLED_HIL])
 def test_recorded_command_regenerates_the_bundled_champion(name, tmp_path, monkeypatch):

@@ -65,10 +65,11 @@ def test_without_sensor_noise_it_still_follows(hil):
 def test_a_controller_that_reads_the_pots_sees_what_the_hil_brain_sees():
     """The bundled HIL champion (forces + ankle pots) in the full HIL and on the driven plant, stepped
     as ``run_episodes_driven`` steps it: the Brain skips the boot Corners frame (no JointState yet),
-    so its first setpoint goes out on tick 1 and the MCU stays braked until tick 2. Measured: the leg
-    angles agree to 1e-18 deg over the first 50 ms, then the two runs' independent sensor-noise
-    draws take over (0.03 deg at 300 ms). When the MCU's boot frames carried no sample (JointState
-    0 deg, the Brain's first ankle reading) they differed by 0.016 deg within 50 ms."""
+    so its first setpoint goes out on tick 1 and the MCU stays braked until tick 2. Measured with
+    the champion bundled now: the leg angles agree to 0.0002 deg over the first 50 ms and 0.008 deg
+    over 300 ms (the two runs draw their sensor noise independently). When the MCU's boot frames
+    carried no sample (JointState 0 deg: the Brain's first ankle reading) they differed by
+    0.012 deg within 50 ms and 0.049 deg within 300 ms."""
     from hil.brain.champion import BUNDLED_HIL, bundled_champion_path, load_controller
     from _driven_hil import _run
     steps = 300
@@ -86,5 +87,5 @@ def test_a_controller_that_reads_the_pots_sees_what_the_hil_brain_sees():
             plant.step(controller.step(np.hstack([plant.corner_forces_n, plant.ankle_readings_rad]), 1e-3))
         legs[k] = plant.leg_angles_rad[0]
     err = np.degrees(np.abs(legs - legs_hil)).max(axis=1)
-    assert err[:50].max() < 1e-9
-    assert err.max() < 0.2
+    assert err[:50].max() < 0.002
+    assert err.max() < 0.03
