@@ -26,8 +26,9 @@ mcu_emulator/firmware.py, robot file hil/robots/posture_leg.toml), for n robots 
 5. what the controller reads next: the corner forces through the 12-bit load cells
    (``sim.foot_sensor.LoadCellParams``: 0.061 N/count, input noise), the firmware's calibration
    and the DBC's 0.02 N packing. After ``reset`` it reads the boot Corners frame: the forces at
-   t = 0, which the MCU samples at its boot tick as at every tick. (A Brain whose controller also
-   reads the ankle skips that frame, having no JointState yet; here the controller steps on it.)
+   t = 0, which the MCU samples at its boot tick as at every tick. A Brain whose controller also
+   reads the ankle skips that frame (no JointState yet); ``run_episodes_driven`` does the same
+   for such a controller (``step(None)``).
 
 Two engines compute the same thing: ``"fused"`` (default) is one numba-compiled call per 1 ms for
 all robots, with the equations of ``pdu_model._bank_numba.electrical``/``mechanics`` for the
@@ -204,7 +205,7 @@ def _control_robot(i, state, pending, mode, fw, fi, tj, q, qd, keys, step, C, T,
         v = C[C_POT_REF] * (u + C[C_POT_LIN] * s2)
         nz = C[C_ADC_NOISE] * _gauss(keys[i], step, 4 + s) if noise_on else 0.0
         fi[FI_POT, a] = _adc(v, nz, C[C_ADC_LSB], C[C_ADC_REF], C[C_ADC_INL], C[C_ADC_FS])
-    fault = False                     # braked (boot tick included) the ISR samples too
+    fault = False                     # the ISR samples in every mode, the boot tick included
     for s in range(2):
         a = 2 * i + s
         counts = fi[FI_POT, a]
