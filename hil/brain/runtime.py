@@ -6,7 +6,7 @@ socketcand, on vcan0, or against the real robot's adapter.
 
 Loop (event-driven on the foot sensor, as the paper's controller reads only the corner forces):
 
-- at start: NMT START to the ankle MCU;
+- at start: NMT START to the ankle MCU (after an NMT CLEAR_FAULT with ``start(clear_fault=True)``);
 - each ``<Foot>_Corners`` frame -> one controller step of ``period_s`` -> a ``Sync`` and a TORQUE
   ``<Leg>_Setpoint0`` (ankle pitch = tau_y, ankle roll = tau_x) sent at once; a controller that
   also reads the ankle angles gets the latest ``<Leg>_JointState0`` pot readings (they follow the
@@ -31,6 +31,7 @@ import can
 import numpy as np
 
 NMT_START = 1
+NMT_CLEAR_FAULT = 130
 # Clock readings this close count as equal: a simulated clock in integer ns read as float seconds
 # cannot advance by less than 1 ns, so waiting for a smaller remainder would never end.
 CLOCK_TOLERANCE_S = 1e-8
@@ -138,8 +139,13 @@ class PostureBrain:
         except can.CanError:
             self.stats.send_errors += 1     # a full queue or a bus-off adapter: try again next step
 
-    def start(self) -> None:
+    def start(self, clear_fault: bool = False) -> None:
+        """NMT START to the ankle MCU; with ``clear_fault`` an NMT CLEAR_FAULT first (a faulted
+        MCU, e.g. whose watchdog tripped when a previous Brain stopped, leaves FAULT only so;
+        ignored by an MCU that is not in FAULT)."""
         self.controller.reset(1)
+        if clear_fault:
+            self._send(self._nmt.frame_id, self._nmt.encode({"Command": NMT_CLEAR_FAULT, "NodeId": self.node_id}))
         self._send(self._nmt.frame_id, self._nmt.encode({"Command": NMT_START, "NodeId": self.node_id}))
 
     def _decode_corners(self, data: bytes) -> list[float] | None:

@@ -1,6 +1,7 @@
 """``hil brain``: the posture Brain in its own process, against any python-can bus.
 
     hil brain [--controller FILE] -i socketcand -c hil0 --bus-kwargs host=127.0.0.1 port=29536 [--duration S]
+              [--clear-fault]
 
 With ``-i``, the Brain runs in realtime (the bus's own pace) against whatever serves the robot —
 ``hil serve --robot posture_leg``, vcan0, or the real robot's adapter. Without ``-i`` it runs
@@ -14,6 +15,8 @@ import time
 
 from hil.cli import CliError
 
+FAULT_STATE = 3   # dbc: Status.State 3 = FAULT
+
 
 def add_subparser(subparsers) -> None:
     from hil.benchlib.busopen import add_bus_arguments
@@ -23,6 +26,9 @@ def add_subparser(subparsers) -> None:
                    help="controller JSON (default: the bundled hil/champions/posture_ctrnn_hil.json)")
     p.add_argument("--duration", metavar="S", type=float, default=10.0, help="seconds to run (default 10)")
     p.add_argument("--json", action="store_true", help="print the Brain's statistics as JSON")
+    p.add_argument("--clear-fault", action="store_true",
+                   help="send NMT CLEAR_FAULT before START (an MCU left in FAULT, e.g. by the watchdog "
+                        "when a previous Brain stopped, ignores setpoints until then)")
     add_bus_arguments(p)
     p.set_defaults(func=_do_brain)
 
@@ -41,7 +47,7 @@ def _do_brain(args) -> int:
     clock = (lambda: bus.sim_time_s) if hasattr(bus, "sim_time_s") else time.monotonic
     try:
         brain = PostureBrain(bus, controller, dbc.load(), clock=clock)
-        brain.start()
+        brain.start(clear_fault=args.clear_fault)
         stats = brain.run(args.duration)
     except KeyboardInterrupt:
         stats = brain.stats
@@ -51,6 +57,10 @@ def _do_brain(args) -> int:
            "duration_s": args.duration, **stats.to_dict()}
     if stats.corner_frames == 0:
         out["warning"] = "no foot-sensor frames received: is the robot on this bus?"
+    elif stats.mcu_state == FAULT_STATE:
+        faults = ", ".join(sorted(stats.mcu_faults)) or "no flag"
+        out["warning"] = (f"the MCU is in FAULT ({faults}) and ignores setpoints; "
+                          f"--clear-fault clears it at start")
     if args.json:
         print(json.dumps(out, indent=1))
     else:
