@@ -107,7 +107,10 @@ def test_can_logger_records_through_the_server(tmp_path):
     with served() as ts:
         cmd = [sys.executable, "-m", "can.logger", "-i", "socketcand", "-c", "hil0",
                "--bus-kwargs", "host=127.0.0.1", f"port={ts.port}", "-f", str(out)]
-        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        # SIGINT at its default in the child: a shell that starts pytest in the background hands
+        # it down ignored, and then can.logger would never stop and flush (seen in a flake audit)
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
         try:
             # wait (bounded: 200 heartbeats) until the logger has joined and received a few frames
             raw = RawClient(ts.port)
@@ -121,6 +124,8 @@ def test_can_logger_records_through_the_server(tmp_path):
                 raw.until(lambda e: e.startswith("< frame 501"), timeout_s=3)
                 if ts.call(logger_frames) >= 3:
                     break
+            else:
+                raise AssertionError("can.logger never joined the server")
             raw.send(b"< send 0AB 2 DE AD >")
             raw.until(lambda e: e.startswith("< frame 501"), timeout_s=3)
             raw.until(lambda e: e.startswith("< frame 501"), timeout_s=3)
@@ -128,10 +133,11 @@ def test_can_logger_records_through_the_server(tmp_path):
         finally:
             proc.send_signal(signal.SIGINT)
             try:
-                proc.communicate(timeout=15)
+                _, stderr = proc.communicate(timeout=15)
             except subprocess.TimeoutExpired:
                 proc.kill()
-                proc.communicate()
+                _, stderr = proc.communicate()
+    assert proc.returncode == 0, stderr.decode(errors="replace")[-2000:]
     messages = list(can.LogReader(str(out)))
     ids = [m.arbitration_id for m in messages]
     assert ids.count(HEARTBEAT_ID) >= 3
