@@ -4,6 +4,10 @@
 emulated nodes (the MCUs of ``--robot``, else one heartbeat node), a ``RealtimeRunner``, a
 ``SocketcandServer``, optionally a ``Bridge`` to a python-can bus and a ``Recorder``.
 
+A served robot stands on its stand (its plant does not move) until every MCU is OPERATIONAL —
+a Brain's NMT START — as a bench leg is held until the controller runs; ``summary()["robot"]``
+says when it was released and whether it fell.
+
 ``ThreadedService`` runs a ``Service`` on its own asyncio loop in a background thread, for tests and
 benchmarks that drive it with blocking python-can clients from the main thread.
 """
@@ -16,11 +20,12 @@ import threading
 from typing import Callable
 
 from hil.bus import SimBus
-from hil.clock import Scheduler
+from hil.clock import NS_PER_S, Scheduler
 from hil.heartbeat import HeartbeatNode
 from hil.realtime import RealtimeRunner
 from hil.socketcand import DEFAULT_HOST, DEFAULT_PORT, SocketcandServer
 from hil.world import World
+from mcu_emulator import State
 
 
 class Service:
@@ -38,12 +43,18 @@ class Service:
                                        allow_remote=allow_remote, **(server_options or {}))
         self.robot = None
         self.heartbeat = None
+        self.fell_at_s: float | None = None        # plant time (from its release) of a fall
+        self.released_at_s: float | None = None    # simulated time the robot left its stand
         if robot is not None:
             from hil.robot import build_robot
             try:
                 self.robot = build_robot(self.world, robot)
             except ValueError as exc:
                 raise ValueError(f"--robot {robot}: {exc}") from None
+            # On its stand (the plant does not move) until a Brain has started every MCU: a
+            # Brain that connects seconds after the server starts finds the robot as it was.
+            self.robot.plant.held = True
+            self.robot.on_step.append(self._watch_robot)
         elif heartbeat:
             self.heartbeat = HeartbeatNode(self.world.bus)
         if setup is not None:
@@ -109,6 +120,28 @@ class Service:
             self._external.shutdown()
             self._external = None
 
+    def _watch_robot(self, t_ns: int) -> None:
+        plant = self.robot.plant
+        if plant.held:
+            if all(u.firmware.state == State.OPERATIONAL for u in self.robot.mcus):
+                plant.held = False
+                self.released_at_s = t_ns / NS_PER_S
+        elif self.fell_at_s is None and plant.fallen:
+            self.fell_at_s = plant.t_s
+
+    def robot_status(self) -> dict:
+        """The served robot: when it left its stand, whether (and how long after) it fell, and each
+        MCU's state, faults and watchdog trips."""
+        robot = self.robot
+        return {
+            "name": robot.spec.name,
+            "released_at_s": self.released_at_s,
+            "fallen": robot.plant.fallen,
+            "fell_at_s": self.fell_at_s,
+            "mcus": {u.name: {"state": State(u.firmware.state).name, "faults": u.firmware.faults,
+                                   "watchdog_trips": u.firmware.watchdog_trips} for u in robot.mcus},
+        }
+
     def summary(self) -> dict:
         bus = self.world.bus.status()
         report = self.report if self.report is not None else self.runner.report()
@@ -123,6 +156,8 @@ class Service:
             "server": self.server.status(),
             "bus": bus,
         }
+        if self.robot is not None:
+            out["robot"] = self.robot_status()
         if self.recorder is not None:
             out["log"] = self.recorder.status()
         if self.bridge is not None:

@@ -113,6 +113,16 @@ def format_summary(s: dict) -> str:
         f"{server['frames_from_clients']} in, {server['dropped_to_clients']} dropped (policy {server['overflow_policy']}), "
         f"{server['bad_input']} bad input",
     ]
+    if "robot" in s:
+        r = s["robot"]
+        if r["released_at_s"] is None:
+            up = "on its stand (no Brain started its MCUs)"
+        else:
+            up = f"released at {r['released_at_s']:.3f} s, " + (
+                "standing" if r["fell_at_s"] is None else f"FELL {r['fell_at_s']:.3f} s later")
+        mcus = ", ".join(f"{node} {m['state']} (faults 0x{m['faults']:x}, watchdog trips {m['watchdog_trips']})"
+                         for node, m in r["mcus"].items())
+        lines.append(f"robot {r['name']}: {up}; {mcus}")
     if "log" in s:
         lines.append(f"log: {s['log']['path']} ({s['log']['frames']} frames, {s['log']['error_frames']} error frames)")
     if "bridge" in s:

@@ -25,6 +25,7 @@ class PosturePlantAdapter:
     """
 
     JOINTS = ("ankle_roll", "ankle_pitch")
+    held = False      # on its stand: ``step`` leaves the state (and t_s) as they are
 
     def __init__(self, options: dict, step_s: float, seed: int) -> None:
         from sim.posture import PostureParams, PosturePlant
@@ -78,6 +79,8 @@ class PosturePlantAdapter:
         return self.plant.corner_forces_n[0]
 
     def step(self) -> None:
+        if self.held:
+            return
         if self.reflected_inertia_kgm2 is not None:
             self._torques_2d[0] = self._through_drive_inertia(self.torques_nm)
         self.plant.step(self._torques_2d)
@@ -118,6 +121,8 @@ class BipedPlantAdapter:
     Options: ``start`` ("standing": sim.biped.standing_pose_rad).
     """
 
+    held = False      # on its stand: ``step`` leaves the state (and t_s) as they are
+
     def __init__(self, options: dict, step_s: float, seed: int) -> None:
         from sim.biped import JOINT_NAMES, BipedParams, BipedPlant
         self.JOINTS = JOINT_NAMES
@@ -152,6 +157,8 @@ class BipedPlantAdapter:
         return self.plant.corner_forces_n[0 if foot == "left" else 1]
 
     def step(self) -> None:
+        if self.held:
+            return
         self.plant.step(self.torques_nm)
         self._read()
 

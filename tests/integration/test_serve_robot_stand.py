@@ -1,0 +1,32 @@
+"""``hil serve --robot``: the robot waits on its stand until a Brain starts its MCUs (stepped
+here by hand on the service's scheduler: nothing binds until ``run``)."""
+import numpy as np
+
+from hil.bus import Frame
+from hil.cli.serve import format_summary
+from hil.serving import Service
+
+MS = 1_000_000
+
+
+def test_the_served_leg_is_held_until_nmt_start_then_released():
+    service = Service(robot="posture_leg", port=0)
+    plant, scheduler = service.robot.plant, service.world.scheduler
+    start = plant.joint_angles_rad.copy()
+    scheduler.run_until(500 * MS)                     # no Brain for 0.5 s
+    np.testing.assert_array_equal(plant.joint_angles_rad, start)
+    assert plant.t_s == 0.0
+    status = service.summary()["robot"]
+    assert status["released_at_s"] is None and not status["fallen"]
+    assert status["mcus"]["MCU_LEFT_LEG"]["state"] == "PRE_OPERATIONAL"
+
+    service.world.bus.attach("brain").send(Frame(0x001, bytes([1, 0])))   # NMT START, all nodes
+    scheduler.run_until(3_000 * MS)                   # and then nothing: the watchdog trips at 50 ms
+    status = service.summary()["robot"]
+    assert 0.500 < status["released_at_s"] <= 0.502   # the first tick after the START frame
+    assert plant.t_s > 2.0                            # it moves from then on
+    mcu = status["mcus"]["MCU_LEFT_LEG"]
+    assert mcu["state"] == "FAULT" and mcu["watchdog_trips"] == 1
+    # braked bridges do not hold the paper's inverted pendulum: it falls, timed from the release
+    assert status["fallen"] and 0.0 < status["fell_at_s"] < 2.5
+    assert f"FELL {status['fell_at_s']:.3f} s later" in format_summary(service.summary())
