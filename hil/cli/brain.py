@@ -13,6 +13,8 @@ import json
 import logging
 import time
 
+import can
+
 from hil.cli import CliError
 
 FAULT_STATE = 3   # dbc: Status.State 3 = FAULT
@@ -45,17 +47,26 @@ def _do_brain(args) -> int:
     opened = open_bench_bus(args, error=CliError)
     bus = opened.bus
     clock = (lambda: bus.sim_time_s) if hasattr(bus, "sim_time_s") else time.monotonic
+    lost = None
     try:
         brain = PostureBrain(bus, controller, dbc.load(), clock=clock)
         brain.start(clear_fault=args.clear_fault)
-        stats = brain.run(args.duration)
+        brain.run(args.duration)
     except KeyboardInterrupt:
-        stats = brain.stats
+        pass
+    except (OSError, can.CanError) as exc:   # e.g. the server went away: report what was done
+        lost = exc
     finally:
-        opened.close()
+        try:
+            opened.close()
+        except (OSError, can.CanError):
+            pass
+    stats = brain.stats
     out = {"bus": opened.description, "controller": path, "arch": doc.get("arch"),
            "duration_s": args.duration, **stats.to_dict()}
-    if stats.corner_frames == 0:
+    if lost is not None:
+        out["warning"] = f"the bus connection was lost after {stats.steps} controller steps: {lost}"
+    elif stats.corner_frames == 0:
         out["warning"] = "no foot-sensor frames received: is the robot on this bus?"
     elif stats.mcu_state == FAULT_STATE:
         faults = ", ".join(sorted(stats.mcu_faults)) or "no flag"
@@ -69,4 +80,4 @@ def _do_brain(args) -> int:
               f"{stats.send_errors} send errors; MCU state {stats.mcu_state}")
         if "warning" in out:
             print(f"  warning: {out['warning']}")
-    return 0 if stats.corner_frames else 1
+    return 0 if stats.corner_frames and lost is None else 1

@@ -25,3 +25,16 @@ def test_brain_drives_the_served_leg_over_socketcand(capsys):
     assert r["setpoints_sent"] + r["waiting_for_pots"] >= r["corner_frames"]
     assert r["waiting_for_pots"] <= 2
     assert r["mcu_state"] in (2, 3)      # started (OPERATIONAL), or FAULT if realtime fell behind
+
+
+def test_brain_reports_what_it_did_when_the_server_goes_away(capsys):
+    import threading
+    with served(robot="posture_leg") as ts:
+        threading.Timer(0.5, ts.stop).start()        # the server stops under the running Brain
+        rc = main(["brain", "--duration", "10", "--json", "-i", "socketcand", "-c", "hil0",
+                   "--bus-kwargs", "host=127.0.0.1", f"port={ts.port}"])
+    out, _ = capsys.readouterr()
+    assert rc == 1
+    r = json.loads(out)                               # the statistics, not a bare error line
+    assert r["steps"] > 50 and r["corner_frames"] > 50
+    assert r["warning"].startswith(f"the bus connection was lost after {r['steps']} controller steps")
