@@ -216,7 +216,10 @@ class ThreadedService:
 
     def stop(self, timeout_s: float = 10.0) -> dict:
         if self._thread.is_alive() and self.loop is not None:
-            self.loop.call_soon_threadsafe(self.service.stop)
+            try:
+                self.loop.call_soon_threadsafe(self.service.stop)
+            except RuntimeError:    # the loop closed meanwhile: the service has stopped already
+                pass
         self._thread.join(timeout_s)
         if self._thread.is_alive():
             raise TimeoutError("service did not stop in time")

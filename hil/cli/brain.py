@@ -65,7 +65,8 @@ def _do_brain(args) -> int:
     out = {"bus": opened.description, "controller": path, "arch": doc.get("arch"),
            "duration_s": args.duration, **stats.to_dict()}
     if lost is not None:
-        out["warning"] = f"the bus connection was lost after {stats.steps} controller steps: {lost}"
+        reason = (str(lost).strip().splitlines() or [type(lost).__name__])[0]   # python-can appends a traceback
+        out["warning"] = f"the bus connection was lost after {stats.steps} controller steps: {reason}"
     elif stats.corner_frames == 0:
         out["warning"] = "no foot-sensor frames received: is the robot on this bus?"
     elif stats.mcu_state == FAULT_STATE:

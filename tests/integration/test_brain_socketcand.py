@@ -29,8 +29,21 @@ def test_brain_drives_the_served_leg_over_socketcand(capsys):
 
 def test_brain_reports_what_it_did_when_the_server_goes_away(capsys):
     import threading
+    import time
+    from mcu_emulator import State
+
+    def stop_once_the_brain_drives(ts):
+        deadline = time.monotonic() + 30.0
+        firmware = ts.service.robot.mcus[0].firmware
+        # the Brain's NMT START has arrived (FAULT too, should its watchdog have tripped already)
+        while (ts.call(lambda: firmware.state) in (State.BOOT, State.PRE_OPERATIONAL)
+               and time.monotonic() < deadline):
+            time.sleep(0.02)
+        time.sleep(0.3)
+        ts.stop()                                    # the server stops under the running Brain
+
     with served(robot="posture_leg") as ts:
-        threading.Timer(0.5, ts.stop).start()        # the server stops under the running Brain
+        threading.Thread(target=stop_once_the_brain_drives, args=(ts,), daemon=True).start()
         rc = main(["brain", "--duration", "10", "--json", "-i", "socketcand", "-c", "hil0",
                    "--bus-kwargs", "host=127.0.0.1", f"port={ts.port}"])
     out, _ = capsys.readouterr()
@@ -38,3 +51,4 @@ def test_brain_reports_what_it_did_when_the_server_goes_away(capsys):
     r = json.loads(out)                               # the statistics, not a bare error line
     assert r["steps"] > 50 and r["corner_frames"] > 50
     assert r["warning"].startswith(f"the bus connection was lost after {r['steps']} controller steps")
+    assert "\n" not in r["warning"]                  # one line (python-can's message carries a traceback)
