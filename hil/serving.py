@@ -138,7 +138,7 @@ class Service:
             "released_at_s": self.released_at_s,
             "fallen": robot.plant.fallen,
             "fell_at_s": self.fell_at_s,
-            "mcus": {u.name: {"state": State(u.firmware.state).name, "faults": u.firmware.faults,
+            "mcus": {u.name: {"state": u.firmware.state.name, "faults": u.firmware.faults,
                                    "watchdog_trips": u.firmware.watchdog_trips} for u in robot.mcus},
         }
 

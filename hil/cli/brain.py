@@ -16,8 +16,7 @@ import time
 import can
 
 from hil.cli import CliError
-
-FAULT_STATE = 3   # dbc: Status.State 3 = FAULT
+from mcu_emulator import State
 
 
 def add_subparser(subparsers) -> None:
@@ -69,7 +68,7 @@ def _do_brain(args) -> int:
         out["warning"] = f"the bus connection was lost after {stats.steps} controller steps: {reason}"
     elif stats.corner_frames == 0:
         out["warning"] = "no foot-sensor frames received: is the robot on this bus?"
-    elif stats.mcu_state == FAULT_STATE:
+    elif stats.mcu_state == State.FAULT:   # the firmware's state values are the DBC's Status.State
         faults = ", ".join(sorted(stats.mcu_faults)) or "no flag"
         out["warning"] = (f"the MCU is in FAULT ({faults}) and ignores setpoints; "
                           f"--clear-fault clears it at start")
