@@ -1,31 +1,55 @@
 """A socketcand-compatible server (raw mode) in front of a simulated bus, on asyncio.
 
-Protocol (linux-can/socketcand ``doc/protocol.md``; see /work/shared/REFERENCE.md):
+Protocol (linux-can/socketcand ``doc/protocol.md``):
 ``< hi >`` on connect; ``< open CH >`` → ``< ok >`` (``< error could not open bus >`` for an unknown
 channel); ``< rawmode >`` / ``< bcmmode >`` / ``< controlmode >`` → ``< ok >``; ``< send ID LEN B0 .. >``
 and ``< sendrtr ID LEN >`` (hex ID: up to 3 digits standard, more extended, as python-can's client
 writes them; decimal LEN; hex bytes); ``< echo >`` → ``< echo >``. In raw mode every frame on the
-bus from *another* node reaches the client as ``< frame ID SEC.USEC HEX >`` (simulated timestamp,
-data unspaced upper-case hex), remote frames as ``< rtr ID SEC.USEC LEN >``, error frames as
+bus from *another* node reaches the client as ``< frame ID SEC.USEC HEX >`` (data unspaced
+upper-case hex), remote frames as ``< rtr ID SEC.USEC LEN >``, error frames as
 ``< error CLASS SEC.USEC >`` (SocketCAN error class: 0x008 protocol violation, 0x020 no ACK). In
 control mode ``< statistics MS >`` sends ``< stat rbytes rpackets tbytes tpackets >`` every MS ms of
 simulated time (0 stops it).
 
+Timestamps (``timestamps=``): ``"epoch"`` (the default) writes wall-clock seconds since 1970, as
+socketcand does (it reads each frame's ``SO_TIMESTAMP``, ``src/state_raw.c``), so client logs line
+up with real captures: the simulated clock is mapped to ``time.time()`` when the server writes its
+first timestamp, and from then on a frame's timestamp is that offset plus its simulated time
+(intervals between frames are the exact simulated intervals, at any ``--rate``). ``"sim"`` writes
+the simulated time itself (seconds since the simulation started).
+
 Each client is its own ``Node`` on the ``SimBus``: its frames take real bus time, arbitrate and are
 ACKed by the others; it does not get its own frames back (as a real socketcand). A client that
 sends faster than its node's transmit queue drains is throttled through TCP (reading pauses until
-the queue has room): nothing it sends is lost.
+the queue has room): nothing it sends is lost, not even when it closes at once (a tool that sends
+a log and exits): what it sent before the close — already read, or still in the kernel's receive
+buffer when the close (or the reset that a close with unread data becomes) arrives — is read and
+put on the bus, and its node leaves once that has been transmitted (within ``leave_timeout_s`` of
+simulated time; what is left then is counted as ``frames_discarded``).
 
 Handshake: each ``< hi >`` / ``< ok >`` is its own write, and after the ``< ok >`` to ``< rawmode >``
 frames are held for ``handshake_grace_s`` (default 0.1 s, buffered, not lost) because python-can's
 client reads that ``< ok >`` with one ``recv`` and compares it exactly: a frame written right behind
 it could be glued to it in the client's socket buffer.
 
+Connections that hold a place without using it: a client must open a bus within
+``handshake_timeout_s`` of connecting and, until it has, may not stay silent longer than
+``idle_timeout_s`` (wall seconds; it gets ``< error ... >`` and is closed, counted as
+``timed_out_connections``), so ``max_clients`` silent connections cannot lock everyone else out.
+TCP keepalive (after ``keepalive_idle_s`` of silence, 3 probes 10 s apart) finds peers whose host
+vanished.
+
+Output: every element is written whole, and elements are coalesced into writes of at most
+``max_write_bytes`` (default 512; None: everything a loop iteration produced in one write).
+python-can's client reads with ``recv(1024)`` and logs "Got incomplete message" whenever a read
+ends inside an element; small writes of whole elements make that rare while it keeps up.
+
 Backpressure: every client has a bounded output buffer (``client_buffer_bytes``, counting asyncio's
 own transport buffer; the kernel's socket buffer comes on top, bounded by
 ``socket_send_buffer_bytes`` if given). A slow reader never stalls the simulation or the other clients: when its
 buffer is full, frames for it are dropped and counted (``overflow="drop"``, the default) or the
-connection is closed (``overflow="close"``); ``status()`` says which, per client.
+connection is closed (``overflow="close"``); ``status()`` says which, per client, and keeps running
+totals over every client since the start.
 
 Bad input — garbage outside ``< >``, elements over ``max_element_bytes`` (1 KiB), unknown commands,
 bad hex, a LEN that does not match the data, more than 8 bytes, non-ASCII — gets one
@@ -39,7 +63,9 @@ from __future__ import annotations
 import asyncio
 import ipaddress
 import socket
+import time
 from collections import deque
+from typing import Callable
 
 from hil.bus import Frame, SimBus
 from hil.bus.frame import EXTENDED_ID_MAX, STANDARD_ID_MAX
@@ -56,6 +82,14 @@ CAN_ERR_ACK = 0x020
 _HEX = frozenset("0123456789abcdefABCDEF")
 _MIN_STATISTICS_MS = 10
 _CLOSED_CLIENTS_KEPT = 64
+TIMESTAMPS = ("epoch", "sim")
+# TCP keepalive probes after the idle time (tcp(7): TCP_KEEPINTVL, TCP_KEEPCNT).
+KEEPALIVE_INTERVAL_S = 10
+KEEPALIVE_PROBES = 3
+# What a leaving client's socket may still hold (bounded by the kernel's receive buffer anyway).
+_MAX_LEFTOVER_BYTES = 8 << 20
+# Running totals over every client (live, leaving and closed) that status() reports.
+_TOTALS = ("frames_out", "frames_in", "dropped_out", "bad_input", "frames_discarded")
 
 NO_BUS, BCM, RAW, CONTROL = "no-bus", "bcm", "raw", "control"
 
@@ -129,7 +163,11 @@ class SocketcandServer:
                  max_clients: int = 64, client_buffer_bytes: int = 1 << 20, overflow: str = "drop",
                  handshake_grace_s: float = 0.1, max_element_bytes: int = MAX_ELEMENT_BYTES,
                  node_queue_size: int = 256, adapter_node: bool = True,
-                 socket_send_buffer_bytes: int | None = None):
+                 socket_send_buffer_bytes: int | None = None, timestamps: str = "epoch",
+                 epoch_clock_ns: Callable[[], int] = time.time_ns,
+                 handshake_timeout_s: float | None = 30.0, idle_timeout_s: float | None = 10.0,
+                 keepalive_idle_s: int | None = 30, max_write_bytes: int | None = 512,
+                 leave_timeout_s: float = 5.0):
         if isinstance(buses, SimBus):
             buses = {buses.name: buses}
         if not buses:
@@ -147,6 +185,14 @@ class SocketcandServer:
             raise ValueError(f"overflow must be 'drop' or 'close', got {overflow!r}")
         if client_buffer_bytes < 4096:
             raise ValueError(f"client_buffer_bytes must be >= 4096, got {client_buffer_bytes}")
+        if timestamps not in TIMESTAMPS:
+            raise ValueError(f"timestamps must be one of {', '.join(TIMESTAMPS)}, got {timestamps!r}")
+        for name, value in (("handshake_timeout_s", handshake_timeout_s), ("idle_timeout_s", idle_timeout_s),
+                            ("keepalive_idle_s", keepalive_idle_s), ("max_write_bytes", max_write_bytes)):
+            if value is not None and not value > 0:
+                raise ValueError(f"{name} must be positive or None, got {value}")
+        if not leave_timeout_s >= 0:
+            raise ValueError(f"leave_timeout_s must be >= 0, got {leave_timeout_s}")
         self.buses = dict(buses)
         self.runner = runner
         self.host = host
@@ -159,10 +205,23 @@ class SocketcandServer:
         self.node_queue_size = node_queue_size
         # The kernel's own send buffer per client (None: the OS autotunes it, up to MBs on Linux).
         self.socket_send_buffer_bytes = socket_send_buffer_bytes
+        self.timestamps = timestamps
+        self._epoch_clock_ns = epoch_clock_ns
+        self._timestamp_offset_ns: int | None = 0 if timestamps == "sim" else None
+        self.handshake_timeout_s = handshake_timeout_s
+        self.idle_timeout_s = idle_timeout_s
+        self.keepalive_idle_s = keepalive_idle_s
+        self.max_write_bytes = max_write_bytes
+        self.leave_timeout_ns = round(leave_timeout_s * NS_PER_S)
         self.clients: list[_Client] = []
+        self.leaving: list[_Client] = []     # connection gone, their last frames still going out
         self.closed_clients: deque[dict] = deque(maxlen=_CLOSED_CLIENTS_KEPT)
+        self._closed_totals = dict.fromkeys(_TOTALS, 0)
+        self.closed_count = 0
         self.connections = 0
         self.rejected_connections = 0
+        self.timed_out_connections = 0
+        self.shutting_down = False
         self._server: asyncio.AbstractServer | None = None
         self._format_key: tuple | None = None
         self._format_line = b""
@@ -178,10 +237,12 @@ class SocketcandServer:
     async def start(self) -> None:
         """Bind and listen; ``self.port`` is the real port afterwards (useful with port 0)."""
         loop = asyncio.get_running_loop()
+        self.shutting_down = False
         self._server = await loop.create_server(lambda: _Client(self), self.host, self.port)
         self.port = self._server.sockets[0].getsockname()[1]
 
     async def close(self) -> None:
+        self.shutting_down = True
         if self._server is not None:
             self._server.close()
         for client in list(self.clients):
@@ -189,8 +250,18 @@ class SocketcandServer:
         if self._server is not None:
             await self._server.wait_closed()
             self._server = None
-        for client in list(self.clients):
+        for client in list(self.clients) + list(self.leaving):
             client._detach()
+
+    # -- timestamps ----------------------------------------------------------------------------
+    def wire_time_ns(self, t_ns: int) -> int:
+        """Simulated ns → the ns the server writes (epoch: offset fixed at its first timestamp)."""
+        offset = self._timestamp_offset_ns
+        if offset is None:
+            runner = self.runner
+            sim_now_ns = runner.wall_now_sim_ns() if runner.started else runner.scheduler.now_ns
+            offset = self._timestamp_offset_ns = self._epoch_clock_ns() - sim_now_ns
+        return t_ns + offset
 
     # -- fan-out -------------------------------------------------------------------------------
     def format_cached(self, frame: Frame, t_ns: int) -> bytes:
@@ -199,7 +270,7 @@ class SocketcandServer:
         if self._format_key is not None and self._format_key[0] is frame and self._format_key[1] == t_ns:
             return self._format_line
         self._format_key = key
-        self._format_line = format_frame(frame, t_ns)
+        self._format_line = format_frame(frame, self.wire_time_ns(t_ns))
         return self._format_line
 
     def _make_tap(self, bus: SimBus):
@@ -208,30 +279,45 @@ class SocketcandServer:
                 return
             others = [n for n in bus.nodes if n.name != sender and n.connected and not n.counters.bus_off]
             error_class = CAN_ERR_PROT if others else CAN_ERR_ACK
-            line = f"< error {error_class:03X} {format_timestamp(t_ns)} >".encode()
+            line = f"< error {error_class:03X} {format_timestamp(self.wire_time_ns(t_ns))} >".encode()
             for client in self.clients:
                 if client.bus is bus and client.mode == RAW:
                     client.emit(line)
         return tap
 
     # -- statistics ----------------------------------------------------------------------------
+    def _client_closed(self, status: dict) -> None:
+        self.closed_clients.append(status)
+        self.closed_count += 1
+        for key in _TOTALS:
+            self._closed_totals[key] += status[key]
+
     def status(self) -> dict:
         live = [c.status() for c in self.clients]
-        every = live + list(self.closed_clients)
+        leaving = [c.status() for c in self.leaving]
+        totals = {key: self._closed_totals[key] + sum(c[key] for c in live + leaving) for key in _TOTALS}
+        offset = self._timestamp_offset_ns
         return {
             "host": self.host,
             "port": self.port,
             "buses": sorted(self.buses),
             "overflow_policy": self.overflow,
             "client_buffer_bytes": self.client_buffer_bytes,
+            "timestamps": self.timestamps,
+            "timestamp_offset_s": None if offset is None else offset / NS_PER_S,
             "connections": self.connections,
             "rejected_connections": self.rejected_connections,
+            "timed_out_connections": self.timed_out_connections,
             "clients": live,
+            "leaving_clients": leaving,
             "closed_clients": list(self.closed_clients),
-            "frames_to_clients": sum(c["frames_out"] for c in every),
-            "frames_from_clients": sum(c["frames_in"] for c in every),
-            "dropped_to_clients": sum(c["dropped_out"] for c in every),
-            "bad_input": sum(c["bad_input"] for c in every),
+            "closed_clients_total": self.closed_count,
+            # running totals over every client since the start (closed_clients keeps the last 64)
+            "frames_to_clients": totals["frames_out"],
+            "frames_from_clients": totals["frames_in"],
+            "dropped_to_clients": totals["dropped_out"],
+            "bad_input": totals["bad_input"],
+            "frames_discarded": totals["frames_discarded"],
         }
 
 
@@ -247,7 +333,9 @@ class _Client(asyncio.Protocol):
         self.bus: SimBus | None = None
         self.node = None
         self.node_name: str | None = None
-        self.closed = False
+        self.closed = False             # the connection is gone (no more output)
+        self.leaving = False            # ... but what it sent is still going onto the bus
+        self.detached = False           # done: no node, no input
         self.close_reason: str | None = None
         self._inbuf = b""
         self._skipping = False          # discarding the rest of an over-long element
@@ -257,10 +345,14 @@ class _Client(asyncio.Protocol):
         self._holding = False           # handshake grace after the rawmode ok
         self._blocked: Frame | None = None  # waiting for room in the node's transmit queue
         self._stats_task = None
+        self._timers: list[asyncio.TimerHandle] = []
+        self._last_input_s = 0.0
+        self._leave_deadline = None
         self.frames_out = 0
         self.dropped_out = 0
         self.frames_in = 0
         self.bad_input = 0
+        self.frames_discarded = 0
         self.last_error: str | None = None
         self.rx_bytes = self.rx_frames = self.tx_bytes = self.tx_frames = 0
 
@@ -274,42 +366,117 @@ class _Client(asyncio.Protocol):
         if len(server.clients) >= server.max_clients:
             server.rejected_connections += 1
             transport.write(b"< error too many clients >")
-            self.closed = True
+            self.closed = self.detached = True
             transport.close()
             return
         server.clients.append(self)
         sock = transport.get_extra_info("socket")
         if sock is not None:
-            if server.socket_send_buffer_bytes is not None:
-                sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, server.socket_send_buffer_bytes)
-            sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+            _tune_socket(sock, server)
         transport.write(b"< hi >")
+        self._last_input_s = self.loop.time()
+        if server.handshake_timeout_s is not None:
+            self._timers.append(self.loop.call_later(
+                server.handshake_timeout_s, self._time_out, f"no bus opened within {server.handshake_timeout_s:g} s"))
+        if server.idle_timeout_s is not None:
+            self._timers.append(self.loop.call_later(server.idle_timeout_s, self._check_idle))
 
     def data_received(self, data: bytes) -> None:
         if self.closed:
             return
+        self._last_input_s = self.loop.time()
         self._inbuf += data
         self._process()
 
     def eof_received(self):
-        return False  # close our side too
+        return False  # close our side too; connection_lost puts what is left on the bus
 
     def connection_lost(self, exc) -> None:
         if self.close_reason is None:
             self.close_reason = "peer closed" if exc is None else f"connection lost: {exc}"
         self.closed = True
-        self._detach()
+        self._cancel_timers()
+        if self.detached:
+            return
+        if self.server.shutting_down:
+            self._detach()
+            return
+        self._read_leftover()
+        self.leaving = True
+        if self in self.server.clients:
+            self.server.clients.remove(self)
+            self.server.leaving.append(self)
+        scheduler = self.server.runner.scheduler
+        self._leave_deadline = scheduler.call_later(self.server.leave_timeout_ns, self._leave_expired)
+        self._process()
+
+    def _read_leftover(self) -> None:
+        """Read what the kernel still holds for us (the transport stops reading on a reset, a
+        failed write, or while reading is paused): data queued before a reset stays readable."""
+        sock = self.transport.get_extra_info("socket") if self.transport is not None else None
+        if sock is None or sock.fileno() < 0:
+            return
+        try:
+            dup = sock.dup()
+        except OSError:
+            return
+        chunks, size = [], 0
+        try:
+            dup.setblocking(False)
+            while size < _MAX_LEFTOVER_BYTES:
+                chunk = dup.recv(1 << 16)
+                if not chunk:
+                    break
+                chunks.append(chunk)
+                size += len(chunk)
+        except OSError:   # BlockingIOError: nothing more; ConnectionResetError after the data
+            pass
+        finally:
+            dup.close()
+        if chunks:
+            self._inbuf += b"".join(chunks)
+
+    # -- timeouts (wall clock: they are about sockets, not the simulation) ----------------------
+    def _check_idle(self) -> None:
+        if self.closed or self.mode != NO_BUS:
+            return
+        limit = self.server.idle_timeout_s
+        quiet_s = self.loop.time() - self._last_input_s
+        if quiet_s >= limit:
+            self._time_out(f"no input for {limit:g} s before opening a bus")
+        else:
+            self._timers.append(self.loop.call_later(limit - quiet_s, self._check_idle))
+
+    def _time_out(self, reason: str) -> None:
+        if self.closed or self.mode != NO_BUS:
+            return
+        self.server.timed_out_connections += 1
+        self.close_reason = reason
+        self.closed = True
+        self._out.clear()
+        self.transport.write(f"< error {reason} >".encode())
+        if self.transport.get_write_buffer_size():
+            self.transport.abort()      # a peer that does not read either
+        else:
+            self.transport.close()
+
+    def _cancel_timers(self) -> None:
+        for handle in self._timers:
+            handle.cancel()
+        self._timers.clear()
 
     # -- input ---------------------------------------------------------------------------------
     def _process(self) -> None:
         """Handle every complete ``< ... >`` element in the input buffer (I/O context only)."""
+        if self.detached:
+            return
         buf = self._inbuf
         n = len(buf)
         pos = 0
         limit = self.server.max_element_bytes
         synced = False
         injected = False
-        while pos < n and not self.closed and self._blocked is None:
+        while pos < n and self._blocked is None and not (self.closed and not self.leaving):
             if self._skipping:
                 end = buf.find(b">", pos)
                 if end < 0:
@@ -356,10 +523,13 @@ class _Client(asyncio.Protocol):
                     injected = True
                 else:
                     self._blocked = frame   # transmit queue full: stop reading until it drains
-                    self.transport.pause_reading()
+                    if not self.closed:
+                        self.transport.pause_reading()
         self._inbuf = buf[pos:]
         if injected:
             self.server.runner.wake()
+        if self.leaving:
+            self._leave_if_done()
 
     def _command(self, inner: bytes) -> Frame | None:
         try:
@@ -405,6 +575,7 @@ class _Client(asyncio.Protocol):
             self.last_error = f"could not open bus {name!r}"
             self.reply(b"< error could not open bus >")
             return
+        self._cancel_timers()   # a client with a bus may be as quiet as it likes (a listener)
         self.bus = bus
         index = self.server.connections
         node_name = f"socketcand{index}"
@@ -424,7 +595,7 @@ class _Client(asyncio.Protocol):
             self._stats_task = None
         self.mode = mode
         self.reply(b"< ok >")
-        if mode == RAW and self.server.handshake_grace_s > 0:
+        if mode == RAW and self.server.handshake_grace_s > 0 and not self.closed:
             self._holding = True
             self.loop.call_later(self.server.handshake_grace_s, self._release)
 
@@ -464,17 +635,28 @@ class _Client(asyncio.Protocol):
         self.tx_bytes += frame.length if not frame.is_remote else 0
         if self._blocked is not None:
             self.loop.call_soon(self._unblock)  # back in I/O context, not inside a sim event
+        elif self.leaving and not self.node.tx_queue:
+            self.loop.call_soon(self._leave_if_done)
 
     def _unblock(self) -> None:
         frame = self._blocked
-        if frame is None or self.closed:
+        if frame is None or self.detached:
             return
         self.server.runner.sync()
         if self.node.send(frame):
             self._blocked = None
             self.server.runner.wake()
-            self.transport.resume_reading()
+            if not self.closed:
+                self.transport.resume_reading()
             self._process()
+
+    def _leave_if_done(self) -> None:
+        if self.leaving and self._blocked is None and (self.node is None or not self.node.tx_queue):
+            self._detach()
+
+    def _leave_expired(self, t_ns: int | None = None) -> None:
+        self._leave_deadline = None
+        self.loop.call_soon(self._detach)   # not inside the simulation event
 
     # -- output --------------------------------------------------------------------------------
     def emit(self, line: bytes) -> None:
@@ -495,10 +677,23 @@ class _Client(asyncio.Protocol):
             self.loop.call_soon(self._flush)
 
     def _flush(self) -> None:
+        """Write the queued elements, each whole, in writes of at most ``max_write_bytes``."""
         self._flush_pending = False
-        if self._out and not self.closed:
-            self.transport.write(b"".join(self._out))
-        self._out.clear()
+        out = self._out
+        if out and not self.closed and not self.transport.is_closing():
+            write = self.transport.write
+            limit = self.server.max_write_bytes
+            if limit is None or self._out_bytes <= limit:
+                write(b"".join(out))
+            else:
+                start = size = 0
+                for i, line in enumerate(out):
+                    if size and size + len(line) > limit:
+                        write(b"".join(out[start:i]))
+                        start, size = i, 0
+                    size += len(line)
+                write(b"".join(out[start:]))
+        out.clear()
         self._out_bytes = 0
 
     def reply(self, line: bytes) -> None:
@@ -509,7 +704,7 @@ class _Client(asyncio.Protocol):
             self._flush()
         if self._holding:
             self.emit(line)
-        else:
+        elif not self.transport.is_closing():
             self.transport.write(line)
 
     def _release(self) -> None:
@@ -526,16 +721,28 @@ class _Client(asyncio.Protocol):
         self.transport.abort()
 
     def _detach(self) -> None:
+        if self.detached:
+            return
+        self.detached = True
+        self.leaving = False
+        self._cancel_timers()
+        if self._leave_deadline is not None:
+            self._leave_deadline.cancel()
+            self._leave_deadline = None
         if self._stats_task is not None:
             self._stats_task.cancel()
             self._stats_task = None
         if self.node is not None and self.bus is not None:
+            self.frames_discarded += len(self.node.tx_queue) + (self._blocked is not None)
+            self._blocked = None
             self.bus.detach(self.node)
             self.node.listeners.clear()
             self.node = None
-        if self in self.server.clients:
-            self.server.clients.remove(self)
-            self.server.closed_clients.append(self.status())
+        server = self.server
+        for group in (server.clients, server.leaving):
+            if self in group:
+                group.remove(self)
+        server._client_closed(self.status())
 
     def status(self) -> dict:
         return {
@@ -545,8 +752,22 @@ class _Client(asyncio.Protocol):
             "frames_out": self.frames_out,
             "dropped_out": self.dropped_out,
             "frames_in": self.frames_in,
+            "frames_discarded": self.frames_discarded,
             "bad_input": self.bad_input,
             "last_error": self.last_error,
             "closed": self.closed,
             "close_reason": self.close_reason,
         }
+
+
+def _tune_socket(sock, server: SocketcandServer) -> None:
+    """TCP_NODELAY (frames go out at once), keepalive (tcp(7)), the optional send buffer bound."""
+    if server.socket_send_buffer_bytes is not None:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, server.socket_send_buffer_bytes)
+    sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+    if server.keepalive_idle_s is not None:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_KEEPALIVE, 1)
+        for option, value in (("TCP_KEEPIDLE", server.keepalive_idle_s),
+                              ("TCP_KEEPINTVL", KEEPALIVE_INTERVAL_S), ("TCP_KEEPCNT", KEEPALIVE_PROBES)):
+            if hasattr(socket, option):     # Linux; other systems keep their defaults
+                sock.setsockopt(socket.IPPROTO_TCP, getattr(socket, option), int(value))

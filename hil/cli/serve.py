@@ -2,7 +2,7 @@
 
     hil serve [--socketcand HOST:PORT] [--allow-remote] [--channel NAME] [--bitrate B] [--rate R]
               [--bridge-interface I --bridge-channel C [--bridge-bitrate B]]
-              [--duration S] [--log FILE] [--robot NAME|PATH] [--json]
+              [--duration S] [--log FILE] [--robot NAME|PATH] [--timestamps epoch|sim] [--json]
 
 Any python-can program then joins with
 ``can.Bus(interface="socketcand", channel="hil0", host="127.0.0.1", port=29536)``.
@@ -17,7 +17,7 @@ import signal
 import sys
 
 from hil.cli import CliError
-from hil.socketcand import DEFAULT_HOST, DEFAULT_PORT
+from hil.socketcand import DEFAULT_HOST, DEFAULT_PORT, TIMESTAMPS
 
 
 def add_subparser(subparsers) -> None:
@@ -36,6 +36,10 @@ def add_subparser(subparsers) -> None:
     p.add_argument("--duration", metavar="S", type=float, help="stop after S simulated seconds (default: until Ctrl-C)")
     p.add_argument("--log", metavar="FILE", help="record every frame (.asc, .blf, .log, ... by suffix)")
     p.add_argument("--robot", metavar="NAME|PATH", help="robot to emulate: posture_leg, biped15 or a robot TOML file")
+    p.add_argument("--timestamps", choices=TIMESTAMPS, default="epoch",
+                   help="frame timestamps clients get: epoch = wall-clock seconds as socketcand writes them "
+                        "(the simulated clock mapped to the wall at the first frame; default), "
+                        "sim = simulated seconds since the start")
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=_do_serve)
 
@@ -67,7 +71,8 @@ def _do_serve(args) -> int:
         service = Service(channel=args.channel, host=host, port=port, allow_remote=args.allow_remote,
                           rate=args.rate, bitrate=args.bitrate, robot=args.robot, log_path=args.log,
                           bridge_interface=args.bridge_interface, bridge_channel=args.bridge_channel,
-                          bridge_bitrate=args.bridge_bitrate)
+                          bridge_bitrate=args.bridge_bitrate,
+                          server_options={"timestamps": args.timestamps})
     except ValueError as exc:
         text = str(exc)
         if "allow_remote" in text:

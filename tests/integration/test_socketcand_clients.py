@@ -84,7 +84,7 @@ def test_a_client_does_not_get_its_own_frames_back():
 
 
 def test_raw_socket_reader_sees_well_formed_frames_with_simulated_timestamps():
-    with served() as ts:
+    with served(server_options={"timestamps": "sim"}) as ts:
         raw = RawClient(ts.port)
         raw.handshake()
         beats = [raw.until(lambda e: e.startswith("< frame 501 ")) for _ in range(3)]
@@ -104,7 +104,7 @@ def test_raw_socket_reader_sees_well_formed_frames_with_simulated_timestamps():
 
 def test_can_logger_records_through_the_server(tmp_path):
     out = tmp_path / "out.log"
-    with served() as ts:
+    with served(server_options={"timestamps": "sim"}) as ts:
         cmd = [sys.executable, "-m", "can.logger", "-i", "socketcand", "-c", "hil0",
                "--bus-kwargs", "host=127.0.0.1", f"port={ts.port}", "-f", str(out)]
         # SIGINT at its default in the child: a shell that starts pytest in the background hands

@@ -43,3 +43,95 @@ def test_frame_format_matches_socketcand():
 def test_loopback_detection():
     assert is_loopback("127.0.0.1") and is_loopback("::1") and is_loopback("localhost")
     assert not is_loopback("0.0.0.0") and not is_loopback("10.1.2.3") and not is_loopback("example.org")
+
+
+# -- the server's timestamps and its writes (a server object, no sockets) -------------------------
+import asyncio  # noqa: E402
+
+from hil.bus import SimBus  # noqa: E402
+from hil.clock import Scheduler  # noqa: E402
+from hil.realtime import RealtimeRunner  # noqa: E402
+from hil.socketcand import SocketcandServer, _Client  # noqa: E402
+
+EPOCH_NS = 1_797_000_000_123_456_789   # a wall-clock instant in 2026
+
+
+def _server(**options):
+    scheduler = Scheduler()
+    bus = SimBus(scheduler)
+    return SocketcandServer(bus, RealtimeRunner(scheduler), port=0, **options), scheduler
+
+
+def test_epoch_timestamps_are_the_wall_clock_at_the_first_timestamp_plus_simulated_time():
+    server, scheduler = _server(epoch_clock_ns=lambda: EPOCH_NS)
+    scheduler.run_until(2_000_000_000)          # the first timestamp is written at 2 s simulated
+    line = server.format_cached(Frame(0x123, b"\x01"), 2_000_000_000)
+    assert line == b"< frame 123 1797000000.123456 01 >"
+    # later frames: the same offset plus their simulated time (exact simulated intervals)
+    assert server.format_cached(Frame(0x123, b"\x02"), 2_250_000_000) == b"< frame 123 1797000000.373456 02 >"
+    assert server.status()["timestamps"] == "epoch"
+    assert server.status()["timestamp_offset_s"] == pytest.approx((EPOCH_NS - 2_000_000_000) / 1e9)
+
+
+def test_sim_timestamps_are_the_simulated_time():
+    server, scheduler = _server(timestamps="sim", epoch_clock_ns=lambda: EPOCH_NS)
+    scheduler.run_until(2_000_000_000)
+    assert server.format_cached(Frame(0x123, b"\x01"), 2_000_250_000) == b"< frame 123 2.000250 01 >"
+
+
+def test_bad_server_options_are_refused():
+    with pytest.raises(ValueError, match="timestamps"):
+        _server(timestamps="gps")
+    with pytest.raises(ValueError, match="idle_timeout_s"):
+        _server(idle_timeout_s=0)
+    with pytest.raises(ValueError, match="max_write_bytes"):
+        _server(max_write_bytes=-1)
+
+
+class _RecordingTransport(asyncio.Transport):
+    def __init__(self):
+        super().__init__()
+        self.writes: list[bytes] = []
+
+    def write(self, data):
+        self.writes.append(bytes(data))
+
+    def get_write_buffer_size(self):
+        return 0
+
+    def is_closing(self):
+        return False
+
+    def get_extra_info(self, name, default=None):
+        return default
+
+
+def _written_by_a_burst(max_write_bytes):
+    async def run():
+        server, _ = _server(handshake_grace_s=0, max_write_bytes=max_write_bytes,
+                            handshake_timeout_s=None, idle_timeout_s=None)
+        client = _Client(server)
+        transport = _RecordingTransport()
+        client.connection_made(transport)
+        client.mode = "raw"
+        transport.writes.clear()
+        for i in range(100):        # one loop iteration's burst: 100 frames of 1..8 bytes
+            client.emit(format_frame(Frame(0x100 + i, bytes(range(1 + i % 8))), 1_000_000 * i))
+        await asyncio.sleep(0)
+        return transport.writes
+    return asyncio.run(run())
+
+
+def test_frames_are_written_whole_in_bounded_writes():
+    writes = _written_by_a_burst(512)
+    assert len(writes) > 1
+    for data in writes:
+        assert data.startswith(b"< frame ") and data.endswith(b" >"), data[:20] + data[-20:]
+        assert len(data) <= 512
+    elements = b"".join(writes).split(b">")[:-1]
+    assert len(elements) == 100     # nothing lost or split between the writes
+
+
+def test_max_write_bytes_none_writes_a_burst_at_once():
+    writes = _written_by_a_burst(None)
+    assert len(writes) == 1 and writes[0].count(b"< frame ") == 100
