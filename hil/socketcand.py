@@ -42,7 +42,12 @@ vanished.
 Output: every element is written whole, and elements are coalesced into writes of at most
 ``max_write_bytes`` (default 512; None: everything a loop iteration produced in one write).
 python-can's client reads with ``recv(1024)`` and logs "Got incomplete message" whenever a read
-ends inside an element; small writes of whole elements make that rare while it keeps up.
+ends inside an element — whenever more than 1024 bytes wait in its socket, since a read does not
+keep to write boundaries. So in raw mode, after the ``< ok >``, every element is led by spaces to
+a whole number of ``slot_bytes`` (64; a frame element is at most 53 bytes): the stream is then a
+sequence of 64-byte slots, and a read of any multiple of 64 bytes ends at an element's end.
+Readers skip what lies between elements (socketcand's own parser looks for the next ``<``;
+python-can's does the same); ``slot_bytes=None`` writes elements unpadded.
 
 Backpressure: every client has a bounded output buffer (``client_buffer_bytes``, counting asyncio's
 own transport buffer; the kernel's socket buffer comes on top, bounded by
@@ -167,7 +172,7 @@ class SocketcandServer:
                  epoch_clock_ns: Callable[[], int] = time.time_ns,
                  handshake_timeout_s: float | None = 30.0, idle_timeout_s: float | None = 10.0,
                  keepalive_idle_s: int | None = 30, max_write_bytes: int | None = 512,
-                 leave_timeout_s: float = 5.0):
+                 slot_bytes: int | None = 64, leave_timeout_s: float = 5.0):
         if isinstance(buses, SimBus):
             buses = {buses.name: buses}
         if not buses:
@@ -188,7 +193,8 @@ class SocketcandServer:
         if timestamps not in TIMESTAMPS:
             raise ValueError(f"timestamps must be one of {', '.join(TIMESTAMPS)}, got {timestamps!r}")
         for name, value in (("handshake_timeout_s", handshake_timeout_s), ("idle_timeout_s", idle_timeout_s),
-                            ("keepalive_idle_s", keepalive_idle_s), ("max_write_bytes", max_write_bytes)):
+                            ("keepalive_idle_s", keepalive_idle_s), ("max_write_bytes", max_write_bytes),
+                            ("slot_bytes", slot_bytes)):
             if value is not None and not value > 0:
                 raise ValueError(f"{name} must be positive or None, got {value}")
         if not leave_timeout_s >= 0:
@@ -212,6 +218,7 @@ class SocketcandServer:
         self.idle_timeout_s = idle_timeout_s
         self.keepalive_idle_s = keepalive_idle_s
         self.max_write_bytes = max_write_bytes
+        self.slot_bytes = slot_bytes
         self.leave_timeout_ns = round(leave_timeout_s * NS_PER_S)
         self.clients: list[_Client] = []
         self.leaving: list[_Client] = []     # connection gone, their last frames still going out
@@ -270,8 +277,15 @@ class SocketcandServer:
         if self._format_key is not None and self._format_key[0] is frame and self._format_key[1] == t_ns:
             return self._format_line
         self._format_key = key
-        self._format_line = format_frame(frame, self.wire_time_ns(t_ns))
+        self._format_line = self.to_slots(format_frame(frame, self.wire_time_ns(t_ns)))
         return self._format_line
+
+    def to_slots(self, line: bytes) -> bytes:
+        """A raw-mode element, led by spaces to a whole number of ``slot_bytes`` (see the module
+        docstring: a reader whose ``recv`` size is a multiple of the slot then ends every read on
+        an element's end)."""
+        slot = self.slot_bytes
+        return line if slot is None or not len(line) % slot else b" " * (-len(line) % slot) + line
 
     def _make_tap(self, bus: SimBus):
         def tap(kind: str, frame: Frame, t_ns: int, sender: str) -> None:
@@ -279,7 +293,7 @@ class SocketcandServer:
                 return
             others = [n for n in bus.nodes if n.name != sender and n.connected and not n.counters.bus_off]
             error_class = CAN_ERR_PROT if others else CAN_ERR_ACK
-            line = f"< error {error_class:03X} {format_timestamp(self.wire_time_ns(t_ns))} >".encode()
+            line = self.to_slots(f"< error {error_class:03X} {format_timestamp(self.wire_time_ns(t_ns))} >".encode())
             for client in self.clients:
                 if client.bus is bus and client.mode == RAW:
                     client.emit(line)
@@ -343,6 +357,7 @@ class _Client(asyncio.Protocol):
         self._out_bytes = 0
         self._flush_pending = False
         self._holding = False           # handshake grace after the rawmode ok
+        self._slotted = False           # raw mode: every element in whole slots
         self._blocked: Frame | None = None  # waiting for room in the node's transmit queue
         self._stats_task = None
         self._timers: list[asyncio.TimerHandle] = []
@@ -594,7 +609,9 @@ class _Client(asyncio.Protocol):
             self._stats_task.cancel()
             self._stats_task = None
         self.mode = mode
-        self.reply(b"< ok >")
+        self._slotted = False
+        self.reply(b"< ok >")       # alone and as it is: python-can compares it exactly
+        self._slotted = mode == RAW
         if mode == RAW and self.server.handshake_grace_s > 0 and not self.closed:
             self._holding = True
             self.loop.call_later(self.server.handshake_grace_s, self._release)
@@ -621,14 +638,17 @@ class _Client(asyncio.Protocol):
     def _bad(self, text: str) -> None:
         self.bad_input += 1
         self.last_error = text
-        self.emit(f"< error {text.replace('<', '(').replace('>', ')')} >".encode())
+        self.emit(self._framed(f"< error {text.replace('<', '(').replace('>', ')')} >".encode()))
+
+    def _framed(self, line: bytes) -> bytes:
+        return self.server.to_slots(line) if self._slotted else line
 
     # -- the bus side (runs inside simulation events) -----------------------------------------
     def _on_frame(self, frame: Frame, t_ns: int) -> None:
         self.rx_frames += 1
         self.rx_bytes += frame.length if not frame.is_remote else 0
         if self.mode == RAW:
-            self.emit(self.server.format_cached(frame, t_ns))
+            self.emit(self.server.format_cached(frame, t_ns), True)
 
     def _on_transmitted(self, frame: Frame, t_ns: int) -> None:
         self.tx_frames += 1
@@ -659,7 +679,7 @@ class _Client(asyncio.Protocol):
         self.loop.call_soon(self._detach)   # not inside the simulation event
 
     # -- output --------------------------------------------------------------------------------
-    def emit(self, line: bytes) -> None:
+    def emit(self, line: bytes, is_frame: bool = False) -> None:
         """Queue a line for the client, within its bounded buffer (else drop or close)."""
         if self.closed:
             return
@@ -671,7 +691,7 @@ class _Client(asyncio.Protocol):
             return
         self._out.append(line)
         self._out_bytes += size
-        self.frames_out += line.startswith(b"< frame") or line.startswith(b"< rtr")
+        self.frames_out += is_frame
         if not self._flush_pending and not self._holding:
             self._flush_pending = True
             self.loop.call_soon(self._flush)
@@ -687,12 +707,16 @@ class _Client(asyncio.Protocol):
                 write(b"".join(out))
             else:
                 start = size = 0
+                closing = self.transport.is_closing
                 for i, line in enumerate(out):
                     if size and size + len(line) > limit:
                         write(b"".join(out[start:i]))
+                        if closing():       # that write found the peer gone
+                            break
                         start, size = i, 0
                     size += len(line)
-                write(b"".join(out[start:]))
+                else:
+                    write(b"".join(out[start:]))
         out.clear()
         self._out_bytes = 0
 
@@ -700,6 +724,7 @@ class _Client(asyncio.Protocol):
         """A handshake/command reply in a write of its own (pending output goes first)."""
         if self.closed:
             return
+        line = self._framed(line)
         if self._out and not self._holding:
             self._flush()
         if self._holding:

@@ -66,9 +66,9 @@ def test_epoch_timestamps_are_the_wall_clock_at_the_first_timestamp_plus_simulat
     server, scheduler = _server(epoch_clock_ns=lambda: EPOCH_NS)
     scheduler.run_until(2_000_000_000)          # the first timestamp is written at 2 s simulated
     line = server.format_cached(Frame(0x123, b"\x01"), 2_000_000_000)
-    assert line == b"< frame 123 1797000000.123456 01 >"
+    assert line.lstrip() == b"< frame 123 1797000000.123456 01 >" and len(line) == 64   # one slot
     # later frames: the same offset plus their simulated time (exact simulated intervals)
-    assert server.format_cached(Frame(0x123, b"\x02"), 2_250_000_000) == b"< frame 123 1797000000.373456 02 >"
+    assert server.format_cached(Frame(0x123, b"\x02"), 2_250_000_000).lstrip() == b"< frame 123 1797000000.373456 02 >"
     assert server.status()["timestamps"] == "epoch"
     assert server.status()["timestamp_offset_s"] == pytest.approx((EPOCH_NS - 2_000_000_000) / 1e9)
 
@@ -76,7 +76,7 @@ def test_epoch_timestamps_are_the_wall_clock_at_the_first_timestamp_plus_simulat
 def test_sim_timestamps_are_the_simulated_time():
     server, scheduler = _server(timestamps="sim", epoch_clock_ns=lambda: EPOCH_NS)
     scheduler.run_until(2_000_000_000)
-    assert server.format_cached(Frame(0x123, b"\x01"), 2_000_250_000) == b"< frame 123 2.000250 01 >"
+    assert server.format_cached(Frame(0x123, b"\x01"), 2_000_250_000).lstrip() == b"< frame 123 2.000250 01 >"
 
 
 def test_bad_server_options_are_refused():
@@ -106,32 +106,37 @@ class _RecordingTransport(asyncio.Transport):
         return default
 
 
-def _written_by_a_burst(max_write_bytes):
+def _written_by_a_burst(**options):
+    """The writes a raw-mode client gets for one loop iteration's burst of 100 frames (1..8
+    bytes, standard and extended IDs), after its rawmode ``< ok >``."""
     async def run():
-        server, _ = _server(handshake_grace_s=0, max_write_bytes=max_write_bytes,
-                            handshake_timeout_s=None, idle_timeout_s=None)
+        server, _ = _server(handshake_grace_s=0, handshake_timeout_s=None, idle_timeout_s=None, **options)
         client = _Client(server)
         transport = _RecordingTransport()
         client.connection_made(transport)
-        client.mode = "raw"
+        client.data_received(b"< open hil0 >< rawmode >")
+        assert transport.writes == [b"< hi >", b"< ok >", b"< ok >"]   # each alone, unpadded
         transport.writes.clear()
-        for i in range(100):        # one loop iteration's burst: 100 frames of 1..8 bytes
-            client.emit(format_frame(Frame(0x100 + i, bytes(range(1 + i % 8))), 1_000_000 * i))
+        for i in range(100):
+            frame = Frame(0x100 + i if i % 2 else 0x1ABCDE00 + i, bytes(range(1 + i % 8)), not i % 2)
+            client._on_frame(frame, 1_797_000_000_000_000_000 + 1_000_000 * i)
         await asyncio.sleep(0)
+        assert client.frames_out == 100
         return transport.writes
     return asyncio.run(run())
 
 
-def test_frames_are_written_whole_in_bounded_writes():
-    writes = _written_by_a_burst(512)
+def test_frames_are_written_whole_in_bounded_writes_of_whole_slots():
+    writes = _written_by_a_burst()            # defaults: writes <= 512 bytes, 64-byte slots
     assert len(writes) > 1
     for data in writes:
-        assert data.startswith(b"< frame ") and data.endswith(b" >"), data[:20] + data[-20:]
-        assert len(data) <= 512
-    elements = b"".join(writes).split(b">")[:-1]
-    assert len(elements) == 100     # nothing lost or split between the writes
+        assert data.endswith(b" >") and data.lstrip().startswith(b"< frame "), data
+        assert len(data) <= 512 and len(data) % 64 == 0
+    stream = b"".join(writes)
+    slots = [stream[k:k + 64] for k in range(0, len(stream), 64)]
+    assert len(slots) == 100 and all(s.endswith(b" >") and s.count(b"<") == 1 for s in slots)
 
 
-def test_max_write_bytes_none_writes_a_burst_at_once():
-    writes = _written_by_a_burst(None)
-    assert len(writes) == 1 and writes[0].count(b"< frame ") == 100
+def test_unpadded_and_unbounded_writes_are_options():
+    writes = _written_by_a_burst(max_write_bytes=None, slot_bytes=None)
+    assert len(writes) == 1 and writes[0].count(b"< frame ") == 100 and writes[0].startswith(b"< frame ")
