@@ -350,6 +350,7 @@ class _Client(asyncio.Protocol):
         self.closed = False             # the connection is gone (no more output)
         self.leaving = False            # ... but what it sent is still going onto the bus
         self.detached = False           # done: no node, no input
+        self.timed_out = False          # closed for holding a place without a bus
         self.close_reason: str | None = None
         self._inbuf = b""
         self._skipping = False          # discarding the rest of an over-long element
@@ -413,7 +414,7 @@ class _Client(asyncio.Protocol):
         self._cancel_timers()
         if self.detached:
             return
-        if self.server.shutting_down:
+        if self.server.shutting_down or self.timed_out:
             self._detach()
             return
         self._read_leftover()
@@ -466,6 +467,7 @@ class _Client(asyncio.Protocol):
         if self.closed or self.mode != NO_BUS:
             return
         self.server.timed_out_connections += 1
+        self.timed_out = True
         self.close_reason = reason
         self.closed = True
         self._out.clear()

@@ -144,7 +144,10 @@ def _listener(got):
 
 
 def _send_lines():
-    return b"".join(f"< send 1AB 2 {i >> 8:X} {i & 0xFF:X} >".encode() for i in range(N_FRAMES))
+    """N_FRAMES sends, a bad element half-way and a half element at the end (dropped, no harm)."""
+    lines = [f"< send 1AB 2 {i >> 8:X} {i & 0xFF:X} >".encode() for i in range(N_FRAMES)]
+    lines.insert(N_FRAMES // 2, b"< frobnicate >")
+    return b"".join(lines) + b"< send 1AB 2 FF"
 
 
 @pytest.mark.parametrize("leave", ["close", "reset", "python-can"])
@@ -177,6 +180,7 @@ def test_a_client_that_sends_and_closes_at_once_loses_nothing(leave):
         status = ts.call(ts.service.server.status)
     assert ours == [bytes([i >> 8, i & 0xFF]) for i in range(N_FRAMES)]
     assert status["frames_from_clients"] == N_FRAMES and status["frames_discarded"] == 0
+    assert status["bad_input"] == (0 if leave == "python-can" else 1)
 
 
 # -- running totals -----------------------------------------------------------------------------
