@@ -119,6 +119,7 @@ def test_a_client_that_talks_but_never_opens_a_bus_meets_the_handshake_deadline(
     assert status["timed_out_connections"] == 1
 
 
+@pytest.mark.skipif(not hasattr(socket, "TCP_KEEPIDLE"), reason="TCP_KEEPIDLE is Linux's option")
 def test_connections_get_tcp_keepalive():
     with served(server_options={"keepalive_idle_s": 7}) as ts:
         raw = RawClient(ts.port)
