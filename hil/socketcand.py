@@ -20,12 +20,15 @@ the simulated time itself (seconds since the simulation started).
 
 Each client is its own ``Node`` on the ``SimBus``: its frames take real bus time, arbitrate and are
 ACKed by the others; it does not get its own frames back (as a real socketcand). A client that
-sends faster than its node's transmit queue drains is throttled through TCP (reading pauses until
-the queue has room): nothing it sends is lost, not even when it closes at once (a tool that sends
-a log and exits): what it sent before the close — already read, or still in the kernel's receive
-buffer when the close (or the reset that a close with unread data becomes) arrives — is read and
-put on the bus, and its node leaves once that has been transmitted (within ``leave_timeout_s`` of
-simulated time; what is left then is counted as ``frames_discarded``).
+sends faster than its node's transmit queue drains waits in the server (up to
+``max_input_backlog_bytes``, 1 MiB, about 40,000 frames) and beyond that is throttled through TCP
+(reading pauses until the queue has room): nothing it sends is lost, not even when it closes at
+once (``can.player`` sending a log and exiting): what it sent before the close — already read, or
+still in the kernel's receive buffer when the close (or the reset that a close with unread data
+becomes) arrives — is put on the bus, and its node leaves once that has been transmitted (within
+``leave_timeout_s`` of simulated time; what is left then is counted as ``frames_discarded``). The
+server reads eagerly because a reset also makes the client's kernel discard what it had not yet
+sent: only a client more than the backlog ahead of the bus can lose its tail that way.
 
 Handshake: each ``< hi >`` / ``< ok >`` is its own write, and after the ``< ok >`` to ``< rawmode >``
 frames are held for ``handshake_grace_s`` (default 0.1 s, buffered, not lost) because python-can's
@@ -172,7 +175,8 @@ class SocketcandServer:
                  epoch_clock_ns: Callable[[], int] = time.time_ns,
                  handshake_timeout_s: float | None = 30.0, idle_timeout_s: float | None = 10.0,
                  keepalive_idle_s: int | None = 30, max_write_bytes: int | None = 512,
-                 slot_bytes: int | None = 64, leave_timeout_s: float = 5.0):
+                 slot_bytes: int | None = 64, leave_timeout_s: float = 5.0,
+                 max_input_backlog_bytes: int = 1 << 20):
         if isinstance(buses, SimBus):
             buses = {buses.name: buses}
         if not buses:
@@ -219,6 +223,7 @@ class SocketcandServer:
         self.keepalive_idle_s = keepalive_idle_s
         self.max_write_bytes = max_write_bytes
         self.slot_bytes = slot_bytes
+        self.max_input_backlog_bytes = max_input_backlog_bytes
         self.leave_timeout_ns = round(leave_timeout_s * NS_PER_S)
         self.clients: list[_Client] = []
         self.leaving: list[_Client] = []     # connection gone, their last frames still going out
@@ -352,7 +357,9 @@ class _Client(asyncio.Protocol):
         self.detached = False           # done: no node, no input
         self.timed_out = False          # closed for holding a place without a bus
         self.close_reason: str | None = None
-        self._inbuf = b""
+        self._inbuf = bytearray()       # input not yet handled, from _inpos on
+        self._inpos = 0
+        self._paused = False            # reading paused: too much input waits for the bus
         self._skipping = False          # discarding the rest of an over-long element
         self._out: list[bytes] = []
         self._out_bytes = 0
@@ -489,7 +496,7 @@ class _Client(asyncio.Protocol):
             return
         buf = self._inbuf
         n = len(buf)
-        pos = 0
+        pos = self._inpos
         limit = self.server.max_element_bytes
         synced = False
         injected = False
@@ -539,10 +546,21 @@ class _Client(asyncio.Protocol):
                 if self.node.send(frame):
                     injected = True
                 else:
-                    self._blocked = frame   # transmit queue full: stop reading until it drains
-                    if not self.closed:
-                        self.transport.pause_reading()
-        self._inbuf = buf[pos:]
+                    self._blocked = frame   # transmit queue full: wait until it drains
+        if pos == n:
+            buf.clear()
+            pos = 0
+        elif pos > 65536 and 2 * pos > n:
+            del buf[:pos]
+            pos = 0
+        self._inpos = pos
+        # Keep reading while the input waiting for the bus is small: what the client sent is
+        # then here, not in its own kernel, should its close become a reset (which discards
+        # its unsent data). Beyond the bound, TCP throttles it.
+        pause = self._blocked is not None and len(buf) - pos > self.server.max_input_backlog_bytes
+        if pause != self._paused and not self.closed:
+            self._paused = pause
+            (self.transport.pause_reading if pause else self.transport.resume_reading)()
         if injected:
             self.server.runner.wake()
         if self.leaving:
@@ -668,8 +686,6 @@ class _Client(asyncio.Protocol):
         if self.node.send(frame):
             self._blocked = None
             self.server.runner.wake()
-            if not self.closed:
-                self.transport.resume_reading()
             self._process()
 
     def _leave_if_done(self) -> None:

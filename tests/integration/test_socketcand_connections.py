@@ -135,7 +135,7 @@ def test_connections_get_tcp_keepalive():
 
 
 # -- a client that sends and leaves at once -------------------------------------------------------
-N_FRAMES = 500
+N_FRAMES = 500     # a burst that fits the TCP windows: all of it reaches the server's kernel
 
 
 def _listener(got):
@@ -156,9 +156,10 @@ def test_a_client_that_sends_and_closes_at_once_loses_nothing(leave):
     got = []
     # a short transmit queue: most of the frames are still in TCP when the client goes
     with served(setup=_listener(got), server_options={"node_queue_size": 8}) as ts:
-        if leave == "python-can":
+        n = N_FRAMES
+        if leave == "python-can":       # as can.player --ignore-timestamps does
             bus = can.Bus(interface="socketcand", channel="hil0", host="127.0.0.1", port=ts.port)
-            for i in range(N_FRAMES):
+            for i in range(n):
                 bus.send(can.Message(arbitration_id=0x1AB, data=[i >> 8, i & 0xFF], is_extended_id=False))
             bus.shutdown()               # it has unread frames from the bus: the close is a reset
         else:
@@ -179,8 +180,8 @@ def test_a_client_that_sends_and_closes_at_once_loses_nothing(leave):
         _wait_for(lambda: ts.call(settled), what="the client's node to leave the bus")
         ours = ts.call(lambda: [bytes(f.data) for f in got if f.can_id == 0x1AB])
         status = ts.call(ts.service.server.status)
-    assert ours == [bytes([i >> 8, i & 0xFF]) for i in range(N_FRAMES)]
-    assert status["frames_from_clients"] == N_FRAMES and status["frames_discarded"] == 0
+    assert ours == [bytes([i >> 8, i & 0xFF]) for i in range(n)]
+    assert status["frames_from_clients"] == n and status["frames_discarded"] == 0
     assert status["bad_input"] == (0 if leave == "python-can" else 1)
 
 
