@@ -22,13 +22,14 @@ Each client is its own ``Node`` on the ``SimBus``: its frames take real bus time
 ACKed by the others; it does not get its own frames back (as a real socketcand). A client that
 sends faster than its node's transmit queue drains waits in the server (up to
 ``max_input_backlog_bytes``, 1 MiB, about 40,000 frames) and beyond that is throttled through TCP
-(reading pauses until the queue has room): nothing it sends is lost, not even when it closes at
-once (``can.player`` sending a log and exiting): what it sent before the close — already read, or
-still in the kernel's receive buffer when the close (or the reset that a close with unread data
-becomes) arrives — is put on the bus, and its node leaves once that has been transmitted (within
-``leave_timeout_s`` of simulated time; what is left then is counted as ``frames_discarded``). The
-server reads eagerly because a reset also makes the client's kernel discard what it had not yet
-sent: only a client more than the backlog ahead of the bus can lose its tail that way.
+(reading pauses until the queue has room). Nothing that reaches the server is lost, not even when
+the client closes at once (``can.player`` sending a log and exiting): what it sent before the close
+— already read, or still in our kernel's receive buffer when the close (or the reset that a close
+with unread data becomes) arrives — is put on the bus, and its node leaves once that has been
+transmitted (within ``leave_timeout_s`` of simulated time; what is left then is counted as
+``frames_discarded``). A reset also makes the *client's* kernel discard what it has not sent yet
+(TCP, RFC 793 §3.4); reading at once keeps that small, but only a client that closes in order
+(reads its socket empty first) is sure to get its last frames across — no server can help there.
 
 Handshake: each ``< hi >`` / ``< ok >`` is its own write, and after the ``< ok >`` to ``< rawmode >``
 frames are held for ``handshake_grace_s`` (default 0.1 s, buffered, not lost) because python-can's
