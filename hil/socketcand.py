@@ -27,9 +27,10 @@ the client closes at once (``can.player`` sending a log and exiting): what it se
 — already read, or still in our kernel's receive buffer when the close (or the reset that a close
 with unread data becomes) arrives — is put on the bus, and its node leaves once that has been
 transmitted (within ``leave_timeout_s`` of simulated time; what is left then is counted as
-``frames_discarded``). That close is an abort (RFC 2525 §2.17), and an abort flushes what the
-*client's* kernel has not sent yet (RFC 793 §3.9, ABORT); reading at once keeps that small, but only a client that closes in order
-(reads its socket empty first) is sure to get its last frames across — no server can help there.
+``frames_discarded``). A close with unread data is an abort (RFC 2525 §2.17), and an abort
+flushes what the *client's* kernel has not sent yet (RFC 793 §3.9, ABORT): reading at once keeps
+that small, but only a client that closes in order (reads its socket empty first) is sure to get
+its last frames across; no server can help there.
 
 Handshake: each ``< hi >`` / ``< ok >`` is its own write, and after the ``< ok >`` to ``< rawmode >``
 frames are held for ``handshake_grace_s`` (default 0.1 s, buffered, not lost) because python-can's
