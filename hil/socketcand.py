@@ -220,13 +220,13 @@ class SocketcandServer:
         self.timestamps = timestamps
         self._epoch_clock_ns = epoch_clock_ns
         self._timestamp_offset_ns: int | None = 0 if timestamps == "sim" else None
-        self.handshake_timeout_s = handshake_timeout_s
-        self.idle_timeout_s = idle_timeout_s
+        # a connection's life: wall-clock deadlines before a bus is open, keepalive, the leaving
+        self.handshake_timeout_s, self.idle_timeout_s = handshake_timeout_s, idle_timeout_s
         self.keepalive_idle_s = keepalive_idle_s
-        self.max_write_bytes = max_write_bytes
-        self.slot_bytes = slot_bytes
-        self.max_input_backlog_bytes = max_input_backlog_bytes
         self.leave_timeout_ns = round(leave_timeout_s * NS_PER_S)
+        # how output is cut into writes, and how much input may wait for the bus
+        self.max_write_bytes, self.slot_bytes = max_write_bytes, slot_bytes
+        self.max_input_backlog_bytes = max_input_backlog_bytes
         self.clients: list[_Client] = []
         self.leaving: list[_Client] = []     # connection gone, their last frames still going out
         self.closed_clients: deque[dict] = deque(maxlen=_CLOSED_CLIENTS_KEPT)
