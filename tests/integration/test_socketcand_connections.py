@@ -75,7 +75,8 @@ def test_silent_connections_are_closed_and_no_longer_lock_others_out():
     options = {"max_clients": 2, "idle_timeout_s": 0.15, "handshake_timeout_s": 30.0}
     with served(server_options=options) as ts:
         good = RawClient(ts.port)
-        good.handshake()                 # a listener with a bus: may stay quiet as long as it likes
+        good.send(b"< open hil0 >")     # at once (not after < hi >): no stall of this thread can time it out
+        assert good.element() == "< hi >" and good.element() == "< ok >"
         silent = RawClient(ts.port)
         assert silent.element() == "< hi >"
         refused = RawClient(ts.port)     # both places are taken
@@ -85,13 +86,15 @@ def test_silent_connections_are_closed_and_no_longer_lock_others_out():
         with pytest.raises(ConnectionError):
             silent.element(timeout_s=10)        # and the server closed it
         silent.close()
-        # the place is free again: python-can's client gets through its handshake
+        # the place is free again: python-can's client gets through its handshake (the idle
+        # timeout off, so that a stalled test thread cannot fail it)
+        ts.call(setattr, ts.service.server, "idle_timeout_s", None)
         bus = can.Bus(interface="socketcand", channel="hil0", host="127.0.0.1", port=ts.port)
         try:
             _heartbeat(bus)
         finally:
             bus.shutdown()
-        good.send(b"< echo >")           # its deadlines passed before the silent one's: still served
+        good.send(b"< echo >")     # a listener with a bus, its deadlines long past: still served
         good.until(lambda e: e == "< echo >", timeout_s=5)
         good.close()
         status = ts.call(ts.service.server.status)
