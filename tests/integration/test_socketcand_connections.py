@@ -12,6 +12,7 @@ import time
 import can
 import pytest
 
+from hil.bus import Frame
 from hil.cli import main
 
 from _socketcand_helpers import HEARTBEAT_ID, RawClient, served
@@ -203,3 +204,26 @@ def test_status_totals_count_every_client_not_only_the_last_64():
         status = ts.call(ts.service.server.status)
     assert len(status["closed_clients"]) == 64          # the details of the last 64 only
     assert status["bad_input"] == 100 and status["frames_from_clients"] == 100
+
+
+def _dominant_babbler(world):
+    world.bus.start_babbling(world.bus.attach("babbler"), Frame(0x000, bytes(8)))   # wins every arbitration
+
+
+def test_a_leaving_client_whose_frames_cannot_win_the_bus_is_let_go_and_counted():
+    options = {"node_queue_size": 8, "leave_timeout_s": 0.05}
+    with served(setup=_dominant_babbler, heartbeat=False, server_options=options) as ts:
+        raw = RawClient(ts.port)
+        assert raw.element() == "< hi >"
+        raw.send(b"< open hil0 >")
+        assert raw.element() == "< ok >"
+        raw.send(_send_lines())
+        raw.close()
+
+        def gone():
+            s = ts.service.server.status()
+            return s["closed_clients_total"] == 1 and not s["leaving_clients"]
+        _wait_for(lambda: ts.call(gone), what="the leave timeout")
+        status = ts.call(ts.service.server.status)
+    # its 8 queued frames and the one waiting for room were parsed and never sent: counted
+    assert status["frames_from_clients"] == 9 and status["frames_discarded"] == 9
