@@ -43,6 +43,14 @@ class ChannelTunables:
     friction_velocity_deg_s: float = 5.0
 
 
+# Safety parameters (``Parameter.safety``): a write that could make the drive less safe is
+# accepted only in PRE-OPERATIONAL, never while the bridges may be driven (or in FAULT).
+SAFETY_NONE = ""                 # tunable at any time (gains, calibration)
+SAFETY_ANY_WRITE = "any"         # every write (watchdog, current and torque limits)
+SAFETY_LOWER_WIDENS = "lower"    # a lower value widens the range (soft minimum)
+SAFETY_HIGHER_WIDENS = "higher"  # a higher value widens the range (soft maximum)
+
+
 @dataclass(frozen=True)
 class Parameter:
     index: int
@@ -51,6 +59,18 @@ class Parameter:
     minimum: float
     maximum: float
     per_channel: bool = True
+    safety: str = SAFETY_NONE
+
+    def needs_pre_operational(self, value: float, present: float) -> bool:
+        """True when writing ``value`` over ``present`` is a safety write (PRE-OPERATIONAL only):
+        any write of a safety limit, or a soft limit moved outward; narrowing is always allowed."""
+        if self.safety == SAFETY_ANY_WRITE:
+            return True
+        if self.safety == SAFETY_LOWER_WIDENS:
+            return not value >= present
+        if self.safety == SAFETY_HIGHER_WIDENS:
+            return not value <= present
+        return False
 
 
 # Index and names as the DBC's ConfigRequest.Parameter value table.
@@ -60,17 +80,17 @@ PARAMETERS: dict[int, Parameter] = {p.index: p for p in (
     Parameter(2, "POSITION_KD", "position_kd", 0.0, 100.0),
     Parameter(3, "INTEGRAL_LIMIT_PCT", "integral_limit_pct", 0.0, 100.0),
     Parameter(4, "DUTY_LIMIT_PCT", "duty_limit_pct", 0.0, 100.0),
-    Parameter(5, "POSITION_MIN_DEG", "position_min_deg", -180.0, 180.0),
-    Parameter(6, "POSITION_MAX_DEG", "position_max_deg", -180.0, 180.0),
-    Parameter(7, "CURRENT_LIMIT_A", "current_limit_a", 0.0, 10.0),
+    Parameter(5, "POSITION_MIN_DEG", "position_min_deg", -180.0, 180.0, safety=SAFETY_LOWER_WIDENS),
+    Parameter(6, "POSITION_MAX_DEG", "position_max_deg", -180.0, 180.0, safety=SAFETY_HIGHER_WIDENS),
+    Parameter(7, "CURRENT_LIMIT_A", "current_limit_a", 0.0, 10.0, safety=SAFETY_ANY_WRITE),
     Parameter(8, "CURRENT_KP", "current_kp", 0.0, 1000.0),
     Parameter(9, "CURRENT_KI", "current_ki", 0.0, 1.0e6),
-    Parameter(10, "TORQUE_LIMIT_NM", "torque_limit_nm", 0.0, 60.0),
+    Parameter(10, "TORQUE_LIMIT_NM", "torque_limit_nm", 0.0, 60.0, safety=SAFETY_ANY_WRITE),
     Parameter(11, "POT_ZERO_COUNTS", "pot_zero_counts", 0.0, 4095.0),
     Parameter(12, "POT_DEG_PER_COUNT", "pot_deg_per_count", -1.0, 1.0),
     Parameter(13, "BACK_DRIVE_TORQUE_RATIO", "back_drive_torque_ratio", 0.01, 1.0),
     Parameter(14, "FRICTION_VELOCITY_DEG_S", "friction_velocity_deg_s", 0.1, 1000.0),
-    Parameter(32, "WATCHDOG_MS", "watchdog_ms", 2.0, 60000.0, per_channel=False),
+    Parameter(32, "WATCHDOG_MS", "watchdog_ms", 2.0, 60000.0, per_channel=False, safety=SAFETY_ANY_WRITE),
 )}
 CHANNEL_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(ChannelTunables))
 

@@ -50,7 +50,10 @@ current via the config's torque-per-amp table at the present q -> PI current loo
 Never raises on frames: unknown IDs are ignored; a wrong length, bad mode or bad NMT command is
 counted (Counters.MalformedFrames) and flagged (Status.Event_MalformedFrame); out-of-range
 setpoints are clamped, counted and flagged; rejected configuration requests are answered with a
-Result code, counted and flagged.
+Result code, counted and flagged. Safety parameters (``config.Parameter.safety``: watchdog, current
+and torque limits, soft limits moved outward) are written only in PRE-OPERATIONAL; elsewhere the
+write is refused with SAFETY_PRE_OPERATIONAL_ONLY (counted in RejectedConfig and in
+``safety_refusals``), so a running drive cannot have its watchdog stretched or its limits opened.
 """
 from __future__ import annotations
 
@@ -83,6 +86,7 @@ NMT_EVENTS = {1: Event.START, 2: Event.STOP, 128: Event.ENTER_PRE_OPERATIONAL,
 CMD_READ, CMD_WRITE, CMD_SAVE, CMD_RESTORE = 0, 1, 2, 3
 RESULT_OK, RESULT_UNKNOWN, RESULT_BAD_CHANNEL, RESULT_BAD_COMMAND, RESULT_WRONG_STATE, RESULT_EEPROM = (
     0, 1, 2, 6, 7, 8)
+RESULT_SAFETY_PRE_OPERATIONAL_ONLY = 9   # a safety write outside PRE-OPERATIONAL (config.Parameter.safety)
 _PWM_PER_PCT = PWM_MAX_COUNTS / 100.0
 _F32 = struct.Struct("<f")
 
@@ -172,6 +176,7 @@ class Firmware:
         self.malformed_frames = 0
         self.clamped_setpoints = 0
         self.rejected_config = 0
+        self.safety_refusals = 0                  # of rejected_config: safety writes outside PRE-OPERATIONAL
         self.watchdog_trips = 0
         self.last_config_result = RESULT_OK
         self._tx_queue: list[tuple[int, bytes]] = []
@@ -456,6 +461,9 @@ class Firmware:
         result = validate_value(param, value, self._tun[channel] if param.per_channel else {})
         if result != RESULT_OK:
             return result, current
+        if self.state != State.PRE_OPERATIONAL and param.needs_pre_operational(value, current):
+            self.safety_refusals += 1
+            return RESULT_SAFETY_PRE_OPERATIONAL_ONLY, current
         if param.per_channel:
             self._tun[channel][param.field] = value
             getattr(self, "_" + param.field)[channel] = value

@@ -12,14 +12,13 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
+from dbc.build_robot_dbc import CONFIG_RESULTS  # noqa: F401  (ConfigResponse.Result names, one home)
+
 MODE_OFF, MODE_DUTY, MODE_POSITION, MODE_TORQUE = 0, 1, 2, 3
 NMT_START, NMT_STOP, NMT_ENTER_PRE_OPERATIONAL, NMT_RESET_NODE, NMT_CLEAR_FAULT = 1, 2, 128, 129, 130
 NMT_ALL_NODES = 0
 STATE_NAMES = {0: "BOOT", 1: "PRE_OPERATIONAL", 2: "OPERATIONAL", 3: "FAULT"}
 CONFIG_WRITE = 1
-CONFIG_RESULTS = {0: "OK", 1: "UNKNOWN_PARAMETER", 2: "BAD_CHANNEL", 3: "OUT_OF_RANGE",
-                  4: "NOT_A_NUMBER", 5: "INCONSISTENT", 6: "BAD_COMMAND", 7: "WRONG_STATE",
-                  8: "EEPROM_ERROR"}
 
 _SETPOINT_RE = re.compile(r"^(?P<prefix>\w+?)_Setpoint(?P<pair>\d+)$")
 

@@ -564,3 +564,37 @@ def test_torque_mode_asks_for_less_current_when_the_joint_is_back_driven():
         rig.inputs.pot_counts = [round(2048 - counts_per_ms * 60 + counts_per_ms * k), 2048]
         rig.tick()
     assert rig.fw._current_target[0] == pytest.approx(at_rest, rel=0.02)
+
+
+def test_safety_parameters_are_written_only_in_pre_operational():
+    rig = Rig()
+    rig.boot_and_start()
+    rig.tick()
+    refused = fwm.RESULT_SAFETY_PRE_OPERATIONAL_ONLY
+    assert DB.get_message_by_name("LeftLeg_ConfigResponse").get_signal_by_name("Result").choices[refused] \
+        == "SAFETY_PRE_OPERATIONAL_ONLY"
+    # the watchdog cannot be stretched while driving: the old deadline still trips the MCU
+    resp = rig.request("WRITE", "WATCHDOG_MS", 60000.0)
+    assert resp["Result"] == refused and resp["Value"] == 50.0 and rig.fw.watchdog_ms == 50.0
+    assert rig.request("WRITE", "CURRENT_LIMIT_A", 9.0)["Result"] == refused
+    assert rig.request("WRITE", "CURRENT_LIMIT_A", 1.0)["Result"] == refused   # every write of a limit
+    assert rig.request("WRITE", "TORQUE_LIMIT_NM", 50.0, channel=1)["Result"] == refused
+    assert rig.request("WRITE", "POSITION_MAX_DEG", 70.0)["Result"] == refused   # widened
+    assert rig.request("WRITE", "POSITION_MIN_DEG", -70.0)["Result"] == refused  # widened
+    assert rig.fw.last_config_result == refused and rig.fw.status_flags() & fwm.EVENT_CONFIG_REJECTED
+    (counters,) = dec([f for f in rig.fw.poll_tx(500 * MS) if f[0] == 0x511], "LeftLeg_Counters")
+    assert counters["RejectedConfig"] == 6 and counters["LastConfigResult"] == refused
+    assert rig.request("WRITE", "POSITION_MAX_DEG", 50.0)["Result"] == 0         # narrowed: safe
+    assert rig.request("WRITE", "POSITION_MIN_DEG", -50.0)["Result"] == 0
+    assert rig.request("WRITE", "POSITION_KP", 3.0)["Result"] == 0
+    assert rig.fw.safety_refusals == 6 and rig.fw.rejected_config == 6
+    assert rig.fw.tunables(0)["current_limit_a"] == 6.0 and rig.fw.tunables(1)["torque_limit_nm"] == 20.0
+    assert rig.fw.tunables(0)["position_max_deg"] == 50.0
+    rig.tick(60, feed=False)
+    assert rig.fw.state == State.FAULT and rig.fw.faults & fwm.FAULT_WATCHDOG
+    assert rig.request("WRITE", "WATCHDOG_MS", 60000.0)["Result"] == refused   # nor in FAULT
+    rig.send("Nmt", Command="CLEAR_FAULT", NodeId=1)
+    assert rig.fw.state == State.PRE_OPERATIONAL
+    assert rig.request("WRITE", "WATCHDOG_MS", 60000.0)["Result"] == 0
+    assert rig.request("WRITE", "POSITION_MAX_DEG", 70.0)["Result"] == 0
+    assert rig.fw.watchdog_ms == 60000.0 and rig.fw.safety_refusals == 7
