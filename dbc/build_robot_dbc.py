@@ -70,7 +70,7 @@ CONFIG_PARAMETERS = {
     12: "POT_DEG_PER_COUNT", 13: "BACK_DRIVE_TORQUE_RATIO", 14: "FRICTION_VELOCITY_DEG_S",
     32: "WATCHDOG_MS",
 }
-# Status bits 8..22: latched faults (cause FAULT), live warnings, events since the last Status.
+# Status bits 8..23: latched faults (cause FAULT), warnings, events since the last Status.
 STATUS_BITS = (
     ("Fault_Watchdog", "no SYNC or setpoint within the watchdog time"),
     ("Fault_EStop", "emergency stop received"),
@@ -85,8 +85,10 @@ STATUS_BITS = (
     ("Event_SetpointClamped", "a setpoint was clamped since the last Status"),
     ("Event_MalformedFrame", "a malformed frame was dropped since the last Status"),
     ("Event_ConfigRejected", "a configuration request was rejected since the last Status"),
-    ("Event_EepromError", "EEPROM image missing/corrupt at boot (defaults used) or write failed"),
+    ("Warn_EepromError", "latched: EEPROM unreadable or corrupt at boot (defaults in effect) or a "
+                         "SAVE failed; cleared by a successful SAVE or NMT CLEAR_FAULT"),
     ("Event_TxOverflow", "the transmit queue overflowed since the last Status"),
+    ("Event_BusOff", "the CAN controller went bus-off since the last Status (sent after recovery)"),
 )
 
 
@@ -216,9 +218,11 @@ def _node(w: _Writer, node: NodeSpec):
             _sig("ClampedSetpoints", 16, 16, False, 1, 0, 0, 65535, "", [BRAIN]),
             _sig("RejectedConfig", 32, 16, False, 1, 0, 0, 65535, "", [BRAIN]),
             _sig("WatchdogTrips", 48, 8, False, 1, 0, 0, 255, "", [BRAIN]),
-            _sig("LastConfigResult", 56, 8, False, 1, 0, 0, 255, "", [BRAIN])]
+            _sig("LastConfigResult", 56, 4, False, 1, 0, 0, 15, "", [BRAIN]),
+            _sig("BusOffEvents", 60, 4, False, 1, 0, 0, 15, "", [BRAIN])]
     w.message(fid, f"{node.short}_Counters", 8, mcu, sigs,
-              "Saturating counters since boot of every rejection the firmware made.",
+              "Saturating counters since boot of every rejection the firmware made, and of the "
+              "times its CAN controller went bus-off.",
               CYCLE_MS["Counters"])
     w.value_table(fid, "LastConfigResult", CONFIG_RESULTS)
 

@@ -8,7 +8,7 @@ API the wiring calls (all times are simulated integer nanoseconds; nothing here 
     out = fw.control_isr(t_ns, inputs)            # 1 kHz (config.control_period_ns)
     out = fw.current_isr(t_ns, inputs)            # config.current_loop_divider times per control period
     frames = fw.poll_tx(t_ns)                     # [(can_id, bytes)] due now; call every control tick
-    fw.set_can_error_counters(tec, rec)           # from the bus model's node state
+    fw.set_can_error_counters(tec, rec, bus_off_count)  # from the bus model's node state
     fw.next_tx_due_ns()                           # earliest periodic transmission (for a scheduler)
 
 A control period as the wiring should run it (t = k * control_period_ns)::
@@ -76,8 +76,8 @@ from mcu_emulator.state_machine import Event, State, next_state
 FAULT_WATCHDOG, FAULT_ESTOP, FAULT_OVERCURRENT, FAULT_THERMAL, FAULT_POT_RAIL, FAULT_POT_STUCK = (
     1 << i for i in range(6))
 WARN_DERATING, WARN_THERMAL_FLAG, WARN_SOFT_LIMIT, WARN_CAN_ERROR_PASSIVE = (1 << i for i in range(6, 10))
-EVENT_CLAMPED, EVENT_MALFORMED, EVENT_CONFIG_REJECTED, EVENT_EEPROM_ERROR, EVENT_TX_OVERFLOW = (
-    1 << i for i in range(10, 15))
+EVENT_CLAMPED, EVENT_MALFORMED, EVENT_CONFIG_REJECTED, WARN_EEPROM_ERROR, EVENT_TX_OVERFLOW, EVENT_BUS_OFF = (
+    1 << i for i in range(10, 16))
 
 MODE_OFF, MODE_DUTY, MODE_POSITION, MODE_TORQUE = 0, 1, 2, 3
 OC_RECOVERY_PERIODS = 2   # control periods without overcurrent before the derating is lifted
@@ -163,6 +163,7 @@ class Firmware:
         self._status_id = self._periodic[self._status_index].frame_id
         self.tec = 0
         self.rec = 0
+        self._bus_off_seen = 0    # the CAN controller's latched bus-off count (not RAM: survives a reset)
         self._boot()
 
     # ------------------------------------------------------------------ boot and EEPROM
@@ -178,7 +179,9 @@ class Firmware:
         self.rejected_config = 0
         self.safety_refusals = 0                  # of rejected_config: safety writes outside PRE-OPERATIONAL
         self.watchdog_trips = 0
+        self.bus_off_events = 0
         self.last_config_result = RESULT_OK
+        self._eeprom_error = False                # latched WARN_EEPROM_ERROR (see _rx_nmt, _save)
         self._tx_queue: list[tuple[int, bytes]] = []
         self._tx_due: list[int] | None = None
         self._next_tx_ns = 0                      # min(self._tx_due): poll_tx's early exit
@@ -220,13 +223,13 @@ class Firmware:
             try:
                 image = eeprom.read_file(self.eeprom_path)
             except OSError:
-                image, self._events = None, self._events | EVENT_EEPROM_ERROR
+                image, self._eeprom_error = None, True
             if image is not None:
                 stored = eeprom.decode_image(image, self.n)
                 if stored is not None and self._stored_values_valid(*stored):
                     channels, watchdog = stored
                 else:
-                    self._events |= EVENT_EEPROM_ERROR
+                    self._eeprom_error = True
         self._set_tunables(channels, watchdog)
 
     def _stored_values_valid(self, channels, watchdog) -> bool:
@@ -337,11 +340,23 @@ class Firmware:
             live |= WARN_SOFT_LIMIT
         if self.tec >= 128 or self.rec >= 128:
             live |= WARN_CAN_ERROR_PASSIVE
+        if self._eeprom_error:
+            live |= WARN_EEPROM_ERROR
         return self._faults | live | self._events
 
-    def set_can_error_counters(self, tec: int, rec: int) -> None:
+    def set_can_error_counters(self, tec: int, rec: int, bus_off_count: int | None = None) -> None:
+        """The CAN controller's error counters, and its latched count of bus-off entries.
+
+        A rise of ``bus_off_count`` (as a controller's latched bus-off interrupt flag, so a short
+        bus-off between two polls is not missed) counts in Counters.BusOffEvents and sets
+        Status.Event_BusOff; the node cannot transmit while bus-off, so the Status that carries it
+        goes out after the recovery (ISO 11898-1: 128 x 11 recessive bits)."""
         self.tec = int(tec)
         self.rec = int(rec)
+        if bus_off_count is not None and bus_off_count > self._bus_off_seen:
+            self.bus_off_events += int(bus_off_count) - self._bus_off_seen
+            self._bus_off_seen = int(bus_off_count)
+            self._events |= EVENT_BUS_OFF
 
     # ------------------------------------------------------------------ CAN receive ISR
     def on_frame(self, can_id, data, t_ns: int) -> None:
@@ -377,6 +392,8 @@ class Firmware:
         if event is None:
             self._malformed()
             return
+        if event == Event.CLEAR_FAULT:
+            self._eeprom_error = False    # acknowledged (in any state; the fault part needs FAULT)
         self._transition(event, t_ns)
 
     def _rx_setpoint(self, can_id, data, t_ns) -> None:
@@ -473,13 +490,14 @@ class Firmware:
 
     def _save(self) -> int:
         if self.eeprom_path is None:
-            self._events |= EVENT_EEPROM_ERROR
+            self._eeprom_error = True
             return RESULT_EEPROM
         try:
             eeprom.write_file_atomic(self.eeprom_path, eeprom.encode_image(self._tun, self.watchdog_ms))
         except OSError:
-            self._events |= EVENT_EEPROM_ERROR
+            self._eeprom_error = True
             return RESULT_EEPROM
+        self._eeprom_error = False    # the EEPROM now holds the values in effect
         return RESULT_OK
 
     # ------------------------------------------------------------------ control ISR (1 kHz)
@@ -760,7 +778,7 @@ class Firmware:
         if kind == "Status":
             return self._build_status()
         return pack_counters(self.malformed_frames, self.clamped_setpoints, self.rejected_config,
-                             self.watchdog_trips, self.last_config_result)
+                             self.watchdog_trips, self.last_config_result, self.bus_off_events)
 
     def _build_status(self) -> bytes:
         data = pack_status(int(self.state), self._heartbeat, self.status_flags(), self.temperature_c,

@@ -127,15 +127,15 @@ def pack_status(state: int, heartbeat: int, flag_bits: int, temperature_c: float
     temp = _clamp(round(temperature_c), -128, 127) & 0xFF
     return bytes((
         (state & 0x0F) | ((heartbeat & 0x0F) << 4),
-        flag_bits & 0xFF, (flag_bits >> 8) & 0x7F, temp,
+        flag_bits & 0xFF, (flag_bits >> 8) & 0xFF, temp,
         _clamp(tec, 0, 255), _clamp(rec, 0, 255),
         faulted_channels & 0xFF, (faulted_channels >> 8) & 0xFF))
 
 
 def pack_counters(malformed: int, clamped: int, rejected: int, watchdog_trips: int,
-                  last_result: int) -> bytes:
+                  last_result: int, bus_off_events: int = 0) -> bytes:
     return COUNTERS.pack(min(malformed, 0xFFFF), min(clamped, 0xFFFF), min(rejected, 0xFFFF),
-                         min(watchdog_trips, 0xFF), last_result & 0xFF)
+                         min(watchdog_trips, 0xFF), (last_result & 0x0F) | (min(bus_off_events, 0x0F) << 4))
 
 
 def pack_config_response(command: int, channel: int, parameter: int, value: float,

@@ -268,16 +268,27 @@ class SimBus:
                      receivers: list[Node], ack_error: bool) -> None:
         flag_ns = sof_ns + bits_before_flag * self.bit_ns
         end_ns = flag_ns + (ERROR_FRAME_BITS + INTERMISSION_BITS) * self.bit_ns
+        self.stats.error_frames += 1
+        self._occupy(sender, sof_ns, end_ns, end_ns - RECESSIVE_TAIL_BITS * self.bit_ns)
+        self.scheduler.call_at(flag_ns, self._error_flag, sender, frame, receivers, ack_error, end_ns,
+                               priority=PRIORITY_BUS)
+
+    def _error_flag(self, sender: Node, frame: Frame, receivers: list[Node], ack_error: bool,
+                    end_ns: int) -> None:
+        """The error is detected where its flag starts (ISO 11898-1 error signalling), so the
+        counters and the node states change now, not at the frame's start of frame."""
+        flag_ns = self.scheduler.now_ns
         was_off = sender.counters.bus_off
         sender.counters.transmit_error(ack_error=ack_error)
         sender.tx_errors += 1
         for node in receivers:
-            node.counters.receive_error()
-        self.stats.error_frames += 1
-        self._occupy(sender, sof_ns, end_ns, end_ns - RECESSIVE_TAIL_BITS * self.bit_ns)
+            if node.connected:
+                node.counters.receive_error()
+        if sender.state is NodeState.ERROR_PASSIVE:   # passive from this error on: suspend transmission
+            sender.earliest_tx_ns = end_ns + SUSPEND_TRANSMISSION_BITS * self.bit_ns
         for tap in self.taps:
-            self.scheduler.call_at(flag_ns, tap, "error", frame, flag_ns, sender.name, priority=PRIORITY_BUS)
-        if sender.counters.bus_off and not was_off:
+            tap("error", frame, flag_ns, sender.name)
+        if sender.counters.bus_off and not was_off and sender in self.nodes:
             sender.bus_off_count += 1
             self._bus_off_count += 1
             sender._recovery_sequences = 0

@@ -444,7 +444,7 @@ class _Stepper:
         for unit in units:
             fw = unit.firmware
             node = unit.node
-            fw.set_can_error_counters(node.counters.tec, node.counters.rec)
+            fw.set_can_error_counters(node.counters.tec, node.counters.rec, node.bus_off_count)
             for can_id, data in fw.poll_tx(t_ns):
                 if not node.send(Frame(can_id, data)):
                     unit.tx_dropped += 1

@@ -153,3 +153,19 @@ def test_pycan_brain_sees_timestamps_of_the_simulated_clock(rig):
         assert all(abs(t - round(t * 1000) / 1000) < 5e-4 for t in stamps)
     finally:
         bus.shutdown()
+
+
+def test_an_mcu_that_went_bus_off_and_recovered_says_so(rig):
+    from hil.bus import FaultRule
+    world, robot, brain, db = rig
+    status, counters = (db.get_message_by_name(n) for n in ("LeftLeg_Status", "LeftLeg_Counters"))
+    seen = {status.frame_id: [], counters.frame_id: []}
+    brain.listeners.append(lambda frame, t: seen[frame.can_id].append(frame.data) if frame.can_id in seen else None)
+    node = robot.mcus[0].node
+    world.scheduler.run_for(50 * MS)
+    world.bus.add_fault(FaultRule("corrupt", node=node.name, count=32))   # 32 errors: TEC 256, bus-off
+    world.scheduler.run_for(560 * MS)
+    assert node.bus_off_count == 1 and node.counters.tec < 128
+    flags = [status.decode(d)["Event_BusOff"] for d in seen[status.frame_id]]
+    assert flags.count("ACTIVE") == 1
+    assert [counters.decode(d, decode_choices=False)["BusOffEvents"] for d in seen[counters.frame_id]] == [0, 1]

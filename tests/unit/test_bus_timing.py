@@ -192,3 +192,27 @@ def test_bad_arguments():
         Frame(1, bytes(9))
     with pytest.raises(ValueError, match="fault kind"):
         FaultRule("explode")
+
+
+def test_error_counters_change_at_the_error_flag_not_at_the_start_of_frame():
+    scheduler, bus, (tx, rx) = make_bus("tx", "rx")
+    frame = Frame(0x0AA, bytes(8))
+    flag_ns = (frame.bit_length() - 10) * BIT    # CRC error: flag after the ACK delimiter
+    bus.add_fault(FaultRule("corrupt", can_id=0x0AA, count=1))
+    tx.send(frame)
+    scheduler.run_until(flag_ns - 1)
+    assert (tx.counters.tec, rx.counters.rec, tx.tx_errors) == (0, 0, 0)
+    scheduler.run_until(flag_ns)
+    assert (tx.counters.tec, rx.counters.rec, tx.tx_errors) == (8, 1, 1)
+
+
+def test_bus_off_starts_at_the_flag_of_the_32nd_error():
+    scheduler, bus, (tx, rx) = make_bus("tx", "rx")
+    frame = Frame(0x0AA, bytes(8))
+    bus.add_fault(FaultRule("corrupt", can_id=0x0AA, count=32))
+    flags = []
+    bus.taps.append(lambda kind, f, t, s: flags.append(t))
+    tx.send(frame)
+    scheduler.run_until_true(lambda: len(flags) == 31, None)
+    scheduler.run_until_true(lambda: tx.bus_off_count == 1, None)
+    assert scheduler.now_ns == flags[-1] and len(flags) == 32 and tx.state is NodeState.BUS_OFF

@@ -52,7 +52,7 @@ def test_signals_have_ranges_and_physical_ones_units():
     unitless_ok = ("Mode", "Counter", "Command", "NodeId", "Engage", "State", "HeartbeatCounter",
                    "CanTec", "CanRec", "FaultedChannels", "Channel", "Parameter", "Value",
                    "Sequence", "Result", "MalformedFrames", "ClampedSetpoints", "RejectedConfig",
-                   "WatchdogTrips", "LastConfigResult")
+                   "WatchdogTrips", "LastConfigResult", "BusOffEvents")
     for m in DB.messages:
         for s in m.signals:
             assert s.minimum is not None and s.maximum is not None and s.minimum < s.maximum, (m.name, s.name)
@@ -65,7 +65,7 @@ def test_states_and_faults_have_value_tables():
     status = DB.get_message_by_name("LeftLeg_Status")
     assert status.get_signal_by_name("State").choices[3] == "FAULT"
     fault_bits = [s for s in status.signals if s.name.startswith(("Fault_", "Warn_", "Event_"))]
-    assert len(fault_bits) == 15 and all(s.length == 1 and s.choices[1] == "ACTIVE" for s in fault_bits)
+    assert len(fault_bits) == 16 and all(s.length == 1 and s.choices[1] == "ACTIVE" for s in fault_bits)
     assert DB.get_message_by_name("Nmt").get_signal_by_name("Command").choices[129] == "RESET_NODE"
     assert DB.get_message_by_name("LeftLeg_Setpoint0").get_signal_by_name("Mode").choices[3] == "TORQUE"
 

@@ -351,7 +351,7 @@ def test_save_without_eeprom_is_an_error_not_a_crash():
     rig = Rig()
     rig.fw.control_isr(0, rig.inputs)
     assert rig.request("SAVE")["Result"] == 8
-    assert rig.fw.status_flags() & fwm.EVENT_EEPROM_ERROR
+    assert rig.fw.status_flags() & fwm.WARN_EEPROM_ERROR
 
 
 def test_corrupt_eeprom_boots_with_defaults_and_flags_it(tmp_path):
@@ -367,9 +367,9 @@ def test_corrupt_eeprom_boots_with_defaults_and_flags_it(tmp_path):
     assert again.fw.tunables(0)["position_kp"] == pytest.approx(ChannelTunables().position_kp)
     again.fw.control_isr(0, again.inputs)
     (status,) = dec(again.fw.poll_tx(0), "LeftLeg_Status")
-    assert status["Event_EepromError"] == 1
+    assert status["Warn_EepromError"] == 1
     # a different channel count is not this MCU's image either
-    assert Firmware(FirmwareConfig(n_channels=3), DB, path).status_flags() & fwm.EVENT_EEPROM_ERROR
+    assert Firmware(FirmwareConfig(n_channels=3), DB, path).status_flags() & fwm.WARN_EEPROM_ERROR
 
 
 def test_status_carries_temperature_and_can_counters():
@@ -598,3 +598,56 @@ def test_safety_parameters_are_written_only_in_pre_operational():
     assert rig.request("WRITE", "WATCHDOG_MS", 60000.0)["Result"] == 0
     assert rig.request("WRITE", "POSITION_MAX_DEG", 70.0)["Result"] == 0
     assert rig.fw.watchdog_ms == 60000.0 and rig.fw.safety_refusals == 7
+
+
+def test_defaults_after_an_eeprom_error_stay_flagged_for_a_late_brain(tmp_path):
+    path = tmp_path / "e.bin"
+    path.write_bytes(b"HILE but not an image")
+    rig = Rig(eeprom_path=path)
+    rig.fw.control_isr(0, rig.inputs)
+    rig.tick(1000)                                    # a Brain that joins a second after boot
+    statuses = dec(rig.frames, "LeftLeg_Status")
+    assert len(statuses) == 11 and all(s["Warn_EepromError"] == 1 for s in statuses)
+    rig.send("Nmt", Command="START", NodeId=1)         # START does not clear it
+    rig.send("Nmt", Command="STOP", NodeId=1)
+    assert rig.fw.status_flags() & fwm.WARN_EEPROM_ERROR
+    rig.send("Nmt", Command="CLEAR_FAULT", NodeId=1)   # the acknowledgement, in PRE_OPERATIONAL too
+    assert not rig.fw.status_flags() & fwm.WARN_EEPROM_ERROR
+    assert rig.fw.state == State.PRE_OPERATIONAL
+    rig.send("Nmt", Command="RESET_NODE", NodeId=1)    # the image is still bad: flagged again
+    rig.fw.control_isr(rig.t, rig.inputs)
+    assert rig.fw.status_flags() & fwm.WARN_EEPROM_ERROR
+    assert rig.request("SAVE")["Result"] == 0          # a good image now: cleared, and after a reset
+    assert not rig.fw.status_flags() & fwm.WARN_EEPROM_ERROR
+    rig.send("Nmt", Command="RESET_NODE", NodeId=1)
+    assert not rig.fw.status_flags() & fwm.WARN_EEPROM_ERROR
+
+
+def test_a_failed_save_latches_the_eeprom_warning_until_a_good_save(tmp_path):
+    rig = Rig(eeprom_path=tmp_path / "missing-dir" / "e.bin")
+    rig.fw.control_isr(0, rig.inputs)
+    assert not rig.fw.status_flags() & fwm.WARN_EEPROM_ERROR   # a blank EEPROM is not an error
+    assert rig.request("SAVE")["Result"] == 8
+    rig.tick(200)
+    assert dec(rig.frames, "LeftLeg_Status")[-1]["Warn_EepromError"] == 1
+    (tmp_path / "missing-dir").mkdir()
+    assert rig.request("SAVE")["Result"] == 0
+    assert not rig.fw.status_flags() & fwm.WARN_EEPROM_ERROR
+
+
+def test_bus_off_is_counted_and_flagged_once_per_entry():
+    rig = Rig()
+    rig.fw.control_isr(0, rig.inputs)
+    rig.fw.set_can_error_counters(256, 0, 1)     # bus-off seen at a poll
+    rig.fw.set_can_error_counters(0, 0, 1)       # recovered: the same entry, not a second one
+    rig.tick(100)
+    status = dec(rig.frames, "LeftLeg_Status")
+    assert [s["Event_BusOff"] for s in status] == [0, 1]     # boot-up, then the first after it
+    rig.fw.set_can_error_counters(0, 0, 3)       # two entries between two polls
+    rig.tick(400)
+    counters = dec(rig.frames, "LeftLeg_Counters")
+    assert counters[-1]["BusOffEvents"] == 3 and rig.fw.bus_off_events == 3
+    assert dec(rig.frames, "LeftLeg_Status")[-1]["Event_BusOff"] == 0   # an event: one Status each
+    rig.send("Nmt", Command="RESET_NODE", NodeId=1)   # RAM counters restart; the controller's does not
+    rig.fw.set_can_error_counters(0, 0, 3)
+    assert rig.fw.bus_off_events == 0

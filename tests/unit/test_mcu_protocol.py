@@ -73,7 +73,7 @@ def test_corners_and_wrench_match_cantools(forces, fz, mx, my):
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.integers(0, 3), st.integers(0, 15), st.integers(0, (1 << 15) - 1), st.integers(-128, 127),
+@given(st.integers(0, 3), st.integers(0, 15), st.integers(0, (1 << 16) - 1), st.integers(-128, 127),
        st.integers(0, 255), st.integers(0, 255), st.integers(0, 0xFFFF))
 def test_status_matches_cantools(state, hb, flags, temp, tec, rec, mask):
     from dbc.build_robot_dbc import STATUS_BITS
@@ -89,7 +89,11 @@ def test_status_matches_cantools(state, hb, flags, temp, tec, rec, mask):
 def test_counters_and_config_response_match_cantools():
     c = msg("LeftLeg_Counters").decode(p.pack_counters(70000, 3, 2, 300, 3), decode_choices=False)
     assert c == {"MalformedFrames": 65535, "ClampedSetpoints": 3, "RejectedConfig": 2,
-                 "WatchdogTrips": 255, "LastConfigResult": 3}
+                 "WatchdogTrips": 255, "LastConfigResult": 3, "BusOffEvents": 0}
+    c = msg("LeftLeg_Counters").decode(p.pack_counters(0, 0, 0, 0, 9, 4), decode_choices=False)
+    assert (c["LastConfigResult"], c["BusOffEvents"]) == (9, 4)
+    c = msg("LeftLeg_Counters").decode(p.pack_counters(0, 0, 0, 0, 9, 300), decode_choices=False)
+    assert (c["LastConfigResult"], c["BusOffEvents"]) == (9, 15)   # saturates
     r = msg("LeftLeg_ConfigResponse").decode(p.pack_config_response(1, 5, 32, 75.5, 9, 0),
                                              decode_choices=False)
     assert r == {"Command": 1, "Channel": 5, "Parameter": 32, "Value": 75.5, "Sequence": 9, "Result": 0}
