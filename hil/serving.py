@@ -34,7 +34,8 @@ class Service:
                  heartbeat: bool = True, robot: str | None = None, log_path: str | None = None,
                  bridge_interface: str | None = None, bridge_channel: str | None = None,
                  bridge_bitrate: int | None = None, server_options: dict | None = None,
-                 setup: Callable[[World], None] | None = None, seed: int = 0):
+                 setup: Callable[[World], None] | None = None, seed: int = 0,
+                 eeprom_dir: str | None = None):
         scheduler = Scheduler()
         self.world = World(scheduler, SimBus(scheduler, bitrate, name=channel, seed=seed))
         self.runner = RealtimeRunner(scheduler, rate=rate)
@@ -48,7 +49,7 @@ class Service:
         if robot is not None:
             from hil.robot import build_robot
             try:
-                self.robot = build_robot(self.world, robot)
+                self.robot = build_robot(self.world, robot, eeprom_dir=eeprom_dir)
             except ValueError as exc:
                 raise ValueError(f"--robot {robot}: {exc}") from None
             # On its stand (the plant does not move) until a Brain has started every MCU: a
@@ -139,7 +140,8 @@ class Service:
             "fallen": robot.plant.fallen,
             "fell_at_s": self.fell_at_s,
             "mcus": {u.name: {"state": u.firmware.state.name, "faults": u.firmware.faults,
-                                   "watchdog_trips": u.firmware.watchdog_trips} for u in robot.mcus},
+                                   "watchdog_trips": u.firmware.watchdog_trips,
+                                   "eeprom_error": u.firmware.eeprom_error} for u in robot.mcus},
         }
 
     def summary(self) -> dict:

@@ -320,6 +320,11 @@ class Firmware:
         return self._faults
 
     @property
+    def eeprom_error(self) -> bool:
+        """Status.Warn_EepromError: defaults in effect after a bad EEPROM, or a failed SAVE."""
+        return self._eeprom_error
+
+    @property
     def faulted_channels(self) -> int:
         return self._faulted_channels
 

@@ -25,6 +25,26 @@ class CliError(Exception):
     """A user error: printed as one line, exit code 2."""
 
 
+def add_eeprom_dir_argument(parser) -> None:
+    parser.add_argument("--eeprom-dir", metavar="DIR",
+                        help="keep each MCU's EEPROM in DIR/<node>.eeprom (created if missing), so a "
+                             "configuration SAVE over CAN survives a restart (default: no EEPROM, "
+                             "SAVE answers EEPROM_ERROR)")
+
+
+def checked_eeprom_dir(text: str | None):
+    """``--eeprom-dir`` as a Path (made if missing), or None; a one-line CliError otherwise."""
+    if text is None:
+        return None
+    from pathlib import Path
+    path = Path(text)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CliError(f"--eeprom-dir {text}: cannot use it as a directory: {exc.strerror or exc}") from None
+    return path
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="hil", description="Hardware-in-the-loop bench for CAN-based robots.")
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")

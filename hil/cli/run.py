@@ -1,6 +1,7 @@
 """``hil run``: the whole HIL posture experiment (paper §3.1) over the simulated CAN bus, lockstep.
 
     hil run [--controller FILE] [--duration S] [--seed N] [--json] [--log FILE] [--plot PNG]
+            [--eeprom-dir DIR]
 
 The Brain (``hil.brain.runtime``, a python-can program on the in-process ``hilsim`` bus) reads the
 foot's corner forces, steps the evolved controller and sends ankle torque setpoints; the emulated
@@ -22,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hil.cli import CliError
+from hil.cli import CliError, add_eeprom_dir_argument, checked_eeprom_dir
 
 DEFAULT_DURATION_S = 20.0
 
@@ -38,6 +39,7 @@ def add_subparser(subparsers) -> None:
     p.add_argument("--robot", default="posture_leg", help="robot file (default posture_leg)")
     p.add_argument("--log", metavar="FILE", help="write every CAN frame (.asc, .blf, .log)")
     p.add_argument("--plot", metavar="PNG", help="leg angles, ankle torques and corner forces")
+    add_eeprom_dir_argument(p)
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=_do_run)
 
@@ -184,6 +186,7 @@ def _do_run(args) -> int:
             raise CliError(f"{suffix_path}: directory does not exist")
     if args.plot and not args.plot.lower().endswith(".png"):
         raise CliError(f"--plot {args.plot}: expected a .png file")
+    eeprom_dir = checked_eeprom_dir(args.eeprom_dir)
 
     channel = f"hil-run-{uuid.uuid4().hex[:8]}"
     world = get_world(channel, 1_000_000, args.seed)
@@ -191,7 +194,7 @@ def _do_run(args) -> int:
     # SIGTERM takes the same way out as Ctrl-C, so the log is flushed and closed (nothing lost)
     previous = signal.signal(signal.SIGTERM, _terminate)
     try:
-        robot = build_robot(world, spec, seed=args.seed)
+        robot = build_robot(world, spec, seed=args.seed, eeprom_dir=eeprom_dir)
         if args.log:
             try:
                 recorder = Recorder(args.log, channel="hil-run").attach(world.bus)  # same seed, same file
@@ -226,6 +229,8 @@ def _do_run(args) -> int:
         summary["ideal_plant"] = ideal_plant_run(controller, robot.plant.plant.perturbation[0],
                                                  robot.plant.plant.params, args.duration)
         summary["tx_dropped"] = sum(u.tx_dropped for u in robot.mcus)
+        summary["mcus"] = {u.name: {"state": u.firmware.state.name, "faults": u.firmware.faults,
+                                         "eeprom_error": u.firmware.eeprom_error} for u in robot.mcus}
         if recorder is not None:
             recorder.close()
             summary["log"] = args.log
@@ -255,4 +260,7 @@ def _do_run(args) -> int:
         print(f"  the same controller on the ideal plant (no drive, no bus, same perturbation): "
               f"{ideal_state}, fitness {ideal['fitness']:.4f}")
         print(f"  {summary['realtime_factor']:.1f}x real time ({wall:.1f} s wall)")
+        for node, mcu in summary["mcus"].items():
+            if mcu["eeprom_error"]:
+                print(f"  warning: {node}: EEPROM unreadable or corrupt, build defaults in effect")
     return 0

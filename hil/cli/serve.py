@@ -2,7 +2,7 @@
 
     hil serve [--socketcand HOST:PORT] [--allow-remote] [--channel NAME] [--bitrate B] [--rate R]
               [--bridge-interface I --bridge-channel C [--bridge-bitrate B]]
-              [--duration S] [--log FILE] [--robot NAME|PATH] [--json]
+              [--duration S] [--log FILE] [--robot NAME|PATH [--eeprom-dir DIR]] [--json]
 
 Any python-can program then joins with
 ``can.Bus(interface="socketcand", channel="hil0", host="127.0.0.1", port=29536)``.
@@ -16,7 +16,7 @@ import json
 import signal
 import sys
 
-from hil.cli import CliError
+from hil.cli import CliError, add_eeprom_dir_argument, checked_eeprom_dir
 from hil.socketcand import DEFAULT_HOST, DEFAULT_PORT
 
 
@@ -36,6 +36,7 @@ def add_subparser(subparsers) -> None:
     p.add_argument("--duration", metavar="S", type=float, help="stop after S simulated seconds (default: until Ctrl-C)")
     p.add_argument("--log", metavar="FILE", help="record every frame (.asc, .blf, .log, ... by suffix)")
     p.add_argument("--robot", metavar="NAME|PATH", help="robot to emulate: posture_leg, biped15 or a robot TOML file")
+    add_eeprom_dir_argument(p)
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=_do_serve)
 
@@ -63,11 +64,14 @@ def _do_serve(args) -> int:
         raise CliError("--bridge-interface and --bridge-channel go together")
     if args.bridge_bitrate is not None and args.bridge_interface is None:
         raise CliError("--bridge-bitrate needs --bridge-interface and --bridge-channel")
+    if args.eeprom_dir is not None and args.robot is None:
+        raise CliError("--eeprom-dir needs --robot (the MCUs whose EEPROMs it holds)")
+    eeprom_dir = checked_eeprom_dir(args.eeprom_dir)
     try:
         service = Service(channel=args.channel, host=host, port=port, allow_remote=args.allow_remote,
                           rate=args.rate, bitrate=args.bitrate, robot=args.robot, log_path=args.log,
                           bridge_interface=args.bridge_interface, bridge_channel=args.bridge_channel,
-                          bridge_bitrate=args.bridge_bitrate)
+                          bridge_bitrate=args.bridge_bitrate, eeprom_dir=eeprom_dir)
     except ValueError as exc:
         text = str(exc)
         if "allow_remote" in text:
@@ -120,8 +124,9 @@ def format_summary(s: dict) -> str:
         else:
             up = f"released at {r['released_at_s']:.3f} s, " + (
                 "standing" if r["fell_at_s"] is None else f"FELL {r['fell_at_s']:.3f} s later")
-        mcus = ", ".join(f"{node} {m['state']} (faults 0x{m['faults']:x}, watchdog trips {m['watchdog_trips']})"
-                         for node, m in r["mcus"].items())
+        mcus = ", ".join(f"{node} {m['state']} (faults 0x{m['faults']:x}, watchdog trips {m['watchdog_trips']}"
+                         + ("; EEPROM error, defaults in effect or SAVE failed" if m.get("eeprom_error") else "")
+                         + ")" for node, m in r["mcus"].items())
         lines.append(f"robot {r['name']}: {up}; {mcus}")
     if "log" in s:
         lines.append(f"log: {s['log']['path']} ({s['log']['frames']} frames, {s['log']['error_frames']} error frames)")

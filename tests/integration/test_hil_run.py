@@ -108,3 +108,18 @@ def test_a_terminated_run_keeps_every_frame_it_logged(tmp_path):
     assert len(frames) > 1000
     stamps = [m.timestamp for m in frames]
     assert stamps == sorted(stamps)
+
+
+def test_hil_run_keeps_eeproms_in_eeprom_dir_and_reports_a_bad_one(tmp_path, capsys):
+    from mcu_emulator import eeprom
+    from mcu_emulator.config import CHANNEL_FIELDS, ChannelTunables
+    values = [{f: getattr(ChannelTunables(), f) for f in CHANNEL_FIELDS} for _ in range(2)]
+    good = eeprom.encode_image(values, 50.0)
+    (tmp_path / "MCU_LEFT_LEG.eeprom").write_bytes(good)
+    code, out, _ = _run(capsys, "--duration", "0.05", "--json", "--eeprom-dir", str(tmp_path))
+    assert code == 0 and json.loads(out)["mcus"]["MCU_LEFT_LEG"]["eeprom_error"] is False
+    (tmp_path / "MCU_LEFT_LEG.eeprom").write_bytes(good[:-1])
+    code, out, _ = _run(capsys, "--duration", "0.05", "--eeprom-dir", str(tmp_path))
+    assert code == 0 and "warning: MCU_LEFT_LEG: EEPROM unreadable or corrupt" in out
+    code, out, err = _run(capsys, "--duration", "0.05", "--eeprom-dir", str(tmp_path / "MCU_LEFT_LEG.eeprom"))
+    assert code == 2 and err.startswith("hil run: error: --eeprom-dir")

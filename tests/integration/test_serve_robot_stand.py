@@ -30,3 +30,24 @@ def test_the_served_leg_is_held_until_nmt_start_then_released():
     # braked bridges do not hold the paper's inverted pendulum: it falls, timed from the release
     assert status["fallen"] and 0.0 < status["fell_at_s"] < 2.5
     assert f"FELL {status['fell_at_s']:.3f} s later" in format_summary(service.summary())
+
+
+def test_served_robot_saves_its_configuration_in_the_eeprom_dir(tmp_path):
+    import dbc
+    db = dbc.load()
+    request = db.get_message_by_name("LeftLeg_ConfigRequest")
+    service = Service(robot="posture_leg", port=0, eeprom_dir=tmp_path)
+    brain = service.world.bus.attach("brain")
+    for values in ({"Command": "WRITE", "Channel": 1, "Parameter": "POSITION_KP", "Value": 12.5, "Sequence": 1},
+                   {"Command": "SAVE", "Channel": 0, "Parameter": 0, "Value": 0.0, "Sequence": 2}):
+        brain.send(Frame(request.frame_id, request.encode(values)))
+    service.world.scheduler.run_until(20 * MS)
+    assert (tmp_path / "MCU_LEFT_LEG.eeprom").is_file()
+    assert not service.summary()["robot"]["mcus"]["MCU_LEFT_LEG"]["eeprom_error"]
+    again = Service(robot="posture_leg", port=0, eeprom_dir=tmp_path)     # a restarted server
+    assert again.robot.mcus[0].firmware.tunables(1)["position_kp"] == 12.5
+    (tmp_path / "MCU_LEFT_LEG.eeprom").write_bytes(b"garbage")
+    corrupt = Service(robot="posture_leg", port=0, eeprom_dir=tmp_path)
+    summary = corrupt.summary()
+    assert summary["robot"]["mcus"]["MCU_LEFT_LEG"]["eeprom_error"]
+    assert "EEPROM error" in format_summary(summary)

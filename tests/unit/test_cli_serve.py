@@ -19,9 +19,12 @@ from hil.cli.serve import parse_host_port
     (["--bridge-bitrate", "500000"], "--bridge-bitrate needs"),
     (["--robot", "biped", "--socketcand", "127.0.0.1:0"], "--robot"),
     (["--log", "out.nope", "--socketcand", "127.0.0.1:0"], "out.nope"),
+    (["--eeprom-dir", "eeprom"], "--eeprom-dir needs --robot"),
+    (["--robot", "posture_leg", "--eeprom-dir", "a-file/eeprom"], "--eeprom-dir a-file/eeprom"),
 ])
 def test_bad_arguments_are_one_line_errors(argv, text, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
+    (tmp_path / "a-file").write_text("not a directory")
     assert main(["serve", *argv]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("hil serve: error:") and text in err[0], err
