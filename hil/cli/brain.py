@@ -6,6 +6,8 @@
 With ``-i``, the Brain runs in realtime (the bus's own pace) against whatever serves the robot —
 ``hil serve --robot posture_leg``, vcan0, or the real robot's adapter. Without ``-i`` it runs
 lockstep against an emulated posture_leg in this process (as ``hil run``, without the plant trace).
+Exit status 1 when the run was not a good one: the bus was lost, no foot frames came, or the MCU
+ended in FAULT (the statistics and a one-line warning are printed all the same).
 """
 from __future__ import annotations
 
@@ -80,4 +82,5 @@ def _do_brain(args) -> int:
               f"{stats.send_errors} send errors; MCU state {stats.mcu_state}")
         if "warning" in out:
             print(f"  warning: {out['warning']}")
-    return 0 if stats.corner_frames and lost is None else 1
+    ok = stats.corner_frames and lost is None and stats.mcu_state != State.FAULT
+    return 0 if ok else 1

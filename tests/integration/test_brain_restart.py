@@ -46,8 +46,9 @@ def test_hil_brain_warns_of_a_faulted_mcu_and_clears_it_on_request(capsys):
     try:
         build_robot(world, load_robot_spec("posture_leg"), seed=0)
         results = []
+        codes = []
         for extra in ([], [], ["--clear-fault"]):
-            assert main(["brain", "--duration", "0.2", "--json", "-i", "hilsim", "-c", channel, *extra]) == 0
+            codes.append(main(["brain", "--duration", "0.2", "--json", "-i", "hilsim", "-c", channel, *extra]))
             results.append(json.loads(capsys.readouterr().out))
             world.scheduler.run_for(100_000_000)      # no Brain for 100 ms: the watchdog trips
         first, again, cleared = results
@@ -56,5 +57,6 @@ def test_hil_brain_warns_of_a_faulted_mcu_and_clears_it_on_request(capsys):
         assert again["warning"] == ("the MCU is in FAULT (Fault_Watchdog) and ignores setpoints; "
                                     "--clear-fault clears it at start")
         assert cleared["mcu_state"] == OPERATIONAL and "warning" not in cleared
+        assert codes == [0, 1, 0]      # the run that ended with the MCU in FAULT fails
     finally:
         drop_world(channel)

@@ -15,8 +15,8 @@ def test_brain_drives_the_served_leg_over_socketcand(capsys):
         rc = main(["brain", "--duration", "1.0", "--json", "-i", "socketcand", "-c", "hil0",
                    "--bus-kwargs", "host=127.0.0.1", f"port={ts.port}"])
     out, err = capsys.readouterr()
-    assert rc == 0, err
     r = json.loads(out)
+    assert rc == (0 if r["mcu_state"] == 2 else 1), err    # exit 1 when it ends in FAULT
     assert r["bus"] == "socketcand hil0"
     # 1 kHz corner frames for ~1 s of wall time; the server shares this process (and the GIL)
     # one setpoint per Corners frame, except those that came before the first JointState (the
