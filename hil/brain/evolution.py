@@ -109,6 +109,25 @@ def initial_state(settings: RunSettings) -> EvolutionState:
                           rng_state=rng.bit_generator.state)
 
 
+def check_resumable(state: EvolutionState, settings: RunSettings) -> None:
+    """One-line ValueError naming the field when ``state`` cannot continue the run ``settings``."""
+    try:
+        same = RunSettings.from_json(state.run) == settings
+    except (KeyError, TypeError) as exc:
+        raise ValueError(f"resume: bad checkpoint: run: malformed settings ({type(exc).__name__}: {exc})") from None
+    if not same:
+        raise ValueError("resume: the checkpoint was made with different run settings")
+    arch = arch_from_spec(settings.arch_spec)
+    try:
+        state.check_against_run(settings.ga.population, arch.genome_length, settings.ga.generations)
+    except ValueError as exc:
+        raise ValueError(f"resume: bad checkpoint: {exc}") from None
+    try:
+        arch.validate(state.population)          # genes in range, structural genes 0 or 1
+    except ValueError as exc:
+        raise ValueError(f"resume: bad checkpoint: population: {exc}") from None
+
+
 def run_evolution(settings: RunSettings, *, executor: Executor | None = None,
                   state: EvolutionState | None = None, checkpoint_dir: Path | None = None,
                   on_generation: Callable[[GenerationReport], None] | None = None,
@@ -124,8 +143,8 @@ def run_evolution(settings: RunSettings, *, executor: Executor | None = None,
     arch = arch_from_spec(settings.arch_spec)
     if state is None:
         state = initial_state(settings)
-    elif RunSettings.from_json(state.run) != settings:
-        raise ValueError("resume: the checkpoint was made with different run settings")
+    else:
+        check_resumable(state, settings)
     rng = np.random.default_rng()
     rng.bit_generator.state = state.rng_state
     train = training_perturbations(settings, params)

@@ -21,7 +21,7 @@ from pathlib import Path
 
 from hil.brain.champion import dumps_champion
 from hil.brain.checkpoint import CHECKPOINT_NAME, atomic_write_text, load_checkpoint
-from hil.brain.evolution import GenerationReport, RunSettings, run_evolution
+from hil.brain.evolution import GenerationReport, RunSettings, check_resumable, run_evolution
 from hil.brain.executors import open_executor
 from hil.brain.fitness import DEFAULT_EPISODE_S, DEFAULT_HELDOUT_SETS, DEFAULT_TRAIN_SETS, ENGINES, PLANTS, EpisodeConfig
 from hil.brain.ga import GaConfig
@@ -217,11 +217,13 @@ class _Progress:
 def _do_evolve(args) -> int:
     if args.resume is not None:
         _check_resume_flags(args)
-        state = load_checkpoint(args.resume)
+        state = load_checkpoint(args.resume, warn=lambda text: print(f"hil evolve: warning: {text}",
+                                                                        file=sys.stderr))
         try:
             settings = RunSettings.from_json(state.run)
         except (KeyError, TypeError) as exc:
             raise ValueError(f"resume: malformed run settings in {args.resume / CHECKPOINT_NAME}: {exc}") from None
+        check_resumable(state, settings)   # before an executor starts
         out = args.resume
     else:
         settings = _settings_from_args(args)
