@@ -290,7 +290,8 @@ def format_status(result: dict) -> str:
             line += f"  faulted channels 0x{s['faulted_channels']:04X}"
         if c is not None:
             line += (f"  | malformed {c['MalformedFrames']} clamped {c['ClampedSetpoints']} "
-                     f"rejected-config {c['RejectedConfig']} watchdog-trips {c['WatchdogTrips']}")
+                     f"rejected-config {c['RejectedConfig']} watchdog-trips {c['WatchdogTrips']}"
+                     + (f" bus-off {c['BusOffEvents']}" if c.get("BusOffEvents") else ""))
         lines.append(line)
     return "\n".join(lines)
 

@@ -115,7 +115,7 @@ def _status_frames(db, state, temperature, tec, **flags):
     values.update(State=state, Temperature=temperature, CanTec=tec, **flags)
     counters = db.get_message_by_name("LeftLeg_Counters")
     c = counters.encode({"MalformedFrames": 2, "ClampedSetpoints": 0, "RejectedConfig": 1,
-                         "WatchdogTrips": 4, "LastConfigResult": 0})
+                         "WatchdogTrips": 4, "LastConfigResult": 0, "BusOffEvents": 0})
     return (can.Message(arbitration_id=msg.frame_id, data=msg.encode(values), is_extended_id=False),
             can.Message(arbitration_id=counters.frame_id, data=c, is_extended_id=False))
 
