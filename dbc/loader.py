@@ -3,8 +3,10 @@ from __future__ import annotations
 
 import re
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import cantools
+if TYPE_CHECKING:
+    import cantools
 
 DEFAULT_DBC_PATH = Path(__file__).with_name("robot.dbc")
 
@@ -18,6 +20,8 @@ def load(path: str | Path | None = None, strict: bool = True) -> cantools.databa
     reports the line of a syntax error; semantic errors found with ``strict`` carry no line, the
     message then names the offending message or signal instead).
     """
+    import cantools   # here, not at import: `import dbc` for its profiles stays light (the CLI's help)
+
     file = Path(DEFAULT_DBC_PATH if path is None else path)
     try:
         db = cantools.database.load_file(str(file), database_format="dbc", strict=strict)

@@ -44,10 +44,9 @@ from collections import deque
 from hil.bus import Frame, SimBus
 from hil.bus.frame import EXTENDED_ID_MAX, STANDARD_ID_MAX
 from hil.clock import NS_PER_MS, NS_PER_S, PRIORITY_DEFAULT
+from hil.addresses import DEFAULT_HOST, DEFAULT_PORT  # noqa: F401  (re-exported)
 from hil.realtime import RealtimeRunner
 
-DEFAULT_PORT = 29536
-DEFAULT_HOST = "127.0.0.1"
 MAX_ELEMENT_BYTES = 1024
 MAX_BUS_NAME = 16
 # SocketCAN error classes (linux/can/error.h) used in ``< error CLASS SEC.USEC >``.

@@ -18,8 +18,6 @@ import itertools
 import re
 from dataclasses import dataclass, field
 
-import can
-
 DEFAULT_ROBOT = "posture_leg"
 _KWARG_RE = re.compile(r"^(?P<name>[_a-zA-Z][_a-zA-Z0-9\-]*)=(?P<value>\S*)$")
 _auto_channels = itertools.count()
@@ -93,6 +91,7 @@ def _one_line(exc: BaseException) -> str:
 
 def open_bench_bus(args, error=ValueError) -> BenchBus:
     """The bus named by the CLI flags in ``args`` (see module docstring). Raises ``error``."""
+    import can   # here, not at import: the CLI adds these flags at start, where python-can is not needed
     kwargs = parse_bus_kwargs(list(args.bus_kwargs or []))
     for reserved in ("interface", "channel", "bitrate"):
         if reserved in kwargs:

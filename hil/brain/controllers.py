@@ -56,6 +56,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hil.brain.options import SENSORS  # noqa: F401  (defined there, numpy-free, for the CLI)
+
 # Static load of one corner: (1 kg foot + 5 kg leg) * 9.81 m/s^2 / 4 (paper §3.1 masses).
 DEFAULT_FORCE_REF_N = 6.0 * 9.81 / 4.0
 # Output scale factor (paper §3.1: "multiplied by a scale factor"): covers the 6.81 Nm static torque.
@@ -69,7 +71,6 @@ INPUT_NEURONS = (0, 1, 2, 3)
 OUTPUT_NEURONS = (4, 5)
 MIN_NEURONS = N_INPUTS + N_OUTPUTS
 # Beyond the paper: the two ankle joint angles (roll about x, pitch about y) as two more inputs.
-SENSORS = ("forces", "forces+ankle")
 N_ANKLE_INPUTS = 2
 DEFAULT_ANKLE_REF_RAD = float(np.radians(1.0))  # 1 degree of ankle angle per unit input
 FORCE_INPUT_NAMES = ("corner_force_0_n", "corner_force_1_n", "corner_force_2_n", "corner_force_3_n")

@@ -23,14 +23,11 @@ import numpy as np
 
 from sim.posture import PostureParams
 
+from hil.brain.options import (  # noqa: F401  (defined there, numpy-free, for the CLI)
+    DEFAULT_EPISODE_S, DEFAULT_HELDOUT_SETS, DEFAULT_TRAIN_SETS, ENGINES, PLANTS,
+)
+
 DEFAULT_DEVIATION_REF_DEG = 1.0
-DEFAULT_EPISODE_S = 20.0
-DEFAULT_TRAIN_SETS = 4
-DEFAULT_HELDOUT_SETS = 20
-ENGINES = ("fused", "numpy")
-# What an individual is scored on: the paper's ideal plant, or the driven plant (hil.brain.
-# driven_plant: the HIL's firmware torque mode, lead-screw drive, CAN delay and sensor path).
-PLANTS = ("ideal", "driven")
 
 
 @dataclass(frozen=True)

@@ -32,6 +32,7 @@ import numpy as np
 from hil.brain.controllers import (
     DEFAULT_ANKLE_REF_RAD, MIN_NEURONS, N_INPUTS, N_OUTPUTS, SENSORS, Ctrnn,
     CtrnnParams, Ffnn, FfnnParams)
+from hil.brain.options import ARCH_NAMES, INPUT_MODES  # noqa: F401  (numpy-free, for the CLI)
 
 WEIGHT_MAX = 8.0
 TAU_MIN_S = 0.005
@@ -41,8 +42,6 @@ GAIN_MAX = 5.0
 # Genes of a neuron created by structural mutation start small, so adding it barely changes the net.
 NEW_NEURON_GENE_SPREAD = 0.1
 
-ARCH_NAMES = ("ffnn", "ctrnn", "ctrnn-var")
-INPUT_MODES = ("rest", "share")
 # hil evolve's input scale: 1 N per unit of network input around the rest load.
 REST_FORCE_SCALE_N = 1.0
 

@@ -12,13 +12,9 @@ ended in FAULT (the statistics and a one-line warning are printed all the same).
 from __future__ import annotations
 
 import json
-import logging
 import time
 
-import can
-
 from hil.cli import CliError
-from mcu_emulator import State
 
 
 def add_subparser(subparsers) -> None:
@@ -37,7 +33,12 @@ def add_subparser(subparsers) -> None:
 
 
 def _do_brain(args) -> int:
+    import logging
+
+    import can
+
     import dbc
+    from mcu_emulator import State
     from hil.brain.runtime import PostureBrain
     from hil.benchlib.busopen import open_bench_bus
     from hil.cli.run import checked_duration_and_controller

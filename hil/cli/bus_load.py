@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import json
 
-import dbc
 from hil.cli import CliError
 
 
@@ -22,7 +21,8 @@ def add_subparser(subparsers) -> None:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--dbc", metavar="PATH", help="DBC file (default: the shipped robot.dbc)")
     parser.add_argument("-b", "--bitrate", type=int, default=1_000_000, help="bit rate in bit/s (default 1000000)")
-    parser.add_argument("--profile", choices=sorted(dbc.PROFILES),
+    from dbc.profiles import PROFILES
+    parser.add_argument("--profile", choices=sorted(PROFILES),
                         help="named traffic set (default: every periodic message at its DBC cycle time)")
     parser.add_argument("--robot", metavar="NAME|PATH",
                         help="the traffic of a robot file ([traffic]; empty = every periodic message)")
@@ -31,6 +31,7 @@ def add_subparser(subparsers) -> None:
 
 
 def _do_bus_load(args) -> int:
+    import dbc
     if args.bitrate <= 0:
         raise CliError(f"--bitrate must be positive, got {args.bitrate}")
     if args.robot and args.profile:

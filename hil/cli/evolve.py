@@ -19,16 +19,11 @@ import sys
 import time
 from pathlib import Path
 
-from hil.brain.champion import dumps_champion
-from hil.brain.checkpoint import CHECKPOINT_NAME, atomic_write_text, load_checkpoint
-from hil.brain.evolution import GenerationReport, RunSettings, check_resumable, run_evolution
-from hil.brain.executors import open_executor
-from hil.brain.fitness import DEFAULT_EPISODE_S, DEFAULT_HELDOUT_SETS, DEFAULT_TRAIN_SETS, ENGINES, PLANTS, EpisodeConfig
-from hil.brain.ga import GaConfig
-from hil.brain.controllers import SENSORS
-from hil.brain.designed import INIT_MODES
-from hil.brain.genome import ARCH_NAMES, INPUT_MODES, make_arch
-from hil.brain.plots import plot_fitness_curve
+# Only the numpy-free names at import: `hil --help` lists them; the run imports the rest.
+from hil.brain.options import (
+    ARCH_NAMES, DEFAULT_EPISODE_S, DEFAULT_HELDOUT_SETS, DEFAULT_TRAIN_SETS, ENGINES, INIT_MODES,
+    INPUT_MODES, PLANTS, SENSORS,
+)
 
 # Run-defining options: (dest, flag, default). They make the run; the rest only say how to run it.
 RUN_OPTIONS = (
@@ -117,6 +112,10 @@ def add_subparser(subparsers) -> None:
 
 
 def _settings_from_args(args) -> RunSettings:
+    from hil.brain.evolution import RunSettings
+    from hil.brain.fitness import EpisodeConfig
+    from hil.brain.ga import GaConfig
+    from hil.brain.genome import make_arch
     values = {dest: (default if getattr(args, dest) is None else getattr(args, dest))
               for dest, _flag, default in RUN_OPTIONS}
     arch = make_arch(values["arch"], n_hidden=values["hidden"], n_neurons=values["neurons"],
@@ -215,6 +214,11 @@ class _Progress:
 
 
 def _do_evolve(args) -> int:
+    from hil.brain.champion import dumps_champion
+    from hil.brain.checkpoint import CHECKPOINT_NAME, atomic_write_text, load_checkpoint
+    from hil.brain.evolution import RunSettings, check_resumable, run_evolution
+    from hil.brain.executors import open_executor
+    from hil.brain.plots import plot_fitness_curve
     if args.resume is not None:
         _check_resume_flags(args)
         state = load_checkpoint(args.resume, warn=lambda text: print(f"hil evolve: warning: {text}",

@@ -12,20 +12,9 @@ from __future__ import annotations
 import argparse
 import json
 
-import numpy as np
-
 from hil.cli import CliError
-from sim.foot_sensor import (
-    CSV_COLUMNS,
-    CylinderSensorParams,
-    LowPassParams,
-    StepParams,
-    fit_calibration,
-    make_calibration_data,
-    read_calibration_csv,
-    simulate_step,
-    write_calibration_csv,
-)
+
+# sim.foot_sensor (scipy.signal) is imported by the actions that use it, not at start.
 
 ROWS = ("Fz_N", "Mx_Nm", "My_Nm")
 
@@ -41,7 +30,7 @@ def add_subparser(subparsers) -> None:
     sub.required = True
 
     cal = sub.add_parser("calibrate", help="fit the affine T (M = T s + b) to calibration data by least squares")
-    cal.add_argument("data", help=f"CSV with header {','.join(CSV_COLUMNS)}")
+    cal.add_argument("data", help="calibration CSV (header as in `hil foot --help`)")
     cal.add_argument("--json", action="store_true", help="machine-readable output")
 
     make = sub.add_parser("make-calibration-data", help="write synthetic dead-weight calibration data from the sensor model")
@@ -66,11 +55,13 @@ def _do_foot(args) -> int:
     return actions[args.foot_command](args)
 
 
-def _sensor(args) -> CylinderSensorParams:
+def _sensor(args):
+    from sim.foot_sensor import CylinderSensorParams
     return CylinderSensorParams() if args.ideal_sensor else CylinderSensorParams.as_built()
 
 
 def _calibrate(args) -> int:
+    from sim.foot_sensor import fit_calibration, read_calibration_csv
     try:
         loads, readings = read_calibration_csv(args.data)
     except FileNotFoundError:
@@ -94,6 +85,9 @@ def _calibrate(args) -> int:
 
 
 def _make_calibration_data(args) -> int:
+    import numpy as np
+
+    from sim.foot_sensor import make_calibration_data, write_calibration_csv
     if args.samples_averaged < 1:
         raise CliError(f"--samples-averaged must be >= 1, got {args.samples_averaged}")
     loads, readings = make_calibration_data(_sensor(args), np.random.default_rng(args.seed), samples_averaged=args.samples_averaged)
@@ -103,6 +97,7 @@ def _make_calibration_data(args) -> int:
 
 
 def _step(args) -> int:
+    from sim.foot_sensor import LowPassParams, StepParams, simulate_step
     step = StepParams(mounting_artifact=args.mounting_artifact)
     try:
         lp = LowPassParams(cutoff_hz=args.cutoff_hz, sample_rate_hz=step.sample_rate_hz)

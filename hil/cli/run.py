@@ -21,8 +21,6 @@ import time
 import uuid
 from pathlib import Path
 
-import numpy as np
-
 from hil.cli import CliError, add_eeprom_dir_argument, checked_eeprom_dir
 
 DEFAULT_DURATION_S = 20.0
@@ -47,13 +45,15 @@ def add_subparser(subparsers) -> None:
 class _Trace:
     """Per plant step: leg angles, delivered and commanded ankle torques, corner forces."""
 
-    def __init__(self, robot, brain_torques: np.ndarray, steps: int) -> None:
+    def __init__(self, robot, brain_torques, steps: int) -> None:
+        import numpy as np
         self.robot, self.brain_torques = robot, brain_torques
         self.t = np.zeros(steps)
         self.leg_deg = np.full((steps, 2), np.nan)
         self.tau_joint = np.zeros((steps, 2))
         self.tau_cmd = np.zeros((steps, 2))
         self.forces = np.zeros((steps, 4))
+        self._degrees = np.degrees
         self.n = 0
         self.fell_at_s: float | None = None
 
@@ -63,7 +63,7 @@ class _Trace:
             return
         plant = self.robot.plant.plant
         self.t[i] = plant.t_s
-        self.leg_deg[i] = np.degrees(plant.leg_angles_rad[0])
+        self.leg_deg[i] = self._degrees(plant.leg_angles_rad[0])
         self.tau_joint[i] = self.robot.plant.applied_torques_nm
         self.tau_cmd[i] = self.brain_torques
         self.forces[i] = plant.corner_forces_n[0]
@@ -74,6 +74,7 @@ class _Trace:
 
 def _summary(trace: _Trace, target_deg: tuple[float, float], duration_s: float, bus_status: dict,
              wall_s: float, brain, controller_path: str, seed: int) -> dict:
+    import numpy as np
     n = trace.n
     up = n if trace.fell_at_s is None else int(np.searchsorted(trace.t[:n], trace.fell_at_s))
     leg = trace.leg_deg[:max(up, 1)]
@@ -101,6 +102,7 @@ def _summary(trace: _Trace, target_deg: tuple[float, float], duration_s: float, 
 def ideal_plant_run(controller, perturbation: np.ndarray, params, duration_s: float) -> dict:
     """The same controller on the paper's ideal plant (torques applied exactly, forces read
     exactly, no bus), same perturbation and length: the other side of the reality gap."""
+    import numpy as np
     from sim.posture import PosturePlant
     plant = PosturePlant(params, n=1, perturbation=perturbation[None, :])
     controller.reset(1)

@@ -11,13 +11,11 @@ heartbeat node.
 """
 from __future__ import annotations
 
-import asyncio
 import json
-import signal
 import sys
 
 from hil.cli import CliError, add_eeprom_dir_argument, checked_eeprom_dir
-from hil.socketcand import DEFAULT_HOST, DEFAULT_PORT
+from hil.addresses import DEFAULT_HOST, DEFAULT_PORT
 
 
 def add_subparser(subparsers) -> None:
@@ -53,6 +51,9 @@ def parse_host_port(text: str) -> tuple[str, int]:
 
 
 def _do_serve(args) -> int:
+    import asyncio
+    import signal
+
     from hil.serving import Service
 
     host, port = parse_host_port(args.socketcand)

@@ -1,0 +1,14 @@
+"""The names and defaults that define an evolution run, in a module without numpy, so that ``hil``
+can list them in its help at once (the modules that use them import them from here)."""
+
+ARCH_NAMES = ("ffnn", "ctrnn", "ctrnn-var")           # hil.brain.genome
+INPUT_MODES = ("rest", "share")                       # network input scaling (hil.brain.genome)
+SENSORS = ("forces", "forces+ankle")                  # what a controller reads (hil.brain.controllers)
+INIT_MODES = ("random", "leg-p")                      # initial population (hil.brain.designed)
+DEFAULT_EPISODE_S = 20.0                              # hil.brain.fitness.EpisodeConfig
+DEFAULT_TRAIN_SETS = 4
+DEFAULT_HELDOUT_SETS = 20
+ENGINES = ("fused", "numpy")                          # evaluation engines (hil.brain.fitness)
+# What an individual is scored on: the paper's ideal plant, or the driven plant (hil.brain.
+# driven_plant: the HIL's firmware torque mode, lead-screw drive, CAN delay and sensor path).
+PLANTS = ("ideal", "driven")
