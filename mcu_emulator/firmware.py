@@ -464,6 +464,9 @@ class Firmware:
         if command in (CMD_SAVE, CMD_RESTORE):
             if self.state == State.OPERATIONAL:
                 return RESULT_WRONG_STATE, 0.0
+            if command == CMD_RESTORE and self.state != State.PRE_OPERATIONAL:   # it writes the safety limits
+                self.safety_refusals += 1
+                return RESULT_SAFETY_PRE_OPERATIONAL_ONLY, 0.0
             if command == CMD_RESTORE:
                 defaults = [{f: _f32(getattr(self.config.defaults_for(c), f)) for f in CHANNEL_FIELDS}
                             for c in range(self.n)]

@@ -593,11 +593,12 @@ def test_safety_parameters_are_written_only_in_pre_operational():
     rig.tick(60, feed=False)
     assert rig.fw.state == State.FAULT and rig.fw.faults & fwm.FAULT_WATCHDOG
     assert rig.request("WRITE", "WATCHDOG_MS", 60000.0)["Result"] == refused   # nor in FAULT
+    assert rig.request("RESTORE_DEFAULTS")["Result"] == refused                # it writes them too
     rig.send("Nmt", Command="CLEAR_FAULT", NodeId=1)
     assert rig.fw.state == State.PRE_OPERATIONAL
     assert rig.request("WRITE", "WATCHDOG_MS", 60000.0)["Result"] == 0
     assert rig.request("WRITE", "POSITION_MAX_DEG", 70.0)["Result"] == 0
-    assert rig.fw.watchdog_ms == 60000.0 and rig.fw.safety_refusals == 7
+    assert rig.fw.watchdog_ms == 60000.0 and rig.fw.safety_refusals == 8
 
 
 def test_defaults_after_an_eeprom_error_stay_flagged_for_a_late_brain(tmp_path):
