@@ -58,3 +58,13 @@ def test_short_serve_writes_a_summary_and_a_log(capsys, tmp_path):
     assert summary["log"]["frames"] == 4          # heartbeats at 0, 0.1, 0.2, 0.3 s
     frames = list(can.LogReader(str(log)))
     assert [m.arbitration_id for m in frames] == [0x501] * 4
+
+
+@pytest.mark.realtime
+@pytest.mark.timeout(120)
+def test_eeprom_dir_reaches_the_served_mcus(capsys, tmp_path):
+    (tmp_path / "MCU_LEFT_LEG.eeprom").write_bytes(b"not an EEPROM image")
+    assert main(["serve", "--socketcand", "127.0.0.1:0", "--duration", "0.05", "--robot", "posture_leg",
+                 "--eeprom-dir", str(tmp_path), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["robot"]["mcus"]["MCU_LEFT_LEG"]["eeprom_error"] is True   # it read that file
