@@ -62,7 +62,7 @@ NMT_COMMANDS = {1: "START", 2: "STOP", 128: "ENTER_PRE_OPERATIONAL", 129: "RESET
 CONFIG_COMMANDS = {0: "READ", 1: "WRITE", 2: "SAVE", 3: "RESTORE_DEFAULTS"}
 CONFIG_RESULTS = {0: "OK", 1: "UNKNOWN_PARAMETER", 2: "BAD_CHANNEL", 3: "OUT_OF_RANGE",
                   4: "NOT_A_NUMBER", 5: "INCONSISTENT", 6: "BAD_COMMAND", 7: "WRONG_STATE",
-                  8: "EEPROM_ERROR"}
+                  8: "EEPROM_ERROR", 9: "SAFETY_PRE_OPERATIONAL_ONLY"}
 CONFIG_PARAMETERS = {
     0: "POSITION_KP", 1: "POSITION_KI", 2: "POSITION_KD", 3: "INTEGRAL_LIMIT_PCT",
     4: "DUTY_LIMIT_PCT", 5: "POSITION_MIN_DEG", 6: "POSITION_MAX_DEG", 7: "CURRENT_LIMIT_A",
@@ -70,7 +70,7 @@ CONFIG_PARAMETERS = {
     12: "POT_DEG_PER_COUNT", 13: "BACK_DRIVE_TORQUE_RATIO", 14: "FRICTION_VELOCITY_DEG_S",
     32: "WATCHDOG_MS",
 }
-# Status bits 8..22: latched faults (cause FAULT), live warnings, events since the last Status.
+# Status bits 8..23: latched faults (cause FAULT), warnings, events since the last Status.
 STATUS_BITS = (
     ("Fault_Watchdog", "no SYNC or setpoint within the watchdog time"),
     ("Fault_EStop", "emergency stop received"),
@@ -85,8 +85,10 @@ STATUS_BITS = (
     ("Event_SetpointClamped", "a setpoint was clamped since the last Status"),
     ("Event_MalformedFrame", "a malformed frame was dropped since the last Status"),
     ("Event_ConfigRejected", "a configuration request was rejected since the last Status"),
-    ("Event_EepromError", "EEPROM image missing/corrupt at boot (defaults used) or write failed"),
+    ("Warn_EepromError", "latched: EEPROM unreadable or corrupt at boot (defaults in effect) or a "
+                         "SAVE failed; cleared by a successful SAVE or NMT CLEAR_FAULT"),
     ("Event_TxOverflow", "the transmit queue overflowed since the last Status"),
+    ("Event_BusOff", "the CAN controller went bus-off since the last Status (sent after recovery)"),
 )
 
 
@@ -216,9 +218,11 @@ def _node(w: _Writer, node: NodeSpec):
             _sig("ClampedSetpoints", 16, 16, False, 1, 0, 0, 65535, "", [BRAIN]),
             _sig("RejectedConfig", 32, 16, False, 1, 0, 0, 65535, "", [BRAIN]),
             _sig("WatchdogTrips", 48, 8, False, 1, 0, 0, 255, "", [BRAIN]),
-            _sig("LastConfigResult", 56, 8, False, 1, 0, 0, 255, "", [BRAIN])]
+            _sig("LastConfigResult", 56, 4, False, 1, 0, 0, 15, "", [BRAIN]),
+            _sig("BusOffEvents", 60, 4, False, 1, 0, 0, 15, "", [BRAIN])]
     w.message(fid, f"{node.short}_Counters", 8, mcu, sigs,
-              "Saturating counters since boot of every rejection the firmware made.",
+              "Saturating counters since boot of every rejection the firmware made, and of the "
+              "times its CAN controller went bus-off.",
               CYCLE_MS["Counters"])
     w.value_table(fid, "LastConfigResult", CONFIG_RESULTS)
 

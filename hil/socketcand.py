@@ -80,10 +80,9 @@ from typing import Callable
 from hil.bus import Frame, SimBus
 from hil.bus.frame import EXTENDED_ID_MAX, STANDARD_ID_MAX
 from hil.clock import NS_PER_MS, NS_PER_S, PRIORITY_DEFAULT
+from hil.addresses import DEFAULT_HOST, DEFAULT_PORT, TIMESTAMPS  # noqa: F401  (re-exported)
 from hil.realtime import RealtimeRunner
 
-DEFAULT_PORT = 29536
-DEFAULT_HOST = "127.0.0.1"
 MAX_ELEMENT_BYTES = 1024
 MAX_BUS_NAME = 16
 # SocketCAN error classes (linux/can/error.h) used in ``< error CLASS SEC.USEC >``.
@@ -92,7 +91,6 @@ CAN_ERR_ACK = 0x020
 _HEX = frozenset("0123456789abcdefABCDEF")
 _MIN_STATISTICS_MS = 10
 _CLOSED_CLIENTS_KEPT = 64
-TIMESTAMPS = ("epoch", "sim")
 # TCP keepalive probes after the idle time (tcp(7): TCP_KEEPINTVL, TCP_KEEPCNT).
 KEEPALIVE_INTERVAL_S = 10
 KEEPALIVE_PROBES = 3

@@ -2,6 +2,10 @@
 
 A subcommand module registers its parser and sets ``func`` to a ``_do_<cmd>(args) -> int``.
 Bad input raises ``CliError`` (or ``ValueError``); ``main`` prints it on one line and exits 2.
+Every command builds every subcommand's parser, so a subcommand module imports at its top only
+what its parser needs (numpy-free names such as ``hil.brain.options``); numpy, scipy, matplotlib,
+numba kernels, python-can, cantools and asyncio are imported inside ``_do_<cmd>``
+(tests/unit/test_cli_startup.py checks ``hil --help`` in a fresh interpreter).
 """
 from __future__ import annotations
 
@@ -23,6 +27,26 @@ COMMANDS: list[str] = [
 
 class CliError(Exception):
     """A user error: printed as one line, exit code 2."""
+
+
+def add_eeprom_dir_argument(parser) -> None:
+    parser.add_argument("--eeprom-dir", metavar="DIR",
+                        help="keep each MCU's EEPROM in DIR/<node>.eeprom (created if missing), so a "
+                             "configuration SAVE over CAN survives a restart (default: no EEPROM, "
+                             "SAVE answers EEPROM_ERROR)")
+
+
+def checked_eeprom_dir(text: str | None):
+    """``--eeprom-dir`` as a Path (made if missing), or None; a one-line CliError otherwise."""
+    if text is None:
+        return None
+    from pathlib import Path
+    path = Path(text)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CliError(f"--eeprom-dir {text}: cannot use it as a directory: {exc.strerror or exc}") from None
+    return path
 
 
 def build_parser() -> argparse.ArgumentParser:

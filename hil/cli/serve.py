@@ -2,7 +2,7 @@
 
     hil serve [--socketcand HOST:PORT] [--allow-remote] [--channel NAME] [--bitrate B] [--rate R]
               [--bridge-interface I --bridge-channel C [--bridge-bitrate B]]
-              [--duration S] [--log FILE] [--robot NAME|PATH] [--timestamps epoch|sim] [--json]
+              [--duration S] [--log FILE] [--robot NAME|PATH [--eeprom-dir DIR]] [--timestamps epoch|sim] [--json]
 
 Any python-can program then joins with
 ``can.Bus(interface="socketcand", channel="hil0", host="127.0.0.1", port=29536)``.
@@ -11,13 +11,11 @@ heartbeat node.
 """
 from __future__ import annotations
 
-import asyncio
 import json
-import signal
 import sys
 
-from hil.cli import CliError
-from hil.socketcand import DEFAULT_HOST, DEFAULT_PORT, TIMESTAMPS
+from hil.addresses import DEFAULT_HOST, DEFAULT_PORT, TIMESTAMPS
+from hil.cli import CliError, add_eeprom_dir_argument, checked_eeprom_dir
 
 
 def add_subparser(subparsers) -> None:
@@ -40,6 +38,7 @@ def add_subparser(subparsers) -> None:
                    help="frame timestamps clients get: epoch = wall-clock seconds as socketcand writes them "
                         "(the simulated clock mapped to the wall at the first frame; default), "
                         "sim = simulated seconds since the start")
+    add_eeprom_dir_argument(p)
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=_do_serve)
 
@@ -56,6 +55,9 @@ def parse_host_port(text: str) -> tuple[str, int]:
 
 
 def _do_serve(args) -> int:
+    import asyncio
+    import signal
+
     from hil.serving import Service
 
     host, port = parse_host_port(args.socketcand)
@@ -67,11 +69,14 @@ def _do_serve(args) -> int:
         raise CliError("--bridge-interface and --bridge-channel go together")
     if args.bridge_bitrate is not None and args.bridge_interface is None:
         raise CliError("--bridge-bitrate needs --bridge-interface and --bridge-channel")
+    if args.eeprom_dir is not None and args.robot is None:
+        raise CliError("--eeprom-dir needs --robot (the MCUs whose EEPROMs it holds)")
+    eeprom_dir = checked_eeprom_dir(args.eeprom_dir)
     try:
         service = Service(channel=args.channel, host=host, port=port, allow_remote=args.allow_remote,
                           rate=args.rate, bitrate=args.bitrate, robot=args.robot, log_path=args.log,
                           bridge_interface=args.bridge_interface, bridge_channel=args.bridge_channel,
-                          bridge_bitrate=args.bridge_bitrate,
+                          bridge_bitrate=args.bridge_bitrate, eeprom_dir=eeprom_dir,
                           server_options={"timestamps": args.timestamps})
     except ValueError as exc:
         text = str(exc)
@@ -125,8 +130,9 @@ def format_summary(s: dict) -> str:
         else:
             up = f"released at {r['released_at_s']:.3f} s, " + (
                 "standing" if r["fell_at_s"] is None else f"FELL {r['fell_at_s']:.3f} s later")
-        mcus = ", ".join(f"{node} {m['state']} (faults 0x{m['faults']:x}, watchdog trips {m['watchdog_trips']})"
-                         for node, m in r["mcus"].items())
+        mcus = ", ".join(f"{node} {m['state']} (faults 0x{m['faults']:x}, watchdog trips {m['watchdog_trips']}"
+                         + ("; EEPROM error, defaults in effect or SAVE failed" if m.get("eeprom_error") else "")
+                         + ")" for node, m in r["mcus"].items())
         lines.append(f"robot {r['name']}: {up}; {mcus}")
     if "log" in s:
         lines.append(f"log: {s['log']['path']} ({s['log']['frames']} frames, {s['log']['error_frames']} error frames)")

@@ -19,9 +19,12 @@ from hil.cli.serve import parse_host_port
     (["--bridge-bitrate", "500000"], "--bridge-bitrate needs"),
     (["--robot", "biped", "--socketcand", "127.0.0.1:0"], "--robot"),
     (["--log", "out.nope", "--socketcand", "127.0.0.1:0"], "out.nope"),
+    (["--eeprom-dir", "eeprom"], "--eeprom-dir needs --robot"),
+    (["--robot", "posture_leg", "--eeprom-dir", "a-file/eeprom"], "--eeprom-dir a-file/eeprom"),
 ])
 def test_bad_arguments_are_one_line_errors(argv, text, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
+    (tmp_path / "a-file").write_text("not a directory")
     assert main(["serve", *argv]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("hil serve: error:") and text in err[0], err
@@ -55,3 +58,13 @@ def test_short_serve_writes_a_summary_and_a_log(capsys, tmp_path):
     assert summary["log"]["frames"] == 4          # heartbeats at 0, 0.1, 0.2, 0.3 s
     frames = list(can.LogReader(str(log)))
     assert [m.arbitration_id for m in frames] == [0x501] * 4
+
+
+@pytest.mark.realtime
+@pytest.mark.timeout(120)
+def test_eeprom_dir_reaches_the_served_mcus(capsys, tmp_path):
+    (tmp_path / "MCU_LEFT_LEG.eeprom").write_bytes(b"not an EEPROM image")
+    assert main(["serve", "--socketcand", "127.0.0.1:0", "--duration", "0.05", "--robot", "posture_leg",
+                 "--eeprom-dir", str(tmp_path), "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["robot"]["mcus"]["MCU_LEFT_LEG"]["eeprom_error"] is True   # it read that file
