@@ -1,4 +1,4 @@
-"""A CAN 2.0 frame and its bitstream length (ISO 11898-1 / Bosch CAN 2.0 part A and B).
+"""A CAN frame (classic CAN 2.0 and CAN FD) and its bitstream length (ISO 11898-1:2015).
 
 The frame duration on the wire is counted from the real bitstream:
 SOF, arbitration and control fields, data, CRC-15 (polynomial 0x4599 over SOF..data), with the
@@ -8,8 +8,12 @@ and 3-bit intermission. Unstuffed that is 47 + 8n bits (standard) and 67 + 8n (e
 
 The hot path works on Python ints: the CRC runs bit by bit over the few header bits that are not
 byte-aligned, then byte-wise through a table; stuff bits are counted byte-wise through a
-finite-state table (state = last bit, run length). ``tests/unit/test_bus_frame.py`` checks both
-against a brute-force bit-list builder.
+finite-state table (state = last bit, run length). ``tests/property/test_bus_frame_bits.py``
+checks both against a brute-force bit-list builder.
+
+CAN FD frames (ISO 11898-1:2015 §10.4, FD base and extended format) are counted below the classic
+ones (``fd_frame_phase_bits``), in two parts: the bits sent at the nominal bit rate and those sent
+at the data bit rate when the frame has its BRS bit set.
 """
 from __future__ import annotations
 
@@ -28,27 +32,61 @@ ERROR_FRAME_BITS = 6 + 8
 SUSPEND_TRANSMISSION_BITS = 8
 
 
+# CAN FD: the data length of each DLC code (ISO 11898-1:2015 Table 5): 0..8, then 12..64 bytes.
+FD_LENGTHS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64)
+_FD_DLC_OF_LENGTH = {n: code for code, n in enumerate(FD_LENGTHS)}
+
+
+def fd_dlc(n_bytes: int) -> int:
+    """The DLC code of an FD frame carrying ``n_bytes``; ValueError if no code has that length."""
+    code = _FD_DLC_OF_LENGTH.get(n_bytes)
+    if code is None:
+        raise ValueError(f"{n_bytes} data bytes is no CAN FD length (0-8, 12, 16, 20, 24, 32, 48 or 64)")
+    return code
+
+
 @dataclass(frozen=True, slots=True)
 class Frame:
-    """One classic CAN frame as the bus sees it."""
+    """One CAN frame as the bus sees it: classic CAN 2.0, or CAN FD when ``is_fd``.
+
+    ``bitrate_switch`` (BRS) sends the FD data phase at the bus's data bit rate.
+    ``error_state_indicator`` (ESI) is recessive when the transmitter is error-passive; the bus sets
+    it from the sending node's state as it puts the frame on the wire (ISO 11898-1:2015 §10.4.2.4),
+    so the value a sender passes in is not what receivers see.
+    """
 
     can_id: int
     data: bytes = b""
     is_extended: bool = False
     is_remote: bool = False
     dlc: int | None = None  # remote frames carry a DLC without data; defaults to len(data)
+    is_fd: bool = False
+    bitrate_switch: bool = False
+    error_state_indicator: bool = False
 
     def __post_init__(self):
         limit = EXTENDED_ID_MAX if self.is_extended else STANDARD_ID_MAX
         if not 0 <= self.can_id <= limit:
             kind = "extended" if self.is_extended else "standard"
             raise ValueError(f"can_id 0x{self.can_id:X} out of range for a {kind} frame")
+        if self.is_fd:
+            self._check_fd()
+            return
+        if self.bitrate_switch or self.error_state_indicator:
+            raise ValueError("bitrate_switch and error_state_indicator exist only in CAN FD frames (is_fd)")
         if len(self.data) > 8:
             raise ValueError(f"data has {len(self.data)} bytes, a classic CAN frame carries at most 8")
         if self.is_remote and self.data:
             raise ValueError("a remote frame carries no data")
         if self.dlc is not None and not (0 <= self.dlc <= 15):
             raise ValueError(f"dlc {self.dlc} out of range 0..15")
+
+    def _check_fd(self) -> None:
+        if self.is_remote:
+            raise ValueError("CAN FD has no remote frames")
+        fd_dlc(len(self.data))
+        if self.dlc is not None and self.dlc != len(self.data):
+            raise ValueError(f"an FD frame's length is its data's ({len(self.data)} bytes), not dlc {self.dlc}")
 
     @property
     def length(self) -> int:
@@ -67,8 +105,17 @@ class Frame:
         return (self.can_id << 21) | (int(self.is_remote) << 20)
 
     def bit_length(self) -> int:
+        if self.is_fd:
+            return sum(self.phase_bits())
         return frame_bit_length(self.can_id, self.is_extended, self.is_remote, self.length,
                                 b"" if self.is_remote else self.data)
+
+    def phase_bits(self) -> tuple[int, int]:
+        """(bits at the nominal bit rate, bits at the data bit rate); the second is 0 without BRS."""
+        if not self.is_fd:
+            return self.bit_length(), 0
+        return fd_frame_phase_bits(self.can_id, self.is_extended, self.bitrate_switch,
+                                   self.error_state_indicator, self.data)
 
 
 def _crc15_table() -> list[int]:
@@ -252,3 +299,193 @@ def worst_case_bit_length(n_bytes: int, is_extended: bool = False) -> int:
     """Davis, Burns, Bril, Lukkien (2007): g + 8n + 13 + floor((g + 8n - 1)/4), g = 34 or 54."""
     g = 54 if is_extended else 34
     return g + 8 * n_bytes + 13 + (g + 8 * n_bytes - 1) // 4
+
+
+# -- CAN FD (ISO 11898-1:2015) ------------------------------------------------------------------
+# The FD frame: SOF, identifier, RRS (dominant), IDE, [ID extension, RRS], FDF (recessive),
+# res (dominant), BRS, ESI, DLC (4), data (0..64 bytes), then the CRC field: stuff count (3-bit
+# Gray code of the dynamic stuff bits modulo 8, and an even-parity bit) and the CRC sequence,
+# CRC-17 for up to 16 data bytes, CRC-21 above (§10.4.2.6). Dynamic stuff bits (as in classic
+# frames) run from SOF to the end of the data field; no dynamic stuff bit stands directly before the
+# stuff count, where the CRC field's first fixed stuff bit goes. Fixed stuff bits (each the
+# complement of the bit before it) stand before the stuff count and after every fourth bit of the
+# stuff count and CRC sequence (§10.5). The CRC covers SOF..data with their dynamic stuff bits and
+# the stuff count, not the fixed stuff bits. Then CRC delimiter, ACK slot, ACK delimiter, EOF (7),
+# intermission (3).
+#
+# Bit rates: with BRS set, the bit rate switches from nominal to data at the BRS bit's sample point
+# and back at the CRC delimiter's sample point (§11.3.1.3). Split that way, BRS and the CRC
+# delimiter together last one nominal plus one data bit whatever the sample points, so counting BRS
+# at the nominal rate and the CRC delimiter at the data rate gives the frame's exact duration; every
+# time the bus schedules (end of frame, error flags after the ACK slot) lies in the nominal phase.
+CRC17_POLY = 0x1685B    # x^17 + x^16 + x^14 + x^13 + x^11 + x^6 + x^4 + x^3 + x + 1
+CRC21_POLY = 0x102899   # x^21 + x^20 + x^13 + x^11 + x^7 + x^4 + x^3 + 1
+CRC17_MAX_DATA_BYTES = 16
+STUFF_COUNT_BITS = 3 + 1
+# After the CRC delimiter, at the nominal rate: ACK slot, ACK delimiter, EOF (7), intermission (3).
+FD_NOMINAL_TAIL_BITS = 1 + 1 + 7 + 3
+
+
+def fd_crc_width(n_bytes: int) -> int:
+    return 17 if n_bytes <= CRC17_MAX_DATA_BYTES else 21
+
+
+def fd_crc_bits(value: int, n_bits: int, width: int, init: int | None = None) -> int:
+    """CRC-17 or CRC-21 of the ``n_bits`` MSB-first bits of ``value``, bit by bit.
+
+    The register starts as a 1 followed by zeros (ISO 11898-1:2015 §10.4.2.6) unless ``init`` says
+    otherwise (the CRC catalogues' check values use 0).
+    """
+    poly = CRC17_POLY if width == 17 else CRC21_POLY
+    top, mask = width - 1, (1 << width) - 1
+    crc = (1 << top) if init is None else init
+    for i in range(n_bits - 1, -1, -1):
+        crc_next = ((value >> i) & 1) ^ ((crc >> top) & 1)
+        crc = (crc << 1) & mask
+        if crc_next:
+            crc ^= poly
+    return crc
+
+
+def stuff_count_field(dynamic_stuff_bits: int) -> int:
+    """The 4-bit stuff count: Gray code of the count modulo 8, then even parity over it."""
+    n = dynamic_stuff_bits % 8
+    gray = n ^ (n >> 1)
+    return (gray << 1) | (bin(gray).count("1") & 1)
+
+
+def fd_fixed_stuff_bits(width: int) -> int:
+    """One before the stuff count, one after each 4th bit of stuff count + CRC sequence."""
+    return 1 + (STUFF_COUNT_BITS + width - 1) // 4
+
+
+def fd_header_bits(can_id: int, is_extended: bool, brs: bool, esi: bool, dlc: int) -> tuple[int, int, int]:
+    """SOF through DLC as (value, bit count, bits from SOF through BRS), MSB first.
+
+    Base format: SOF, ID(11), RRS=0, IDE=0, FDF=1, res=0, BRS, ESI, DLC(4) = 22 bits.
+    Extended: SOF, ID base(11), SRR=1, IDE=1, ID ext(18), RRS=0, FDF=1, res=0, BRS, ESI, DLC(4) = 41.
+    """
+    tail = ((int(brs) << 1 | int(esi)) << 4) | dlc          # BRS, ESI, DLC
+    if is_extended:
+        base, ext = can_id >> 18, can_id & 0x3FFFF
+        value = ((((base << 1 | 1) << 1 | 1) << 18 | ext) << 3 | 0b010) << 6 | tail
+        return value, 41, 36
+    value = ((can_id << 4) | 0b0010) << 6 | tail           # RRS, IDE, FDF, res
+    return value, 22, 17
+
+
+@dataclass(frozen=True, slots=True)
+class FdBitstream:
+    """An FD frame's bits on the wire (MSB first: bit 0 is SOF) and where its data phase lies."""
+
+    value: int
+    n_bits: int
+    data_phase_start: int  # index of the first bit after BRS
+    crc_delimiter: int     # index of the CRC delimiter
+
+    def phase_bits(self, brs: bool) -> tuple[int, int]:
+        if not brs:
+            return self.n_bits, 0
+        fast = self.crc_delimiter + 1 - self.data_phase_start
+        return self.n_bits - fast, fast
+
+
+def fd_frame_bitstream(can_id: int, is_extended: bool, brs: bool, esi: bool, data: bytes) -> FdBitstream:
+    """The whole FD bitstream, built bit by bit over one integer (slow, simple: the reference)."""
+    head, n_head, n_to_brs = fd_header_bits(can_id, is_extended, brs, esi, fd_dlc(len(data)))
+    n_region = n_head + 8 * len(data)
+    region = head << (8 * len(data)) | int.from_bytes(data, "big")
+    out = n_out = last = run = 0
+    data_phase_start = 0
+    for k in range(n_region):
+        bit = (region >> (n_region - 1 - k)) & 1
+        if run == 5:                                       # the stuff bit goes in before the next bit
+            out, n_out, last, run = out << 1 | (1 - last), n_out + 1, 1 - last, 1
+        out, n_out = out << 1 | bit, n_out + 1
+        run = run + 1 if (run and bit == last) else 1
+        last = bit
+        if k + 1 == n_to_brs:
+            data_phase_start = n_out
+    # a run of five at the end of the data gets no dynamic stuff bit: the fixed one follows
+    count = stuff_count_field(n_out - n_region)
+    width = fd_crc_width(len(data))
+    crc = fd_crc_bits(out << STUFF_COUNT_BITS | count, n_out + STUFF_COUNT_BITS, width)
+    field, n_field = count << width | crc, STUFF_COUNT_BITS + width
+    out, n_out, last = out << 1 | (1 - last), n_out + 1, 1 - last
+    for k in range(n_field):
+        bit = (field >> (n_field - 1 - k)) & 1
+        out, n_out, last = out << 1 | bit, n_out + 1, bit
+        if (k + 1) % 4 == 0 and k + 1 < n_field:
+            out, n_out, last = out << 1 | (1 - bit), n_out + 1, 1 - bit
+    crc_delimiter = n_out
+    n_trailer = 1 + FD_NOMINAL_TAIL_BITS
+    out, n_out = (out << n_trailer) | ((1 << n_trailer) - 1), n_out + n_trailer
+    return FdBitstream(out, n_out, data_phase_start, crc_delimiter)
+
+
+# (can_id, is_extended, brs, esi, dlc) -> (stuff FSM state, stuff bits, nominal-rate header bits)
+_FD_HEADER_STATES: dict[tuple[int, bool, bool, bool, int], tuple[int, int, int]] = {}
+
+
+def _fd_header_state(can_id: int, is_extended: bool, brs: bool, esi: bool, dlc: int) -> tuple[int, int, int]:
+    """Stuff bits as the classic tables count them (one right after each fifth equal bit); a stuff
+    bit after BRS already belongs to the data phase."""
+    head, n_head, n_to_brs = fd_header_bits(can_id, is_extended, brs, esi, dlc)
+    last = run = inserted = 0
+    nominal = n_to_brs
+    for k in range(n_head):
+        bit = (head >> (n_head - 1 - k)) & 1
+        if run and bit == last:
+            run += 1
+        else:
+            last, run = bit, 1
+        if run == 5:
+            inserted += 1
+            last, run = 1 - bit, 1
+            if k + 1 < n_to_brs:
+                nominal += 1
+    return (last << 3) | run, inserted, nominal
+
+
+@lru_cache(maxsize=4096)
+def fd_frame_phase_bits(can_id: int, is_extended: bool, brs: bool, esi: bool, data: bytes) -> tuple[int, int]:
+    """(bits at the nominal rate, bits at the data rate) of an FD frame, SOF through intermission.
+
+    The data bytes' stuff bits come from the classic byte tables, continuing from the header's
+    cached state; the stuff bit those tables would put right after the last data bit is not sent
+    (§10.5). Only the CRC's width, not its value, enters the length: the CRC field has fixed stuff
+    bits only. ``fd_frame_bitstream`` is the bit-by-bit reference; the property tests check both.
+    """
+    n = len(data)
+    dlc = fd_dlc(n)
+    key = (can_id, is_extended, brs, esi, dlc)
+    state_after_header = _FD_HEADER_STATES.get(key)
+    if state_after_header is None:
+        if len(_FD_HEADER_STATES) >= _HEADER_STATES_MAX:
+            _FD_HEADER_STATES.clear()
+        state_after_header = _FD_HEADER_STATES[key] = _fd_header_state(can_id, is_extended, brs, esi, dlc)
+    state, inserted, nominal = state_after_header
+    counts, nexts = _STUFF_COUNT, _STUFF_NEXT
+    for byte in data:
+        inserted += counts[state][byte]
+        state = nexts[state][byte]
+    last_bit = data[-1] & 1 if n else dlc & 1
+    if state >> 3 != last_bit:
+        inserted -= 1  # the tables stuffed after the last bit: that place is the fixed stuff bit's
+    width = fd_crc_width(n)
+    total = ((41 if is_extended else 22) + 8 * n + inserted + STUFF_COUNT_BITS + width
+             + fd_fixed_stuff_bits(width) + 1 + FD_NOMINAL_TAIL_BITS)
+    if not brs:
+        return total, 0
+    nominal += FD_NOMINAL_TAIL_BITS
+    return nominal, total - nominal
+
+
+def fd_worst_case_bit_length(n_bytes: int, is_extended: bool = False) -> int:
+    """An upper bound on an FD frame's bits: every stuffable run of the header and data stuffed as
+    often as it can be (one stuff bit per 4 bits after the first 5: floor((m - 1) / 4) over the m
+    bits from SOF to the end of the data), plus the fixed CRC field and the tail."""
+    fd_dlc(n_bytes)
+    m = (41 if is_extended else 22) + 8 * n_bytes
+    width = fd_crc_width(n_bytes)
+    return m + (m - 1) // 4 + STUFF_COUNT_BITS + width + fd_fixed_stuff_bits(width) + 1 + FD_NOMINAL_TAIL_BITS
