@@ -3,7 +3,9 @@
 Each attached ``Node`` is one CAN controller with a bounded FIFO transmit queue (as a SocketCAN
 qdisc). When the wire goes idle, the heads of all ready queues arbitrate: the lowest arbitration
 key wins (``Frame.arbitration_key``), ties by attach order. The winner occupies the wire for its
-real bit length at the bit rate. A successful frame is delivered to every other connected node at
+real bit length at the bit rate; a CAN FD frame with BRS set sends its data phase at the data bit
+rate (``Frame.phase_bits``). A bus built without ``data_bitrate_bps`` is classic CAN only and
+refuses FD frames (``ValueError`` from ``Node.send``). A successful frame is delivered to every other connected node at
 the end of its EOF (its timestamp); the wire is free again three intermission bits later.
 
 Errors: a corrupted frame ends in an error frame after the ACK delimiter (CRC error), a lone
@@ -15,6 +17,7 @@ All times are integer nanoseconds on the shared ``Scheduler``; nothing here read
 """
 from __future__ import annotations
 
+import dataclasses
 from collections import deque
 from typing import Callable
 
@@ -67,8 +70,12 @@ class Node:
         return self.counters.state
 
     def send(self, frame: Frame) -> bool:
-        """Queue a frame for transmission now; False (and counted) when the queue is full."""
+        """Queue a frame for transmission now; False (and counted) when the queue is full.
+
+        ValueError for a CAN FD frame on a classic-only bus."""
         bus = self.bus
+        if frame.is_fd and bus.data_bit_ns is None:
+            raise ValueError(f"bus {bus.name} is classic CAN only (no data bit rate): it cannot carry a CAN FD frame")
         rule = bus.faults.pick(("delay",), frame.can_id, self.name, bus.scheduler.now_ns) if bus.faults.rules else None
         if rule is not None:
             bus.scheduler.call_later(rule.delay_ns, self._enqueue, frame, priority=PRIORITY_BUS - 1)
@@ -103,12 +110,20 @@ class SimBus:
     """A simulated CAN bus at ``bitrate_bps`` on a shared scheduler."""
 
     def __init__(self, scheduler: Scheduler, bitrate_bps: int = 1_000_000, name: str = "hil0",
-                 seed: int = 0, load_window_ns: int = 100_000_000):
+                 seed: int = 0, load_window_ns: int = 100_000_000, data_bitrate_bps: int | None = None):
         if bitrate_bps <= 0 or 1_000_000_000 % bitrate_bps:
             raise ValueError(f"bitrate_bps must divide 1e9 ns evenly (e.g. 125000, 500000, 1000000), got {bitrate_bps}")
+        if data_bitrate_bps is not None:
+            if data_bitrate_bps < bitrate_bps:
+                raise ValueError(f"data_bitrate_bps {data_bitrate_bps} is below the nominal {bitrate_bps}")
+            if 1_000_000_000 % data_bitrate_bps:
+                raise ValueError(f"data_bitrate_bps must divide 1e9 ns evenly (e.g. 2000000, 5000000), got {data_bitrate_bps}")
         self.scheduler = scheduler
         self.bitrate_bps = bitrate_bps
         self.bit_ns = 1_000_000_000 // bitrate_bps
+        # CAN FD: None = classic CAN only; otherwise the data phase's bit rate (BRS frames)
+        self.data_bitrate_bps = data_bitrate_bps
+        self.data_bit_ns = None if data_bitrate_bps is None else 1_000_000_000 // data_bitrate_bps
         self.name = name
         self.rng = np.random.default_rng(seed)
         self.faults = FaultInjector(self.rng)
@@ -215,23 +230,45 @@ class SimBus:
         any_bus_off = self._bus_off_count > 0
         if any_bus_off:
             self._count_recovery_sequences(sof_ns)
-        bits = frame.bit_length()
+        if frame.is_fd:
+            frame = self._stamp_error_state(sender, frame)
+            nominal_bits, data_bits = frame.phase_bits()
+            bits = nominal_bits + data_bits
+            end_ns = sof_ns + nominal_bits * self.bit_ns + data_bits * self.data_bit_ns
+        else:
+            bits = frame.bit_length()
+            end_ns = sof_ns + bits * self.bit_ns
         receivers = self._receivers(sender)
         faults = self.faults
         rule = faults.pick(("drop", "corrupt"), frame.can_id, sender.name, sof_ns) if faults.rules else None
         if not receivers:
-            self._error_frame(sender, frame, sof_ns, bits - ACK_ERROR_TAIL_BITS, receivers, ack_error=True)
+            self._error_frame(sender, frame, sof_ns, end_ns - ACK_ERROR_TAIL_BITS * self.bit_ns, receivers,
+                              ack_error=True)
         elif rule is not None and rule.kind == "corrupt":
-            self._error_frame(sender, frame, sof_ns, bits - CRC_ERROR_TAIL_BITS, receivers, ack_error=False)
+            self._error_frame(sender, frame, sof_ns, end_ns - CRC_ERROR_TAIL_BITS * self.bit_ns, receivers,
+                              ack_error=False)
         else:
-            eof_ns = sof_ns + (bits - INTERMISSION_BITS) * self.bit_ns
-            end_ns = sof_ns + bits * self.bit_ns
+            eof_ns = end_ns - INTERMISSION_BITS * self.bit_ns
             self._occupy(sender, sof_ns, end_ns, end_ns - RECESSIVE_TAIL_BITS * self.bit_ns)
             self.stats.frame(frame.can_id, bits)
             self.scheduler.call_at(eof_ns, self._deliver, sender, frame, receivers,
                                    rule is not None, priority=PRIORITY_BUS)
         if any_bus_off:
             self._reschedule_recoveries()
+
+    @staticmethod
+    def _stamp_error_state(sender: Node, frame: Frame) -> Frame:
+        """The FD frame as it goes on the wire: ESI recessive iff the transmitter is error-passive
+        (ISO 11898-1:2015 §10.4.2.4). The queued frame is replaced, so delivery still finds it."""
+        passive = sender.counters.state is NodeState.ERROR_PASSIVE
+        if frame.error_state_indicator == passive:
+            return frame
+        wire = dataclasses.replace(frame, error_state_indicator=passive)
+        if sender.tx_queue and sender.tx_queue[0] is frame:
+            sender.tx_queue[0] = wire
+        if sender._babble is frame:
+            sender._babble = wire
+        return wire
 
     def _occupy(self, sender: Node, sof_ns: int, end_ns: int, recessive_from_ns: int) -> None:
         self._idle_at_ns = end_ns
@@ -264,9 +301,8 @@ class SimBus:
             for listener in node.listeners:
                 listener(frame, t)
 
-    def _error_frame(self, sender: Node, frame: Frame, sof_ns: int, bits_before_flag: int,
+    def _error_frame(self, sender: Node, frame: Frame, sof_ns: int, flag_ns: int,
                      receivers: list[Node], ack_error: bool) -> None:
-        flag_ns = sof_ns + bits_before_flag * self.bit_ns
         end_ns = flag_ns + (ERROR_FRAME_BITS + INTERMISSION_BITS) * self.bit_ns
         was_off = sender.counters.bus_off
         sender.counters.transmit_error(ack_error=ack_error)
@@ -314,5 +350,6 @@ class SimBus:
     # -- statistics ----------------------------------------------------------------------------
     def status(self) -> dict:
         now = self.scheduler.now_ns
-        return {"bus": self.name, "bitrate_bps": self.bitrate_bps, "t_s": now / 1e9,
+        return {"bus": self.name, "bitrate_bps": self.bitrate_bps, "data_bitrate_bps": self.data_bitrate_bps,
+                "t_s": now / 1e9,
                 **self.stats.as_dict(now), "nodes": [n.status() for n in self.nodes]}
