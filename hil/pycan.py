@@ -1,11 +1,28 @@
 """The in-process python-can interface ``hilsim``: join a simulated, timed bus by name.
 
     bus = can.Bus(interface="hilsim", channel="hil0", bitrate=1_000_000)
+    fd_bus = can.Bus(interface="hilsim", channel="fd0", fd=True, data_bitrate=5_000_000)
 
 Timestamps come from the simulated clock. ``recv(timeout)`` waits in simulated time: the
 simulation advances (every emulated node, plant and frame on the wire) until a frame for this
 bus arrives or the timeout passes, so a program written for a real bus runs unchanged,
 deterministically and faster than real time. ``send_periodic`` runs on the simulated clock too.
+
+``recv(None)`` blocks, as python-can promises: the simulation advances until a frame arrives. When
+nothing is left to simulate (no event scheduled: no robot, no periodic task, nothing on the wire),
+no frame can come from the simulation itself, and the call waits on the wall clock for another
+thread to send or schedule something, as a program waits on an idle real bus; a single-threaded
+program then waits for ever. Pass a timeout to bound the wait (in simulated time).
+
+Threads: every bus of one channel shares one simulation, guarded by the world's lock, so buses
+may be used from several threads (python-can's ``Notifier`` calls ``recv`` in its own). ``recv``
+advances the simulation in slices of ``RECV_SLICE_NS`` of simulated time and lets go of the lock
+between them, so another thread's ``send`` gets in. The simulation itself stays deterministic;
+where in simulated time a frame sent from another thread lands depends on how far the receiving
+threads have advanced by then.
+
+CAN FD: ``fd=True`` opens (or joins) a CAN FD channel, ``data_bitrate`` its data-phase bit rate
+(the nominal one unless given); a classic bus (``fd=False``) sends no FD frame but receives all.
 """
 from __future__ import annotations
 
@@ -19,17 +36,24 @@ from hil.clock import NS_PER_S, PRIORITY_DEFAULT
 from hil.world import get_world
 
 RX_QUEUE_SIZE = 65536
+RECV_SLICE_NS = 1_000_000     # recv lets other threads in after each slice of simulated time
+IDLE_WAIT_S = 0.1             # recv(None) on an idle simulation re-checks this often (wall clock)
 
 
 def frame_from_message(msg: can.Message) -> Frame:
-    if msg.is_fd:
-        raise can.CanOperationError("hilsim models classic CAN 2.0 only, not CAN FD")
+    """The bus frame of a python-can message; CanOperationError for one no CAN bus carries
+    (an error frame, an FD length no DLC has, BRS or ESI without FD, an FD remote frame, ...)."""
     if msg.is_error_frame:
         raise can.CanOperationError("an error frame cannot be sent; inject a 'corrupt' fault instead")
     try:
+        if msg.is_fd:
+            return Frame(msg.arbitration_id, bytes(msg.data[:msg.dlc]), msg.is_extended_id, msg.is_remote_frame,
+                         None, True, msg.bitrate_switch, msg.error_state_indicator)
         if msg.is_remote_frame:
-            return Frame(msg.arbitration_id, b"", msg.is_extended_id, True, msg.dlc)
-        return Frame(msg.arbitration_id, bytes(msg.data[:msg.dlc]), msg.is_extended_id)
+            return Frame(msg.arbitration_id, b"", msg.is_extended_id, True, msg.dlc,
+                         bitrate_switch=msg.bitrate_switch, error_state_indicator=msg.error_state_indicator)
+        return Frame(msg.arbitration_id, bytes(msg.data[:msg.dlc]), msg.is_extended_id,
+                     bitrate_switch=msg.bitrate_switch, error_state_indicator=msg.error_state_indicator)
     except ValueError as exc:
         raise can.CanOperationError(str(exc)) from None
 
@@ -37,7 +61,9 @@ def frame_from_message(msg: can.Message) -> Frame:
 def message_from_frame(frame: Frame, t_ns: int, channel: str, is_rx: bool = True) -> can.Message:
     return can.Message(timestamp=t_ns / NS_PER_S, arbitration_id=frame.can_id,
                        is_extended_id=frame.is_extended, is_remote_frame=frame.is_remote,
-                       dlc=frame.length, data=frame.data, channel=channel, is_rx=is_rx)
+                       dlc=frame.length, data=frame.data, channel=channel, is_rx=is_rx,
+                       is_fd=frame.is_fd, bitrate_switch=frame.bitrate_switch,
+                       error_state_indicator=frame.error_state_indicator)
 
 
 class _SimCyclicTask(ModifiableCyclicTaskABC):
@@ -49,7 +75,9 @@ class _SimCyclicTask(ModifiableCyclicTaskABC):
         self._index = 0
         scheduler = bus.world.scheduler
         self._until_ns = None if duration is None else scheduler.now_ns + round(duration * NS_PER_S)
-        self._task = scheduler.every(round(period * NS_PER_S), self._fire, priority=PRIORITY_DEFAULT)
+        with bus.world.lock:
+            self._task = scheduler.every(round(period * NS_PER_S), self._fire, priority=PRIORITY_DEFAULT)
+            bus.world.notify_activity()
 
     def _fire(self, t_ns: int) -> None:
         if self._until_ns is not None and t_ns >= self._until_ns:
@@ -68,17 +96,24 @@ class HilSimBus(can.BusABC):
 
     def __init__(self, channel: str = "hil0", can_filters=None, bitrate: int | None = None,
                  receive_own_messages: bool = False, node_name: str | None = None,
-                 queue_size: int = 64, **kwargs):
+                 queue_size: int = 64, fd: bool = False, data_bitrate: int | None = None, **kwargs):
         channel = str(channel or "hil0")
         try:
-            self.world = get_world(channel, bitrate)
-            name = node_name or f"pycan{len(self.world.bus.nodes)}"
-            self.node = self.world.bus.attach(name, queue_size=queue_size)
+            self.world = get_world(channel, bitrate, fd=bool(fd), data_bitrate=data_bitrate)
+            with self.world.lock:
+                name = node_name or f"pycan{len(self.world.bus.nodes)}"
+                self.node = self.world.bus.attach(name, queue_size=queue_size)
         except ValueError as exc:
             raise can.CanInitializationError(str(exc)) from None
-        self.channel_info = f"hilsim {channel} ({self.world.bus.bitrate_bps} bit/s, node {name})"
+        bus = self.world.bus
+        rates = f"{bus.bitrate_bps} bit/s" + ("" if not fd else f", data {bus.data_bitrate_bps} bit/s")
+        self.channel_info = f"hilsim {channel} ({rates}, node {name})"
         self._channel = channel
+        self._fd = bool(fd)
+        self._can_protocol = can.CanProtocol.CAN_FD if fd else can.CanProtocol.CAN_20
         self._rx: deque[can.Message] = deque()
+        self._has_rx = lambda: bool(self._rx)
+        self._closed = False
         self.rx_overflows = 0
         self.node.listeners.append(self._on_frame)
         if receive_own_messages:
@@ -95,20 +130,53 @@ class HilSimBus(can.BusABC):
         self._rx.append(message_from_frame(frame, t_ns, self._channel, is_rx=False))
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
-        if not self.node.send(frame_from_message(msg)):
+        frame = frame_from_message(msg)
+        if frame.is_fd and not self._fd:
+            raise can.CanOperationError("a CAN FD frame needs a bus opened with fd=True")
+        world = self.world
+        with world.lock:
+            try:
+                queued = self.node.send(frame)
+            except ValueError as exc:
+                raise can.CanOperationError(str(exc)) from None
+            world.notify_activity()
+        if not queued:
             raise can.CanOperationError(f"transmit queue of {self.node.name} is full ({self.node.queue_size} frames)")
 
     def recv(self, timeout: float | None = None) -> can.Message | None:
-        """Wait in simulated time; filters apply as in python-can's ``BusABC.recv``."""
-        scheduler = self.world.scheduler
-        deadline = None if timeout is None else scheduler.now_ns + max(0, round(timeout * NS_PER_S))
+        """Wait in simulated time; filters apply as in python-can's ``BusABC.recv``.
+
+        ``timeout=None`` blocks until a frame arrives (see the module's docstring for what that
+        means on an idle simulation)."""
+        world = self.world
+        scheduler = world.scheduler
         rx = self._rx
+        with world.lock:
+            deadline = None if timeout is None else scheduler.now_ns + max(0, round(timeout * NS_PER_S))
         while True:
-            if not scheduler.run_until_true(lambda: bool(rx), deadline):
-                return None
-            msg = rx.popleft()
-            if self._matches_filters(msg):
-                return msg
+            with world.lock:
+                while rx:
+                    msg = rx.popleft()
+                    if self._matches_filters(msg):
+                        return msg
+                if self._closed:
+                    return None
+                if scheduler.peek_ns() is None:       # nothing left to simulate
+                    if deadline is not None:
+                        scheduler.run_until(max(deadline, scheduler.now_ns))
+                        return None
+                    world.idle_waiters += 1
+                    try:
+                        world.activity.wait(IDLE_WAIT_S)
+                    finally:
+                        world.idle_waiters -= 1
+                    continue
+                end = scheduler.now_ns + RECV_SLICE_NS
+                if deadline is not None and deadline <= end:
+                    if not scheduler.run_until_true(self._has_rx, deadline):
+                        return None
+                else:
+                    scheduler.run_until_true(self._has_rx, end)
 
     def _recv_internal(self, timeout: float | None):
         msg = self.recv(timeout)
@@ -135,7 +203,10 @@ class HilSimBus(can.BusABC):
 
     def shutdown(self) -> None:
         if not self._is_shutdown:
-            self.world.bus.detach(self.node)
+            with self.world.lock:
+                self.world.bus.detach(self.node)
+                self._closed = True
+                self.world.notify_activity()  # a recv(None) waiting in another thread returns None
         super().shutdown()
 
     @staticmethod

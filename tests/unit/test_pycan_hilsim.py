@@ -1,8 +1,12 @@
-"""The hilsim python-can interface: simulated time, exact frame spacing, filters, periodic send."""
+"""The hilsim python-can interface: simulated time, exact frame spacing, filters, periodic send,
+CAN FD, and recv from threads."""
+import threading
+
 import can
 import pytest
 
 from hil.bus import Frame
+from hil.world import drop_world
 
 
 def msg(can_id, data=bytes(8), extended=False):
@@ -67,3 +71,76 @@ def test_state_follows_error_confinement():
     lone.recv(0.05)  # ACK errors until error-passive
     assert lone.state is can.BusState.PASSIVE
     lone.shutdown()
+
+
+@pytest.fixture
+def fd_buses():
+    opened = [can.Bus(interface="hilsim", channel="t-fd", fd=True, data_bitrate=5_000_000) for _ in range(2)]
+    yield opened
+    for b in opened:
+        b.shutdown()
+    drop_world("t-fd")
+
+
+def test_fd_frame_with_brs_arrives_at_its_exact_time_with_its_flags(fd_buses):
+    a, rx = fd_buses
+    assert a.protocol is can.CanProtocol.CAN_FD and "data 5000000 bit/s" in a.channel_info
+    a.send(can.Message(arbitration_id=0x123, is_extended_id=False, data=bytes(range(64)), is_fd=True,
+                       bitrate_switch=True))
+    got = rx.recv(1.0)
+    nominal, data = Frame(0x123, bytes(range(64)), is_fd=True, bitrate_switch=True).phase_bits()
+    assert round(got.timestamp * 1e9) == (nominal - 3) * 1000 + data * 200
+    assert (got.is_fd, got.bitrate_switch, got.error_state_indicator, got.dlc) == (True, True, False, 64)
+    assert bytes(got.data) == bytes(range(64))
+
+
+@pytest.mark.parametrize("message, match", [
+    (can.Message(arbitration_id=1, is_fd=True, data=bytes(10)), "no CAN FD length"),
+    (can.Message(arbitration_id=1, bitrate_switch=True, data=bytes(8)), "only in CAN FD"),
+    (can.Message(arbitration_id=1, is_fd=True, is_remote_frame=True), "no remote frames"),
+])
+def test_bad_fd_messages_are_refused_at_send(fd_buses, message, match):
+    with pytest.raises(can.CanOperationError, match=match):
+        fd_buses[0].send(message)
+
+
+def test_fd_configuration_errors_are_refused_at_open(fd_buses):
+    can.Bus(interface="hilsim", channel="t-classic").shutdown()
+    with pytest.raises(can.CanInitializationError, match="classic CAN only"):
+        can.Bus(interface="hilsim", channel="t-classic", fd=True)
+    with pytest.raises(can.CanInitializationError, match="below the nominal"):
+        can.Bus(interface="hilsim", channel="t-slow-data", fd=True, data_bitrate=500_000)
+    with pytest.raises(can.CanInitializationError, match="data phase at 5000000"):
+        can.Bus(interface="hilsim", channel="t-fd", fd=True, data_bitrate=2_000_000)
+    with pytest.raises(can.CanInitializationError, match="fd=True"):
+        can.Bus(interface="hilsim", channel="t-x", data_bitrate=2_000_000)
+    classic_on_fd = can.Bus(interface="hilsim", channel="t-fd")    # joins; receives FD, sends classic
+    with pytest.raises(can.CanOperationError, match="fd=True"):
+        classic_on_fd.send(can.Message(arbitration_id=1, is_fd=True, data=bytes(12)))
+    fd_buses[0].send(can.Message(arbitration_id=2, is_fd=True, data=bytes(12)))
+    assert classic_on_fd.recv(0.01).is_fd
+    classic_on_fd.shutdown()
+    for channel in ("t-classic", "t-slow-data", "t-x"):
+        drop_world(channel)
+
+
+def test_recv_none_blocks_until_another_thread_sends():
+    a = can.Bus(interface="hilsim", channel="t-block")
+    b = can.Bus(interface="hilsim", channel="t-block")
+    got = []
+    reader = threading.Thread(target=lambda: got.append(a.recv(None)))
+    reader.start()
+    reader.join(0.2)
+    assert reader.is_alive() and got == []          # idle simulation: recv(None) waits
+    b.send(msg(0x42, b"\x01"))
+    reader.join(30)
+    assert not reader.is_alive()
+    assert got[0].arbitration_id == 0x42
+    assert round(got[0].timestamp * 1e9) == (Frame(0x42, b"\x01").bit_length() - 3) * 1000
+    reader = threading.Thread(target=lambda: got.append(a.recv(None)))
+    reader.start()
+    a.shutdown()                                    # a shut-down bus ends a waiting recv with None
+    reader.join(30)
+    assert not reader.is_alive() and got[1] is None
+    b.shutdown()
+    drop_world("t-block")
