@@ -6,6 +6,11 @@ received on the external bus is injected into the simulation through the bridge 
 wall-derived simulated time (``RealtimeRunner.sync()`` first), where it takes real bus time and
 arbitrates like any other transmission.
 
+CAN FD passes both ways when the simulated bus has a data bit rate (``SimBus(...,
+data_bitrate_bps=...)``) and the external bus is FD-capable. A message the simulated bus cannot
+carry (FD on a classic-only bus, an FD length no DLC has, BRS without FD, an error frame) is
+counted in ``from_external_rejected`` with the reason in ``last_error``, never raised.
+
 No echo loops: the bridge node never hears its own transmissions (the bus does not deliver a
 node's frames back to it), and messages the external bus reports as our own (``is_rx`` False, e.g.
 ``receive_own_messages=True``) are ignored.
@@ -43,7 +48,7 @@ class Bridge:
         self.to_external = 0
         self.to_external_errors = 0
         self.from_external = 0
-        self.from_external_rejected = 0   # not classic CAN / error frames / own echoes
+        self.from_external_rejected = 0   # frames the sim bus cannot carry / error frames / own echoes
         self.from_external_overflows = 0  # the bridge node's transmit queue was full
         self.last_error: str | None = None
         self._task: asyncio.Task | None = None
@@ -78,8 +83,10 @@ class Bridge:
                 continue
             try:
                 frame = frame_from_message(msg)
-            except can.CanOperationError:
+                self.bus.check_frame(frame)
+            except (can.CanOperationError, ValueError) as exc:
                 self.from_external_rejected += 1
+                self.last_error = f"refused from external bus: {exc}"
                 continue
             if self.runner is not None and not synced:
                 self.runner.sync()  # land at the wall-derived simulated time

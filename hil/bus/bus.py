@@ -74,8 +74,8 @@ class Node:
 
         ValueError for a CAN FD frame on a classic-only bus."""
         bus = self.bus
-        if frame.is_fd and bus.data_bit_ns is None:
-            raise ValueError(f"bus {bus.name} is classic CAN only (no data bit rate): it cannot carry a CAN FD frame")
+        if frame.is_fd:
+            bus.check_frame(frame)
         rule = bus.faults.pick(("delay",), frame.can_id, self.name, bus.scheduler.now_ns) if bus.faults.rules else None
         if rule is not None:
             bus.scheduler.call_later(rule.delay_ns, self._enqueue, frame, priority=PRIORITY_BUS - 1)
@@ -183,6 +183,11 @@ class SimBus:
         if node._babble is not None and node.tx_queue and node.tx_queue[0] is node._babble:
             node.tx_queue.popleft()
         node._babble = None
+
+    def check_frame(self, frame: Frame) -> None:
+        """ValueError unless this bus can carry ``frame`` (a CAN FD frame needs a data bit rate)."""
+        if frame.is_fd and self.data_bit_ns is None:
+            raise ValueError(f"bus {self.name} is classic CAN only (no data bit rate): it cannot carry a CAN FD frame")
 
     def add_fault(self, rule: FaultRule) -> FaultRule:
         return self.faults.add(rule)

@@ -118,3 +118,56 @@ def test_realtime_bridge_to_vcan0():
             raw.close()
     finally:
         outside.shutdown()
+
+
+def _virtual_fd_pair():
+    channel = f"bridge-fd-{uuid.uuid4().hex[:8]}"
+    return tuple(can.Bus(interface="virtual", channel=channel, protocol=can.CanProtocol.CAN_FD) for _ in range(2))
+
+
+def test_lockstep_bridge_carries_fd_frames_both_ways():
+    sched = Scheduler()
+    bus = SimBus(sched, 1_000_000, data_bitrate_bps=5_000_000)
+    mcu = bus.attach("mcu")
+    heard = []
+    mcu.listeners.append(lambda f, t: heard.append((f, t)))
+    external, outside = _virtual_fd_pair()
+    try:
+        bridge = Bridge(bus, external)
+        mcu.send(Frame(0x100, bytes(range(20)), is_fd=True, bitrate_switch=True))
+        sched.run_until(NS_PER_MS)
+        msg = outside.recv(1.0)
+        assert (msg.is_fd, msg.bitrate_switch, msg.dlc, bytes(msg.data)) == (True, True, 20, bytes(range(20)))
+        outside.send(can.Message(arbitration_id=0x18DA00F1, is_fd=True, bitrate_switch=True, data=b"\x5a" * 64))
+        assert bridge.pump() == 1
+        start = sched.now_ns
+        sched.run_until(start + NS_PER_MS)
+        frame, t = heard[-1]
+        assert frame == Frame(0x18DA00F1, b"\x5a" * 64, True, is_fd=True, bitrate_switch=True)
+        nominal, data = frame.phase_bits()
+        assert t == start + (nominal - 3) * 1000 + data * 200
+        # what no CAN bus carries is counted with its reason, never raised
+        for bad in (can.Message(arbitration_id=0x2, is_fd=True, data=bytes(10)),
+                    can.Message(arbitration_id=0x3, bitrate_switch=True, data=bytes(8))):
+            outside.send(bad)
+        assert bridge.pump() == 0 and bridge.from_external_rejected == 2
+        assert "bitrate_switch" in bridge.last_error
+        bridge.close()
+    finally:
+        external.shutdown()
+        outside.shutdown()
+
+
+def test_bridge_refuses_fd_frames_on_a_classic_bus_with_a_reason():
+    sched = Scheduler()
+    bus = SimBus(sched)
+    external, outside = _virtual_fd_pair()
+    try:
+        bridge = Bridge(bus, external)
+        outside.send(can.Message(arbitration_id=0x1, is_fd=True, data=bytes(12)))
+        assert bridge.pump() == 0 and bridge.from_external_rejected == 1
+        assert "classic CAN only" in bridge.last_error and not bridge.node.tx_queue
+        bridge.close()
+    finally:
+        external.shutdown()
+        outside.shutdown()
