@@ -16,7 +16,10 @@ Exactness of what reads back (python-can's own readers):
   written first so the timestamps in the file are absolute sim times; read with
   ``can.ASCReader(path)`` (relative timestamps, the default) to get them back.
 - ``.log`` (candump -L): microseconds (6 decimals), absolute.
-At 1 Mbit/s frame ends fall on whole microseconds whenever frames start on them (bit time 1 µs).
+At 1 Mbit/s frame ends fall on whole microseconds whenever frames start on them (bit time 1 µs);
+a CAN FD frame's data phase at, say, 5 Mbit/s (200 ns bits) ends between them, so .asc and .log
+round such times to the microsecond while .blf keeps them. All three keep the FD flags (FD, BRS,
+ESI) through python-can's writers and readers.
 
 Durability: the file is flushed every ``flush_every_frames`` frames or when ``flush_interval_ns`` of
 simulated time has passed since the last flush (checked at each frame), and on ``flush()``; a
@@ -35,6 +38,7 @@ from can.util import channel2int
 
 from hil.bus import Frame, SimBus
 from hil.clock import NS_PER_S
+from hil.pycan import message_from_frame
 
 DEFAULT_FLUSH_EVERY_FRAMES = 256
 DEFAULT_FLUSH_INTERVAL_NS = 100_000_000
@@ -103,9 +107,8 @@ class Recorder:
         if self._closed:
             return
         if kind == "frame":
-            msg = can.Message(timestamp=t_ns / NS_PER_S + self._nudge_s, arbitration_id=frame.can_id,
-                              is_extended_id=frame.is_extended, is_remote_frame=frame.is_remote,
-                              dlc=frame.length, data=frame.data, channel=self.channel, is_rx=True)
+            msg = message_from_frame(frame, t_ns, self.channel)
+            msg.timestamp += self._nudge_s
             self.frames += 1
         elif kind == "error" and self.errors:
             msg = can.Message(timestamp=t_ns / NS_PER_S + self._nudge_s, is_error_frame=True,

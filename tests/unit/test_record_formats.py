@@ -108,3 +108,33 @@ def test_any_bus_name_records(tmp_path, suffix, bus_name, blf_channel):
     [msg] = list(can.LogReader(str(path)))
     assert msg.arbitration_id == 0x123
     assert msg.channel == (bus_name if suffix == "log" else blf_channel)
+
+
+@pytest.mark.parametrize("suffix", FORMATS)
+def test_fd_frames_keep_their_flags_and_times(tmp_path, suffix):
+    sched = Scheduler()
+    bus = SimBus(sched, 1_000_000, data_bitrate_bps=5_000_000)
+    a, b = bus.attach("a"), bus.attach("b")
+    wire = []
+    bus.taps.append(lambda kind, frame, t, sender: wire.append((frame, t)))
+    path = tmp_path / f"fd.{suffix}"
+    rec = Recorder(path).attach(bus)
+    a.send(Frame(0x123, bytes(range(64)), is_fd=True, bitrate_switch=True))
+    b.send(Frame(0x1ABCDEF, b"\x11" * 12, is_extended=True, is_fd=True))
+    a.send(Frame(0x124, b"\x01\x02"))
+    sched.run_until(NS_PER_MS)
+    for _ in range(17):                    # error-passive transmitter: ESI recessive on the wire
+        a.counters.transmit_error()
+    a.send(Frame(0x125, b"\x22" * 20, is_fd=True, bitrate_switch=True))
+    sched.run_until(2 * NS_PER_MS)
+    rec.close()
+    messages = list(can.LogReader(str(path)))
+    assert len(messages) == len(wire) == 4
+    assert wire[3][0].error_state_indicator
+    for msg, (frame, t_ns) in zip(messages, wire):
+        flags = (msg.arbitration_id, msg.is_fd, msg.bitrate_switch, msg.error_state_indicator, bytes(msg.data))
+        assert flags == (frame.can_id, frame.is_fd, frame.bitrate_switch, frame.error_state_indicator, frame.data)
+        if suffix == "blf":
+            assert msg.timestamp == t_ns / 1e9
+        else:                              # microsecond formats: rounded
+            assert abs(msg.timestamp * 1e9 - t_ns) <= 500 + 1e-3
