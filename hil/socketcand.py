@@ -11,6 +11,12 @@ data unspaced upper-case hex), remote frames as ``< rtr ID SEC.USEC LEN >``, err
 control mode ``< statistics MS >`` sends ``< stat rbytes rpackets tbytes tpackets >`` every MS ms of
 simulated time (0 stops it).
 
+CAN FD: socketcand's raw mode (linux-can/socketcand master, ``src/state_raw.c``) reads and writes
+classic ``struct can_frame`` only, and python-can's socketcand client parses ``< frame >`` and
+``< error >`` elements only (an ``< fdframe >``, as an unmerged socketcand branch writes it, is
+"Could not parse"). So FD frames on a served bus are not sent to raw-mode clients: each one is
+counted in the client's ``fd_withheld``; ``< sendfd >`` is an unknown command like any other.
+
 Each client is its own ``Node`` on the ``SimBus``: its frames take real bus time, arbitrate and are
 ACKed by the others; it does not get its own frames back (as a real socketcand). A client that
 sends faster than its node's transmit queue drains is throttled through TCP (reading pauses until
@@ -260,6 +266,7 @@ class _Client(asyncio.Protocol):
         self.frames_out = 0
         self.dropped_out = 0
         self.frames_in = 0
+        self.fd_withheld = 0            # CAN FD frames raw mode cannot carry (see the module doc)
         self.bad_input = 0
         self.last_error: str | None = None
         self.rx_bytes = self.rx_frames = self.tx_bytes = self.tx_frames = 0
@@ -457,6 +464,9 @@ class _Client(asyncio.Protocol):
         self.rx_frames += 1
         self.rx_bytes += frame.length if not frame.is_remote else 0
         if self.mode == RAW:
+            if frame.is_fd:
+                self.fd_withheld += 1
+                return
             self.emit(self.server.format_cached(frame, t_ns))
 
     def _on_transmitted(self, frame: Frame, t_ns: int) -> None:
@@ -545,6 +555,7 @@ class _Client(asyncio.Protocol):
             "frames_out": self.frames_out,
             "dropped_out": self.dropped_out,
             "frames_in": self.frames_in,
+            "fd_withheld": self.fd_withheld,
             "bad_input": self.bad_input,
             "last_error": self.last_error,
             "closed": self.closed,
