@@ -6,7 +6,10 @@ Each side: two python-can buses on one channel; for every frame ``a.send(msg)`` 
 ``b.recv(timeout)``. The hilsim side also computes the frame's bitstream (CRC, stuff bits),
 arbitrates, schedules the end-of-frame event and advances simulated time in ``recv``; the virtual
 side copies the message into the other bus's queue. Best of ``--repeat`` runs, interleaved.
-``--profile`` prints where the hilsim time goes (cProfile, sorted by own time).
+Three traffic mixes, all in one run: classic frames of 0..8 bytes (standard and extended IDs),
+classic 8-byte frames, and 64-byte CAN FD frames with BRS (hilsim on a 1 Mbit/s / 5 Mbit/s FD
+channel, virtual with ``protocol=CAN_FD``); random payloads, so no frame repeats.
+``--profile`` prints where the hilsim time goes for the first mix (cProfile, sorted by own time).
 """
 from __future__ import annotations
 
@@ -24,22 +27,38 @@ import can
 from hil.world import drop_world
 
 
-def make_messages(n: int, seed: int = 0) -> list[can.Message]:
-    """Mixed traffic: standard and extended IDs, 0..8 bytes, random payloads (seeded)."""
+def make_messages(n: int, seed: int = 0, n_bytes: int | None = None, fd: bool = False) -> list[can.Message]:
+    """Standard and extended IDs, random payloads (seeded) of ``n_bytes`` (None: 0..8 at random)."""
     rng = random.Random(seed)
     out = []
     for _ in range(n):
         ext = rng.random() < 0.2
         can_id = rng.randrange(0x20000000 if ext else 0x800)
-        data = bytes(rng.randrange(256) for _ in range(rng.randrange(9)))
-        out.append(can.Message(arbitration_id=can_id, is_extended_id=ext, data=data))
+        size = rng.randrange(9) if n_bytes is None else n_bytes
+        data = bytes(rng.randrange(256) for _ in range(size))
+        out.append(can.Message(arbitration_id=can_id, is_extended_id=ext, data=data, is_fd=fd, bitrate_switch=fd))
     return out
 
 
-def run(interface: str, messages: list[can.Message]) -> float:
+MIXES = {  # name: (messages' n_bytes, FD)
+    "classic 0..8 B": (None, False),
+    "classic 8 B": (8, False),
+    "FD 64 B + BRS": (64, True),
+}
+
+
+def bus_options(interface: str, fd: bool) -> dict:
+    if not fd:
+        return {}
+    if interface == "hilsim":
+        return {"fd": True, "data_bitrate": 5_000_000}
+    return {"protocol": can.CanProtocol.CAN_FD}
+
+
+def run(interface: str, messages: list[can.Message], fd: bool = False) -> float:
     channel = f"bench-{uuid.uuid4().hex[:8]}"
-    a = can.Bus(interface=interface, channel=channel)
-    b = can.Bus(interface=interface, channel=channel)
+    a = can.Bus(interface=interface, channel=channel, **bus_options(interface, fd))
+    b = can.Bus(interface=interface, channel=channel, **bus_options(interface, fd))
     try:
         recv = b.recv
         send = a.send
@@ -65,20 +84,24 @@ def main() -> None:
     args = parser.parse_args()
     print(f"machine: {platform.platform()}, {platform.machine()}, {os.cpu_count()} CPUs, "
           f"Python {platform.python_version()}, python-can {can.__version__}")
-    messages = make_messages(args.frames)
-    best = {"virtual": float("inf"), "hilsim": float("inf")}
+    traffic = {name: (make_messages(args.frames, n_bytes=n_bytes, fd=fd), fd)
+               for name, (n_bytes, fd) in MIXES.items()}
+    best = {(name, interface): float("inf") for name in MIXES for interface in ("virtual", "hilsim")}
     for _ in range(args.repeat):
-        for interface in best:
-            best[interface] = min(best[interface], run(interface, messages))
+        for (name, interface) in best:
+            messages, fd = traffic[name]
+            best[name, interface] = min(best[name, interface], run(interface, messages, fd))
     per = {k: v / args.frames * 1e6 for k, v in best.items()}
-    print(f"{args.frames} frames, send + recv, best of {args.repeat}:")
-    print(f"  virtual: {per['virtual']:.2f} µs/frame")
-    print(f"  hilsim : {per['hilsim']:.2f} µs/frame")
-    print(f"  ratio hilsim/virtual: {per['hilsim'] / per['virtual']:.2f}x (goal <= 1.5x)")
+    print(f"{args.frames} frames per mix, send + recv, best of {args.repeat} (µs/frame):")
+    print(f"  {'mix':<16} {'virtual':>8} {'hilsim':>8} {'hilsim/virtual':>15}")
+    for name in MIXES:
+        v, h = per[name, "virtual"], per[name, "hilsim"]
+        print(f"  {name:<16} {v:8.2f} {h:8.2f} {h / v:14.2f}x")
+    print("  (goal for classic traffic: hilsim/virtual <= 1.5x)")
     if args.profile:
         profiler = cProfile.Profile()
         profiler.enable()
-        run("hilsim", messages)
+        run("hilsim", traffic["classic 0..8 B"][0])
         profiler.disable()
         pstats.Stats(profiler).sort_stats("tottime").print_stats(18)
 

@@ -17,7 +17,7 @@ program then waits for ever. Pass a timeout to bound the wait (in simulated time
 Threads: every bus of one channel shares one simulation, guarded by the world's lock, so buses
 may be used from several threads (python-can's ``Notifier`` calls ``recv`` in its own). ``recv``
 advances the simulation in slices of ``RECV_SLICE_NS`` of simulated time and lets go of the lock
-between them, so another thread's ``send`` gets in. The simulation itself stays deterministic;
+(and the interpreter, ``time.sleep(0)``) between them, so another thread's ``send`` gets in. The simulation itself stays deterministic;
 where in simulated time a frame sent from another thread lands depends on how far the receiving
 threads have advanced by then.
 
@@ -26,12 +26,14 @@ CAN FD: ``fd=True`` opens (or joins) a CAN FD channel, ``data_bitrate`` its data
 """
 from __future__ import annotations
 
+import time
 from collections import deque
 
 import can
 from can.broadcastmanager import CyclicSendTaskABC, ModifiableCyclicTaskABC
 
-from hil.bus import Frame, NodeState
+from hil.bus import FdFrame, Frame, NodeState
+from hil.bus.frame import NOT_FD_FLAGS_ERROR
 from hil.clock import NS_PER_S, PRIORITY_DEFAULT
 from hil.world import get_world
 
@@ -47,23 +49,26 @@ def frame_from_message(msg: can.Message) -> Frame:
         raise can.CanOperationError("an error frame cannot be sent; inject a 'corrupt' fault instead")
     try:
         if msg.is_fd:
-            return Frame(msg.arbitration_id, bytes(msg.data[:msg.dlc]), msg.is_extended_id, msg.is_remote_frame,
-                         None, True, msg.bitrate_switch, msg.error_state_indicator)
+            return FdFrame(msg.arbitration_id, bytes(msg.data[:msg.dlc]), msg.is_extended_id, msg.is_remote_frame,
+                           None, msg.bitrate_switch, msg.error_state_indicator)
+        if msg.bitrate_switch or msg.error_state_indicator:
+            raise ValueError(NOT_FD_FLAGS_ERROR)
         if msg.is_remote_frame:
-            return Frame(msg.arbitration_id, b"", msg.is_extended_id, True, msg.dlc,
-                         bitrate_switch=msg.bitrate_switch, error_state_indicator=msg.error_state_indicator)
-        return Frame(msg.arbitration_id, bytes(msg.data[:msg.dlc]), msg.is_extended_id,
-                     bitrate_switch=msg.bitrate_switch, error_state_indicator=msg.error_state_indicator)
+            return Frame(msg.arbitration_id, b"", msg.is_extended_id, True, msg.dlc)
+        return Frame(msg.arbitration_id, bytes(msg.data[:msg.dlc]), msg.is_extended_id)
     except ValueError as exc:
         raise can.CanOperationError(str(exc)) from None
 
 
 def message_from_frame(frame: Frame, t_ns: int, channel: str, is_rx: bool = True) -> can.Message:
+    if frame.is_fd:
+        return can.Message(timestamp=t_ns / NS_PER_S, arbitration_id=frame.can_id,
+                           is_extended_id=frame.is_extended, dlc=len(frame.data), data=frame.data,
+                           channel=channel, is_rx=is_rx, is_fd=True, bitrate_switch=frame.bitrate_switch,
+                           error_state_indicator=frame.error_state_indicator)
     return can.Message(timestamp=t_ns / NS_PER_S, arbitration_id=frame.can_id,
                        is_extended_id=frame.is_extended, is_remote_frame=frame.is_remote,
-                       dlc=frame.length, data=frame.data, channel=channel, is_rx=is_rx,
-                       is_fd=frame.is_fd, bitrate_switch=frame.bitrate_switch,
-                       error_state_indicator=frame.error_state_indicator)
+                       dlc=frame.length, data=frame.data, channel=channel, is_rx=is_rx)
 
 
 class _SimCyclicTask(ModifiableCyclicTaskABC):
@@ -112,7 +117,7 @@ class HilSimBus(can.BusABC):
         self._fd = bool(fd)
         self._can_protocol = can.CanProtocol.CAN_FD if fd else can.CanProtocol.CAN_20
         self._rx: deque[can.Message] = deque()
-        self._has_rx = lambda: bool(self._rx)
+        self._has_rx = self._rx.__len__   # run_until_true's condition, without a Python frame per event
         self._closed = False
         self.rx_overflows = 0
         self.node.listeners.append(self._on_frame)
@@ -139,7 +144,8 @@ class HilSimBus(can.BusABC):
                 queued = self.node.send(frame)
             except ValueError as exc:
                 raise can.CanOperationError(str(exc)) from None
-            world.notify_activity()
+            if world.idle_waiters:
+                world.notify_activity()
         if not queued:
             raise can.CanOperationError(f"transmit queue of {self.node.name} is full ({self.node.queue_size} frames)")
 
@@ -151,32 +157,41 @@ class HilSimBus(can.BusABC):
         world = self.world
         scheduler = world.scheduler
         rx = self._rx
-        with world.lock:
+        lock = world.lock
+        with lock:
             deadline = None if timeout is None else scheduler.now_ns + max(0, round(timeout * NS_PER_S))
-        while True:
-            with world.lock:
+            start_ns = scheduler.now_ns if deadline is not None else scheduler.peek_ns()
+            while True:
                 while rx:
                     msg = rx.popleft()
-                    if self._matches_filters(msg):
+                    if self._filters is None or self._matches_filters(msg):
                         return msg
                 if self._closed:
                     return None
-                if scheduler.peek_ns() is None:       # nothing left to simulate
+                if start_ns is None:                  # nothing left to simulate
                     if deadline is not None:
                         scheduler.run_until(max(deadline, scheduler.now_ns))
                         return None
                     world.idle_waiters += 1
                     try:
-                        world.activity.wait(IDLE_WAIT_S)
+                        world.activity.wait(IDLE_WAIT_S)  # lets go of the lock while it waits
                     finally:
                         world.idle_waiters -= 1
+                    start_ns = scheduler.peek_ns()
                     continue
-                end = scheduler.now_ns + RECV_SLICE_NS
+                end = start_ns + RECV_SLICE_NS
                 if deadline is not None and deadline <= end:
-                    if not scheduler.run_until_true(self._has_rx, deadline):
-                        return None
-                else:
-                    scheduler.run_until_true(self._has_rx, end)
+                    if scheduler.run_until_true(self._has_rx, deadline):
+                        continue
+                    return None
+                if scheduler.run_until_true(self._has_rx, end):
+                    continue
+                lock.release()                        # a slice without a frame: let others in
+                try:
+                    time.sleep(0)
+                finally:
+                    lock.acquire()
+                start_ns = scheduler.peek_ns()        # the next slice starts at the next event
 
     def _recv_internal(self, timeout: float | None):
         msg = self.recv(timeout)

@@ -2,7 +2,7 @@
 from hil.bus.bus import Node, SimBus
 from hil.bus.confinement import ErrorCounters, NodeState
 from hil.bus.faults import FaultRule
-from hil.bus.frame import Frame, frame_bit_length, worst_case_bit_length
+from hil.bus.frame import FdFrame, Frame, frame_bit_length, worst_case_bit_length
 
-__all__ = ["Frame", "FaultRule", "ErrorCounters", "Node", "NodeState", "SimBus",
+__all__ = ["FdFrame", "Frame", "FaultRule", "ErrorCounters", "Node", "NodeState", "SimBus",
            "frame_bit_length", "worst_case_bit_length"]

@@ -281,8 +281,10 @@ class SimBus:
         self.stats.busy(sof_ns, end_ns)
         if sender.state is NodeState.ERROR_PASSIVE:
             sender.earliest_tx_ns = end_ns + SUSPEND_TRANSMISSION_BITS * self.bit_ns
-        if any(n.tx_queue for n in self.nodes):
-            self._arbitration = self.scheduler.call_at(end_ns, self._arbitrate, priority=PRIORITY_BUS)
+        for node in self.nodes:  # a plain loop: any() over a generator costs more per frame
+            if node.tx_queue:
+                self._arbitration = self.scheduler.call_at(end_ns, self._arbitrate, priority=PRIORITY_BUS)
+                break
 
     def _deliver(self, sender: Node, frame: Frame, receivers: list[Node], dropped: bool) -> None:
         t = self.scheduler.now_ns

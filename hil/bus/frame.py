@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from functools import lru_cache
+from typing import ClassVar
 
 CRC15_POLY = 0x4599
 STANDARD_ID_MAX = 0x7FF
@@ -45,48 +46,37 @@ def fd_dlc(n_bytes: int) -> int:
     return code
 
 
+def _check_can_id(can_id: int, is_extended: bool) -> None:
+    limit = EXTENDED_ID_MAX if is_extended else STANDARD_ID_MAX
+    if not 0 <= can_id <= limit:
+        kind = "extended" if is_extended else "standard"
+        raise ValueError(f"can_id 0x{can_id:X} out of range for a {kind} frame")
+
+
+NOT_FD_FLAGS_ERROR = "bitrate_switch and error_state_indicator exist only in CAN FD frames (is_fd)"
+
+
 @dataclass(frozen=True, slots=True)
 class Frame:
-    """One CAN frame as the bus sees it: classic CAN 2.0, or CAN FD when ``is_fd``.
-
-    ``bitrate_switch`` (BRS) sends the FD data phase at the bus's data bit rate.
-    ``error_state_indicator`` (ESI) is recessive when the transmitter is error-passive; the bus sets
-    it from the sending node's state as it puts the frame on the wire (ISO 11898-1:2015 §10.4.2.4),
-    so the value a sender passes in is not what receivers see.
-    """
+    """One classic CAN frame as the bus sees it (``FdFrame`` is its CAN FD kind)."""
 
     can_id: int
     data: bytes = b""
     is_extended: bool = False
     is_remote: bool = False
     dlc: int | None = None  # remote frames carry a DLC without data; defaults to len(data)
-    is_fd: bool = False
-    bitrate_switch: bool = False
-    error_state_indicator: bool = False
+    is_fd: ClassVar[bool] = False
+    bitrate_switch: ClassVar[bool] = False
+    error_state_indicator: ClassVar[bool] = False
 
     def __post_init__(self):
-        limit = EXTENDED_ID_MAX if self.is_extended else STANDARD_ID_MAX
-        if not 0 <= self.can_id <= limit:
-            kind = "extended" if self.is_extended else "standard"
-            raise ValueError(f"can_id 0x{self.can_id:X} out of range for a {kind} frame")
-        if self.is_fd:
-            self._check_fd()
-            return
-        if self.bitrate_switch or self.error_state_indicator:
-            raise ValueError("bitrate_switch and error_state_indicator exist only in CAN FD frames (is_fd)")
+        _check_can_id(self.can_id, self.is_extended)
         if len(self.data) > 8:
             raise ValueError(f"data has {len(self.data)} bytes, a classic CAN frame carries at most 8")
         if self.is_remote and self.data:
             raise ValueError("a remote frame carries no data")
         if self.dlc is not None and not (0 <= self.dlc <= 15):
             raise ValueError(f"dlc {self.dlc} out of range 0..15")
-
-    def _check_fd(self) -> None:
-        if self.is_remote:
-            raise ValueError("CAN FD has no remote frames")
-        fd_dlc(len(self.data))
-        if self.dlc is not None and self.dlc != len(self.data):
-            raise ValueError(f"an FD frame's length is its data's ({len(self.data)} bytes), not dlc {self.dlc}")
 
     @property
     def length(self) -> int:
@@ -97,7 +87,8 @@ class Frame:
         """Lower wins arbitration: the bits as sent, dominant 0 (ID, RTR/SRR, IDE, ID ext, RTR).
 
         A standard frame beats an extended one with the same base ID (RTR/IDE dominant there
-        against SRR/IDE recessive); a data frame beats a remote frame with the same ID.
+        against SRR/IDE recessive); a data frame beats a remote frame with the same ID. An FD
+        frame's RRS bit is dominant, as a classic data frame's RTR.
         """
         if self.is_extended:
             base, ext = self.can_id >> 18, self.can_id & 0x3FFFF
@@ -105,15 +96,42 @@ class Frame:
         return (self.can_id << 21) | (int(self.is_remote) << 20)
 
     def bit_length(self) -> int:
-        if self.is_fd:
-            return sum(self.phase_bits())
         return frame_bit_length(self.can_id, self.is_extended, self.is_remote, self.length,
                                 b"" if self.is_remote else self.data)
 
     def phase_bits(self) -> tuple[int, int]:
+        """(bits at the nominal bit rate, bits at the data bit rate): all nominal here."""
+        return self.bit_length(), 0
+
+
+@dataclass(frozen=True, slots=True)
+class FdFrame(Frame):
+    """One CAN FD frame (ISO 11898-1:2015): 0..8, 12, 16, 20, 24, 32, 48 or 64 data bytes.
+
+    ``bitrate_switch`` (BRS) sends the data phase at the bus's data bit rate.
+    ``error_state_indicator`` (ESI) is recessive when the transmitter is error-passive; the bus sets
+    it from the sending node's state as it puts the frame on the wire (§10.4.2.4), so the value a
+    sender passes in is not what receivers see. A separate class keeps the classic frame, which
+    most traffic is, as cheap to build as before.
+    """
+
+    bitrate_switch: bool = False
+    error_state_indicator: bool = False
+    is_fd: ClassVar[bool] = True
+
+    def __post_init__(self):
+        _check_can_id(self.can_id, self.is_extended)
+        if self.is_remote:
+            raise ValueError("CAN FD has no remote frames")
+        fd_dlc(len(self.data))
+        if self.dlc is not None and self.dlc != len(self.data):
+            raise ValueError(f"an FD frame's length is its data's ({len(self.data)} bytes), not dlc {self.dlc}")
+
+    def bit_length(self) -> int:
+        return sum(self.phase_bits())
+
+    def phase_bits(self) -> tuple[int, int]:
         """(bits at the nominal bit rate, bits at the data bit rate); the second is 0 without BRS."""
-        if not self.is_fd:
-            return self.bit_length(), 0
         return fd_frame_phase_bits(self.can_id, self.is_extended, self.bitrate_switch,
                                    self.error_state_indicator, self.data)
 
@@ -149,6 +167,18 @@ def crc15_bytes(data: bytes, crc: int = 0) -> int:
     return crc
 
 
+def _stuff_bit(last: int, run: int, bit: int) -> tuple[int, int, int]:
+    """One bit through the stuffing machine (the stuff bit right after the fifth equal bit, and
+    counting toward the next run): (last bit, run length, 1 if a stuff bit follows this one)."""
+    if run and bit == last:
+        run += 1
+    else:
+        last, run = bit, 1
+    if run == 5:
+        return 1 - bit, 1, 1
+    return last, run, 0
+
+
 def _stuff_tables() -> tuple[list[list[int]], list[list[int]]]:
     """For each state (last bit * 8 + run length 1..5; state 0 = start of frame) and byte:
     the stuff bits inserted while shifting the byte in MSB first, and the state after."""
@@ -161,13 +191,8 @@ def _stuff_tables() -> tuple[list[list[int]], list[list[int]]]:
             inserted = 0
             for i in range(7, -1, -1):
                 bit = (byte >> i) & 1
-                if run and bit == last:
-                    run += 1
-                else:
-                    last, run = bit, 1
-                if run == 5:
-                    inserted += 1
-                    last, run = 1 - bit, 1
+                last, run, stuffed = _stuff_bit(last, run, bit)
+                inserted += stuffed
             stuff_count[state][byte] = inserted
             next_state[state][byte] = (last << 3) | run
     return stuff_count, next_state
@@ -182,13 +207,8 @@ def count_stuff_bits(value: int, n_bits: int) -> int:
     last = run = inserted = 0
     for i in range(n_bits - 1, n_bits - 1 - lead, -1):
         bit = (value >> i) & 1
-        if run and bit == last:
-            run += 1
-        else:
-            last, run = bit, 1
-        if run == 5:
-            inserted += 1
-            last, run = 1 - bit, 1
+        last, run, stuffed = _stuff_bit(last, run, bit)
+        inserted += stuffed
     state = (last << 3) | run
     counts, nexts = _STUFF_COUNT, _STUFF_NEXT
     for shift in range(n_bits - lead - 8, -1, -8):
@@ -222,13 +242,8 @@ def _stuff_table_partial(width: int) -> list[list[int]]:
             inserted = 0
             for i in range(width - 1, -1, -1):
                 bit = (chunk >> i) & 1
-                if run and bit == last:
-                    run += 1
-                else:
-                    last, run = bit, 1
-                if run == 5:
-                    inserted += 1
-                    last, run = 1 - bit, 1
+                last, run, stuffed = _stuff_bit(last, run, bit)
+                inserted += stuffed
             table[state][chunk] = inserted
     return table
 
@@ -242,19 +257,24 @@ _HEADER_STATES_MAX = 1 << 16
 
 
 def _header_state(can_id: int, is_extended: bool, is_remote: bool, dlc: int) -> tuple[int, int, int]:
+    """The header's leading 3 (standard) or 7 (extended) bits bit by bit, then its bytes through
+    the CRC and stuff tables."""
     head, n_head = header_bits(can_id, is_extended, is_remote, dlc)
-    crc = crc15_bits(head, n_head)
+    lead = n_head % 8
+    crc = crc15_bits(head >> (n_head - lead), lead)
     last = run = inserted = 0
-    for i in range(n_head - 1, -1, -1):
+    for i in range(n_head - 1, n_head - 1 - lead, -1):
         bit = (head >> i) & 1
-        if run and bit == last:
-            run += 1
-        else:
-            last, run = bit, 1
-        if run == 5:
-            inserted += 1
-            last, run = 1 - bit, 1
-    return crc, (last << 3) | run, inserted
+        last, run, stuffed = _stuff_bit(last, run, bit)
+        inserted += stuffed
+    state = (last << 3) | run
+    table, counts, nexts = _CRC_TABLE, _STUFF_COUNT, _STUFF_NEXT
+    for shift in range(n_head - lead - 8, -1, -8):
+        byte = (head >> shift) & 0xFF
+        crc = ((crc << 8) & 0x7FFF) ^ table[((crc >> 7) ^ byte) & 0xFF]
+        inserted += counts[state][byte]
+        state = nexts[state][byte]
+    return crc, state, inserted
 
 
 @lru_cache(maxsize=4096)
@@ -435,15 +455,10 @@ def _fd_header_state(can_id: int, is_extended: bool, brs: bool, esi: bool, dlc: 
     nominal = n_to_brs
     for k in range(n_head):
         bit = (head >> (n_head - 1 - k)) & 1
-        if run and bit == last:
-            run += 1
-        else:
-            last, run = bit, 1
-        if run == 5:
-            inserted += 1
-            last, run = 1 - bit, 1
-            if k + 1 < n_to_brs:
-                nominal += 1
+        last, run, stuffed = _stuff_bit(last, run, bit)
+        inserted += stuffed
+        if stuffed and k + 1 < n_to_brs:
+            nominal += 1
     return (last << 3) | run, inserted, nominal
 
 

@@ -7,7 +7,7 @@ import can
 import pytest
 
 from hil.bridge import Bridge
-from hil.bus import Frame, SimBus
+from hil.bus import FdFrame, Frame, SimBus
 from hil.clock import NS_PER_MS, Scheduler
 
 from _socketcand_helpers import HEARTBEAT_ID, RawClient, served
@@ -19,12 +19,18 @@ def _virtual_pair():
             can.Bus(interface="virtual", channel=channel))
 
 
-def test_lockstep_bridge_both_ways_without_echo():
+def _sim_with_mcu(**bus_options):
+    """A lockstep bus with one node, "mcu", whose received frames land in ``heard``."""
     sched = Scheduler()
-    bus = SimBus(sched)
+    bus = SimBus(sched, **bus_options)
     mcu = bus.attach("mcu")
     heard = []
     mcu.listeners.append(lambda f, t: heard.append((f, t)))
+    return sched, bus, mcu, heard
+
+
+def test_lockstep_bridge_both_ways_without_echo():
+    sched, bus, mcu, heard = _sim_with_mcu()
     external, outside = _virtual_pair()
     try:
         bridge = Bridge(bus, external)
@@ -126,15 +132,11 @@ def _virtual_fd_pair():
 
 
 def test_lockstep_bridge_carries_fd_frames_both_ways():
-    sched = Scheduler()
-    bus = SimBus(sched, 1_000_000, data_bitrate_bps=5_000_000)
-    mcu = bus.attach("mcu")
-    heard = []
-    mcu.listeners.append(lambda f, t: heard.append((f, t)))
+    sched, bus, mcu, heard = _sim_with_mcu(bitrate_bps=1_000_000, data_bitrate_bps=5_000_000)
     external, outside = _virtual_fd_pair()
     try:
         bridge = Bridge(bus, external)
-        mcu.send(Frame(0x100, bytes(range(20)), is_fd=True, bitrate_switch=True))
+        mcu.send(FdFrame(0x100, bytes(range(20)), bitrate_switch=True))
         sched.run_until(NS_PER_MS)
         msg = outside.recv(1.0)
         assert (msg.is_fd, msg.bitrate_switch, msg.dlc, bytes(msg.data)) == (True, True, 20, bytes(range(20)))
@@ -143,7 +145,7 @@ def test_lockstep_bridge_carries_fd_frames_both_ways():
         start = sched.now_ns
         sched.run_until(start + NS_PER_MS)
         frame, t = heard[-1]
-        assert frame == Frame(0x18DA00F1, b"\x5a" * 64, True, is_fd=True, bitrate_switch=True)
+        assert frame == FdFrame(0x18DA00F1, b"\x5a" * 64, True, bitrate_switch=True)
         nominal, data = frame.phase_bits()
         assert t == start + (nominal - 3) * 1000 + data * 200
         # what no CAN bus carries is counted with its reason, never raised

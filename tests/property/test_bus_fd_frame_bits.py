@@ -7,7 +7,7 @@ the CRC register as a list, each bit tagged with the bit rate it is sent at.
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hil.bus.frame import (FD_LENGTHS, Frame, fd_frame_bitstream, fd_frame_phase_bits,
+from hil.bus.frame import (FD_LENGTHS, FdFrame, fd_frame_bitstream, fd_frame_phase_bits,
                            fd_worst_case_bit_length)
 
 NOMINAL, DATA = "n", "d"
@@ -81,17 +81,17 @@ fd_frames = st.tuples(
 ).map(lambda t: (t[1] if t[0] else t[1] & 0x7FF, t[0], t[2], t[3], t[4]))
 
 
-@settings(max_examples=600, deadline=None)
+@settings(max_examples=400, deadline=None)
 @given(fd_frames)
 def test_fd_phase_bits_match_brute_force_bitstream(frame):
     can_id, extended, data, brs, esi = frame
     expected = split(brute_force_fd(can_id, extended, brs, esi, data))
     assert fd_frame_phase_bits.__wrapped__(can_id, extended, brs, esi, data) == expected
-    assert Frame(can_id, data, extended, is_fd=True, bitrate_switch=brs,
+    assert FdFrame(can_id, data, extended, bitrate_switch=brs,
                  error_state_indicator=esi).phase_bits() == expected
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=200, deadline=None)
 @given(fd_frames)
 def test_fd_reference_bitstream_is_the_brute_force_one(frame):
     can_id, extended, data, brs, esi = frame

@@ -1,7 +1,7 @@
 """CAN FD on the timed bus: exact end-of-frame times at two bit rates, arbitration, ESI, errors."""
 import pytest
 
-from hil.bus import FaultRule, Frame, NodeState, SimBus
+from hil.bus import FaultRule, FdFrame, Frame, NodeState, SimBus
 from hil.clock import Scheduler
 
 NOMINAL_NS, DATA_NS = 1000, 200  # 1 Mbit/s arbitration, 5 Mbit/s data phase
@@ -27,8 +27,8 @@ def duration_ns(frame):
 def test_brs_frames_back_to_back_end_at_exact_times():
     scheduler, bus, (a, b, rx) = make_bus("a", "b", "rx")
     got = record(rx)
-    first = Frame(0x100, bytes(range(64)), is_fd=True, bitrate_switch=True)
-    second = Frame(0x200, b"\xFF" * 12, is_fd=True)            # FD without BRS: all nominal
+    first = FdFrame(0x100, bytes(range(64)), bitrate_switch=True)
+    second = FdFrame(0x200, b"\xFF" * 12)            # FD without BRS: all nominal
     b.send(second), a.send(first)
     scheduler.run_until(10_000_000)
     nominal, data = first.phase_bits()
@@ -43,7 +43,7 @@ def test_brs_frames_back_to_back_end_at_exact_times():
 def test_fd_and_classic_frames_arbitrate_by_id():
     scheduler, bus, (a, b, rx) = make_bus("a", "b", "rx")
     got = record(rx)
-    a.send(Frame(0x300, bytes(64), is_fd=True, bitrate_switch=True))
+    a.send(FdFrame(0x300, bytes(64), bitrate_switch=True))
     b.send(Frame(0x010, bytes(8)))
     scheduler.run_until(1_000_000)
     assert [(f.can_id, f.is_fd) for f, _ in got] == [(0x010, False), (0x300, True)]
@@ -53,7 +53,7 @@ def test_classic_only_bus_refuses_fd_frames():
     scheduler = Scheduler()
     node = SimBus(scheduler, 1_000_000).attach("a")
     with pytest.raises(ValueError, match="classic CAN only"):
-        node.send(Frame(0x1, bytes(12), is_fd=True))
+        node.send(FdFrame(0x1, bytes(12)))
     assert not node.tx_queue
 
 
@@ -66,22 +66,28 @@ def test_bad_data_bitrate_is_refused(kwargs, match):
         SimBus(Scheduler(), 1_000_000, **kwargs)
 
 
-@pytest.mark.parametrize("kwargs, match", [
-    ({"data": bytes(10), "is_fd": True}, "no CAN FD length"),
-    ({"data": bytes(65), "is_fd": True}, "no CAN FD length"),
-    ({"data": bytes(8), "bitrate_switch": True}, "only in CAN FD"),
-    ({"data": bytes(8), "error_state_indicator": True}, "only in CAN FD"),
-    ({"data": b"", "is_fd": True, "is_remote": True}, "no remote frames"),
-    ({"data": bytes(12)}, "at most 8"),
+@pytest.mark.parametrize("kind, kwargs, match", [
+    (FdFrame, {"data": bytes(10)}, "no CAN FD length"),
+    (FdFrame, {"data": bytes(65)}, "no CAN FD length"),
+    (FdFrame, {"data": b"", "is_remote": True}, "no remote frames"),
+    (FdFrame, {"data": bytes(12), "dlc": 9}, "not dlc 9"),
+    (FdFrame, {"data": b"", "is_extended": False, "can_id": 0x800}, "out of range"),
+    (Frame, {"data": bytes(12)}, "at most 8"),
 ])
-def test_bad_frames_are_refused(kwargs, match):
+def test_bad_frames_are_refused(kind, kwargs, match):
     with pytest.raises(ValueError, match=match):
-        Frame(0x123, **kwargs)
+        kind(**{"can_id": 0x123, **kwargs})
+
+
+def test_classic_frames_have_no_fd_flags():
+    assert (Frame(1).is_fd, Frame(1).bitrate_switch, Frame(1).error_state_indicator) == (False, False, False)
+    with pytest.raises(TypeError):
+        Frame(1, b"", bitrate_switch=True)
 
 
 def test_error_passive_transmitter_sends_esi_recessive():
     scheduler, bus, (tx,) = make_bus("tx")
-    frame = Frame(0x55, b"\x01" * 16, is_fd=True, bitrate_switch=True)
+    frame = FdFrame(0x55, b"\x01" * 16, bitrate_switch=True)
     tx.send(frame)
     scheduler.run_until(2_000_000)           # alone: ACK errors until error-passive
     assert tx.state is NodeState.ERROR_PASSIVE and tx.counters.tec == 128
@@ -90,7 +96,7 @@ def test_error_passive_transmitter_sends_esi_recessive():
     t0 = scheduler.now_ns
     scheduler.run_until(t0 + 1_000_000)
     assert len(got) == 1 and got[0][0].error_state_indicator
-    on_wire = Frame(0x55, b"\x01" * 16, is_fd=True, bitrate_switch=True, error_state_indicator=True)
+    on_wire = FdFrame(0x55, b"\x01" * 16, bitrate_switch=True, error_state_indicator=True)
     sof = got[0][1] + 3 * NOMINAL_NS - duration_ns(on_wire)
     assert t0 <= sof < t0 + 100 * NOMINAL_NS and tx.tx_frames == 1 and not tx.tx_queue
 
@@ -100,7 +106,7 @@ def test_corrupted_fd_frame_flags_error_after_ack_delimiter_and_is_retransmitted
     got = record(rx)
     events = []
     bus.taps.append(lambda kind, f, t, s: events.append((kind, t)))
-    frame = Frame(0x7F, bytes(range(48)), is_extended=False, is_fd=True, bitrate_switch=True)
+    frame = FdFrame(0x7F, bytes(range(48)), is_extended=False, bitrate_switch=True)
     bus.add_fault(FaultRule("corrupt", can_id=0x7F, count=1))
     tx.send(frame)
     scheduler.run_until(1_000_000)

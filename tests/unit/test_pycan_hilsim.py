@@ -5,7 +5,7 @@ import threading
 import can
 import pytest
 
-from hil.bus import Frame
+from hil.bus import FdFrame, Frame
 from hil.world import drop_world
 
 
@@ -88,7 +88,7 @@ def test_fd_frame_with_brs_arrives_at_its_exact_time_with_its_flags(fd_buses):
     a.send(can.Message(arbitration_id=0x123, is_extended_id=False, data=bytes(range(64)), is_fd=True,
                        bitrate_switch=True))
     got = rx.recv(1.0)
-    nominal, data = Frame(0x123, bytes(range(64)), is_fd=True, bitrate_switch=True).phase_bits()
+    nominal, data = FdFrame(0x123, bytes(range(64)), bitrate_switch=True).phase_bits()
     assert round(got.timestamp * 1e9) == (nominal - 3) * 1000 + data * 200
     assert (got.is_fd, got.bitrate_switch, got.error_state_indicator, got.dlc) == (True, True, False, 64)
     assert bytes(got.data) == bytes(range(64))

@@ -4,7 +4,7 @@ import shutil
 import can
 import pytest
 
-from hil.bus import FaultRule, Frame, SimBus
+from hil.bus import FaultRule, FdFrame, Frame, SimBus
 from hil.clock import NS_PER_MS, Scheduler
 from hil.record import Recorder
 
@@ -119,13 +119,13 @@ def test_fd_frames_keep_their_flags_and_times(tmp_path, suffix):
     bus.taps.append(lambda kind, frame, t, sender: wire.append((frame, t)))
     path = tmp_path / f"fd.{suffix}"
     rec = Recorder(path).attach(bus)
-    a.send(Frame(0x123, bytes(range(64)), is_fd=True, bitrate_switch=True))
-    b.send(Frame(0x1ABCDEF, b"\x11" * 12, is_extended=True, is_fd=True))
+    a.send(FdFrame(0x123, bytes(range(64)), bitrate_switch=True))
+    b.send(FdFrame(0x1ABCDEF, b"\x11" * 12, is_extended=True))
     a.send(Frame(0x124, b"\x01\x02"))
     sched.run_until(NS_PER_MS)
     for _ in range(17):                    # error-passive transmitter: ESI recessive on the wire
         a.counters.transmit_error()
-    a.send(Frame(0x125, b"\x22" * 20, is_fd=True, bitrate_switch=True))
+    a.send(FdFrame(0x125, b"\x22" * 20, bitrate_switch=True))
     sched.run_until(2 * NS_PER_MS)
     rec.close()
     messages = list(can.LogReader(str(path)))

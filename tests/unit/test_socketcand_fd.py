@@ -3,7 +3,7 @@ python-can's client do), so FD frames are withheld from raw clients and counted,
 something python-can would misread as a classic frame."""
 import asyncio
 
-from hil.bus import Frame, SimBus
+from hil.bus import FdFrame, Frame, SimBus
 from hil.clock import Scheduler
 from hil.realtime import RealtimeRunner
 from hil.socketcand import SocketcandServer, _Client
@@ -43,7 +43,7 @@ def test_fd_frames_are_withheld_from_raw_clients_and_counted():
         client.data_received(b"< open hil0 >< rawmode >")
         await asyncio.sleep(0.01)
         mcu = bus.attach("mcu")
-        mcu.send(Frame(0x123, bytes(range(16)), is_fd=True, bitrate_switch=True))
+        mcu.send(FdFrame(0x123, bytes(range(16)), bitrate_switch=True))
         mcu.send(Frame(0x124, b"\x01\x02"))
         scheduler.run_until(1_000_000)
         await asyncio.sleep(0.01)
@@ -52,7 +52,7 @@ def test_fd_frames_are_withheld_from_raw_clients_and_counted():
         return transport.written.decode(), client.status()
 
     written, status = asyncio.run(run())
-    fd = Frame(0x123, bytes(range(16)), is_fd=True, bitrate_switch=True)
+    fd = FdFrame(0x123, bytes(range(16)), bitrate_switch=True)
     nominal, data = fd.phase_bits()
     classic_end_ns = nominal * 1000 + data * 200 + (Frame(0x124, b"\x01\x02").bit_length() - 3) * 1000
     frames = [e + ">" for e in written.split(">") if "frame" in e]
