@@ -5,7 +5,9 @@
 Each side: two python-can buses on one channel; for every frame ``a.send(msg)`` then
 ``b.recv(timeout)``. The hilsim side also computes the frame's bitstream (CRC, stuff bits),
 arbitrates, schedules the end-of-frame event and advances simulated time in ``recv``; the virtual
-side copies the message into the other bus's queue. Best of ``--repeat`` runs, interleaved.
+side copies the message into the other bus's queue. Best of ``--repeat`` runs, interleaved,
+in CPU time (``time.process_time``: on a machine shared with other jobs, wall time also counts the
+time the process waits for a core).
 Three traffic mixes, all in one run: classic frames of 0..8 bytes (standard and extended IDs),
 classic 8-byte frames, and 64-byte CAN FD frames with BRS (hilsim on a 1 Mbit/s / 5 Mbit/s FD
 channel, virtual with ``protocol=CAN_FD``); random payloads, so no frame repeats.
@@ -62,13 +64,13 @@ def run(interface: str, messages: list[can.Message], fd: bool = False) -> float:
     try:
         recv = b.recv
         send = a.send
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for msg in messages:
             send(msg)
             got = recv(1.0)
             if got is None:
                 raise RuntimeError(f"{interface}: frame lost")
-        return time.perf_counter() - t0
+        return time.process_time() - t0
     finally:
         a.shutdown()
         b.shutdown()
