@@ -34,6 +34,7 @@ class World:
 
 
 _worlds: dict[str, World] = {}
+_worlds_lock = threading.Lock()  # two threads opening the first bus of a channel get one world
 
 
 def get_world(channel: str = "hil0", bitrate: int | None = None, seed: int = 0, fd: bool = False,
@@ -47,15 +48,16 @@ def get_world(channel: str = "hil0", bitrate: int | None = None, seed: int = 0, 
     """
     if data_bitrate is not None and not fd:
         raise ValueError("a data bit rate is for CAN FD: pass fd=True with it")
-    world = _worlds.get(channel)
-    if world is None:
-        scheduler = Scheduler()
-        nominal = bitrate or 1_000_000
-        bus = SimBus(scheduler, nominal, name=channel, seed=seed,
-                     data_bitrate_bps=(data_bitrate or nominal) if fd else None)
-        world = World(scheduler, bus)
-        _worlds[channel] = world
-        return world
+    with _worlds_lock:
+        world = _worlds.get(channel)
+        if world is None:
+            scheduler = Scheduler()
+            nominal = bitrate or 1_000_000
+            bus = SimBus(scheduler, nominal, name=channel, seed=seed,
+                         data_bitrate_bps=(data_bitrate or nominal) if fd else None)
+            world = World(scheduler, bus)
+            _worlds[channel] = world
+            return world
     bus = world.bus
     if bitrate is not None and bitrate != bus.bitrate_bps:
         raise ValueError(f"channel {channel!r} runs at {bus.bitrate_bps} bit/s, not {bitrate}")

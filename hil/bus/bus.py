@@ -5,8 +5,9 @@ qdisc). When the wire goes idle, the heads of all ready queues arbitrate: the lo
 key wins (``Frame.arbitration_key``), ties by attach order. The winner occupies the wire for its
 real bit length at the bit rate; a CAN FD frame with BRS set sends its data phase at the data bit
 rate (``Frame.phase_bits``). A bus built without ``data_bitrate_bps`` is classic CAN only and
-refuses FD frames (``ValueError`` from ``Node.send``). A successful frame is delivered to every other connected node at
-the end of its EOF (its timestamp); the wire is free again three intermission bits later.
+refuses FD frames (``ValueError`` from ``Node.send``). A successful frame is delivered to every
+other connected node at the end of its EOF (its timestamp); the wire is free again three
+intermission bits later.
 
 Errors: a corrupted frame ends in an error frame after the ACK delimiter (CRC error), a lone
 transmitter gets an ACK error; both are retransmitted automatically. Counters follow
