@@ -114,3 +114,18 @@ def test_corrupted_fd_frame_flags_error_after_ack_delimiter_and_is_retransmitted
     retry_sof = flag_ns + (14 + 3) * NOMINAL_NS             # error frame, intermission
     assert events == [("error", flag_ns), ("frame", retry_sof + duration_ns(frame) - 3 * NOMINAL_NS)]
     assert len(got) == 1 and (tx.counters.tec, rx.counters.rec) == (7, 0)
+
+
+def test_drop_and_delay_faults_act_on_fd_frames_as_on_classic_ones():
+    scheduler, bus, (tx, rx) = make_bus("tx", "rx")
+    got = record(rx)
+    bus.add_fault(FaultRule("drop", can_id=0x10, count=1))
+    bus.add_fault(FaultRule("delay", can_id=0x20, delay_ns=200_000))
+    dropped = FdFrame(0x10, bytes(32), bitrate_switch=True)
+    delayed = FdFrame(0x20, bytes(32), bitrate_switch=True)
+    tx.send(dropped)
+    tx.send(delayed)
+    scheduler.run_until(1_000_000)
+    assert duration_ns(dropped) < 200_000       # the wire is idle again when the delayed one is queued
+    assert got == [(delayed, 200_000 + duration_ns(delayed) - 3 * NOMINAL_NS)]
+    assert (tx.tx_frames, bus.stats.dropped_frames, rx.rx_frames) == (2, 1, 1)
