@@ -17,9 +17,9 @@ program then waits for ever. Pass a timeout to bound the wait (in simulated time
 Threads: every bus of one channel shares one simulation, guarded by the world's lock, so buses
 may be used from several threads (python-can's ``Notifier`` calls ``recv`` in its own). ``recv``
 advances the simulation in slices of ``RECV_SLICE_NS`` of simulated time and lets go of the lock
-(and the interpreter, ``time.sleep(0)``) between them, so another thread's ``send`` gets in. The simulation itself stays deterministic;
-where in simulated time a frame sent from another thread lands depends on how far the receiving
-threads have advanced by then.
+(and of the interpreter, ``time.sleep(0)``) after a slice without a frame, so another thread's
+``send`` gets in. The simulation itself stays deterministic; where in simulated time a frame sent
+from another thread lands depends on how far the receiving threads have advanced by then.
 
 CAN FD: ``fd=True`` opens (or joins) a CAN FD channel, ``data_bitrate`` its data-phase bit rate
 (the nominal one unless given); a classic bus (``fd=False``) sends no FD frame but receives all.
