@@ -18,6 +18,12 @@ first timestamp, and from then on a frame's timestamp is that offset plus its si
 (intervals between frames are the exact simulated intervals, at any ``--rate``). ``"sim"`` writes
 the simulated time itself (seconds since the simulation started).
 
+CAN FD: socketcand's raw mode (linux-can/socketcand master, ``src/state_raw.c``) reads and writes
+classic ``struct can_frame`` only, and python-can's socketcand client parses ``< frame >`` and
+``< error >`` elements only (an ``< fdframe >``, as an unmerged socketcand branch writes it, is
+"Could not parse"). So FD frames on a served bus are not sent to raw-mode clients: each one is
+counted in the client's ``fd_withheld``; ``< sendfd >`` is an unknown command like any other.
+
 Each client is its own ``Node`` on the ``SimBus``: its frames take real bus time, arbitrate and are
 ACKed by the others; it does not get its own frames back (as a real socketcand). A client that
 sends faster than its node's transmit queue drains waits in the server (up to
@@ -374,6 +380,7 @@ class _Client(asyncio.Protocol):
         self.frames_out = 0
         self.dropped_out = 0
         self.frames_in = 0
+        self.fd_withheld = 0            # CAN FD frames raw mode cannot carry (see the module doc)
         self.bad_input = 0
         self.frames_discarded = 0
         self.last_error: str | None = None
@@ -668,6 +675,9 @@ class _Client(asyncio.Protocol):
         self.rx_frames += 1
         self.rx_bytes += frame.length if not frame.is_remote else 0
         if self.mode == RAW:
+            if frame.is_fd:
+                self.fd_withheld += 1
+                return
             self.emit(self.server.format_cached(frame, t_ns), True)
 
     def _on_transmitted(self, frame: Frame, t_ns: int) -> None:
@@ -796,6 +806,7 @@ class _Client(asyncio.Protocol):
             "dropped_out": self.dropped_out,
             "frames_in": self.frames_in,
             "frames_discarded": self.frames_discarded,
+            "fd_withheld": self.fd_withheld,
             "bad_input": self.bad_input,
             "last_error": self.last_error,
             "closed": self.closed,
