@@ -28,6 +28,9 @@ class FakeTransport:
     def resume_reading(self):
         pass
 
+    def is_closing(self):
+        return False
+
     def close(self):
         pass
 
@@ -36,7 +39,7 @@ def test_fd_frames_are_withheld_from_raw_clients_and_counted():
     async def run():
         scheduler = Scheduler()
         bus = SimBus(scheduler, 1_000_000, data_bitrate_bps=5_000_000)
-        server = SocketcandServer(bus, RealtimeRunner(scheduler), handshake_grace_s=0.0)
+        server = SocketcandServer(bus, RealtimeRunner(scheduler), handshake_grace_s=0.0, timestamps="sim")
         client = _Client(server)
         transport = FakeTransport()
         client.connection_made(transport)
@@ -55,7 +58,7 @@ def test_fd_frames_are_withheld_from_raw_clients_and_counted():
     fd = FdFrame(0x123, bytes(range(16)), bitrate_switch=True)
     nominal, data = fd.phase_bits()
     classic_end_ns = nominal * 1000 + data * 200 + (Frame(0x124, b"\x01\x02").bit_length() - 3) * 1000
-    frames = [e + ">" for e in written.split(">") if "frame" in e]
+    frames = [e.lstrip() + ">" for e in written.split(">") if "frame" in e]   # elements may be space-padded
     assert frames == [f"< frame 124 0.{classic_end_ns // 1000:06d} 0102 >"]   # the FD frame is not among them
     assert status["fd_withheld"] == 1 and status["frames_out"] == 1
     assert "unknown command 'sendfd'" in written and status["bad_input"] == 1
