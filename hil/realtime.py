@@ -10,7 +10,15 @@ node, then ``wake()``.
 
 It never hides falling behind: every event is timed against its wall due time and the lateness is
 kept in a histogram (``OverrunReport``: events run, how many were later than the tolerance, max,
-p50, p99). asyncio's timers wake with ~1 ms granularity (epoll), so the runner sleeps only until
+p50, p99).
+
+It degrades instead of spiralling. ``sync()`` runs due events in slices of at most ``slice_ns`` of
+wall time and then returns (the loop yields to the sockets and to signal handlers before the next
+slice); input that arrives while events are still overdue lands at the simulated time the
+simulation has reached. When the next event is more than ``max_behind_ns`` of wall time overdue,
+the map is re-anchored: that event's time is mapped to wall now, so simulated time runs slower than
+``rate`` and no event is skipped or run twice. Each re-anchoring is counted with how far behind it
+was, and ``warn`` (if given) hears of it at once, at most one line per ``warn_interval_ns``. asyncio's timers wake with ~1 ms granularity (epoll), so the runner sleeps only until
 ``SPIN_S`` before the next event and polls the rest of the way (a busy wait that still serves
 the sockets): events then run within microseconds of their due time as long as the CPU keeps up.
 The default tolerance is 2 ms.
@@ -35,6 +43,12 @@ MAX_WAIT_S = 0.05
 # The last stretch before an event is polled, not slept: asyncio's timers wake with ~1 ms
 # granularity (epoll), which alone would make every 1 kHz tick ~1 ms late. Costs CPU while waiting.
 SPIN_S = 0.0015
+# Longest run of events between two looks at the sockets and signals (wall time).
+DEFAULT_SLICE_NS = 5_000_000
+# Wall time the next event may be overdue before simulated time is re-anchored to the wall.
+DEFAULT_MAX_BEHIND_NS = 100_000_000
+# At most one "behind" line per this much wall time (the first one at once).
+DEFAULT_WARN_INTERVAL_NS = 5_000_000_000
 
 
 @dataclass(frozen=True)
@@ -50,6 +64,15 @@ class OverrunReport:
     wall_s: float
     sim_s: float
     rate: float
+    re_anchors: int = 0            # times simulated time was re-anchored to the wall
+    behind_total_ns: int = 0       # wall time given up by those re-anchorings, summed
+    behind_max_ns: int = 0         # the largest single one
+    max_behind_ns: int = DEFAULT_MAX_BEHIND_NS
+
+    @property
+    def effective_rate(self) -> float:
+        """Simulated seconds per wall second over the run (``rate`` when it kept up)."""
+        return self.sim_s / self.wall_s if self.wall_s > 0 else self.rate
 
     def as_dict(self) -> dict:
         return {
@@ -62,6 +85,11 @@ class OverrunReport:
             "wall_s": self.wall_s,
             "sim_s": self.sim_s,
             "rate": self.rate,
+            "effective_rate": self.effective_rate,
+            "re_anchors": self.re_anchors,
+            "behind_total_s": self.behind_total_ns / NS_PER_S,
+            "behind_max_s": self.behind_max_ns / NS_PER_S,
+            "max_behind_ms": self.max_behind_ns / 1e6,
         }
 
 
@@ -108,19 +136,33 @@ class RealtimeRunner:
 
     def __init__(self, scheduler: Scheduler, rate: float = 1.0,
                  tolerance_ns: int = DEFAULT_TOLERANCE_NS,
-                 clock_ns: Callable[[], int] = time.monotonic_ns):
+                 clock_ns: Callable[[], int] = time.monotonic_ns,
+                 slice_ns: int = DEFAULT_SLICE_NS, max_behind_ns: int = DEFAULT_MAX_BEHIND_NS,
+                 warn: Callable[[str], None] | None = None,
+                 warn_interval_ns: int = DEFAULT_WARN_INTERVAL_NS):
         if not rate > 0:
             raise ValueError(f"rate must be positive, got {rate}")
         if tolerance_ns < 0:
             raise ValueError(f"tolerance_ns must be >= 0, got {tolerance_ns}")
+        if slice_ns <= 0:
+            raise ValueError(f"slice_ns must be positive, got {slice_ns}")
+        if max_behind_ns <= 0:
+            raise ValueError(f"max_behind_ns must be positive, got {max_behind_ns}")
         self.scheduler = scheduler
         self.rate = float(rate)
         self.tolerance_ns = int(tolerance_ns)
+        self.slice_ns = int(slice_ns)
+        self.max_behind_ns = int(max_behind_ns)
         self._clock_ns = clock_ns
+        self.re_anchors = 0
+        self.behind_total_ns = 0
+        self.behind_max_ns = 0
+        self._notice = BehindNotice(warn, warn_interval_ns) if warn is not None else None
         self.histogram = LatenessHistogram()
         self.after_advance: list[Callable[[], None]] = []  # called after each batch of events
         self._wall0_ns: int | None = None
         self._sim0_ns = scheduler.now_ns
+        self._run_sim0_ns = scheduler.now_ns     # simulated time at start (re-anchoring moves _sim0_ns)
         self._waiter: asyncio.Future | None = None
         self._stopping = False
         self._started_wall_ns: int | None = None
@@ -133,6 +175,7 @@ class RealtimeRunner:
             self._wall0_ns = self._clock_ns()
             self._sim0_ns = self.scheduler.now_ns
             self._started_wall_ns = self._wall0_ns
+            self._run_sim0_ns = self._sim0_ns
 
     @property
     def started(self) -> bool:
@@ -151,33 +194,61 @@ class RealtimeRunner:
 
     # -- running -------------------------------------------------------------------------------
     def sync(self) -> int:
-        """Run every event due by wall-now, set the clock to wall-now, return the new sim time.
+        """Run a slice of the events due by wall-now and return the simulated time input lands at.
 
-        Call this before injecting input from outside (a socket, an external bus) so the input
-        lands at the wall-derived simulated time.
+        Call this before injecting input from outside (a socket, an external bus). When the slice
+        ran everything due, the clock moves to wall-now and that is where the input lands; when
+        events are still overdue (the slice's ``slice_ns`` of wall time ran out), the clock stays
+        where the simulation has got to, and the input lands there.
         """
         self.start()
         clock = self._clock_ns
         scheduler = self.scheduler
-        target = self.sim_ns_at_wall(clock())
+        wall_start = clock()
+        target = self.sim_ns_at_wall(wall_start)
         if self._end_ns is not None and target > self._end_ns:
             target = self._end_ns
         add = self.histogram.add
         wall0, sim0, rate = self._wall0_ns, self._sim0_ns, self.rate
+        slice_end = wall_start + self.slice_ns
         ran = False
+        caught_up = True
         while True:
             t = scheduler.peek_ns()
             if t is None or t > target:
                 break
-            add(clock() - (wall0 + int((t - sim0) / rate)))
+            wall = clock()
+            if ran and wall >= slice_end:
+                caught_up = False
+                break
+            add(wall - (wall0 + int((t - sim0) / rate)))
             scheduler.step()
             ran = True
-        if target > scheduler.now_ns:
-            scheduler.run_until(target)  # no events left at or before target: only moves the clock
+        if caught_up:
+            if target > scheduler.now_ns:
+                scheduler.run_until(target)  # no events left at or before target: only moves the clock
+        else:
+            self._check_behind(t, clock())
         if ran:
             for hook in self.after_advance:
                 hook()
         return scheduler.now_ns
+
+    def _check_behind(self, next_event_ns: int, wall_ns: int) -> None:
+        """Re-anchor the map when ``next_event_ns`` is more than ``max_behind_ns`` overdue."""
+        behind = wall_ns - self.wall_ns_at_sim(next_event_ns)
+        if behind <= self.max_behind_ns:
+            return
+        # The overdue event <-> wall now: it and what follows run from now on, in order, on the
+        # rate's pace (nothing skipped, nothing run twice); the simulation has lost ``behind``.
+        self._wall0_ns = wall_ns
+        self._sim0_ns = next_event_ns
+        self.re_anchors += 1
+        self.behind_total_ns += behind
+        if behind > self.behind_max_ns:
+            self.behind_max_ns = behind
+        if self._notice is not None:
+            self._notice.behind(wall_ns, behind, self)
 
     def wake(self) -> None:
         """New input: make ``run`` re-examine the heap now."""
@@ -249,9 +320,43 @@ class RealtimeRunner:
             p50_lateness_ns=h.percentile_ns(0.50),
             p99_lateness_ns=h.percentile_ns(0.99),
             wall_s=wall_s,
-            sim_s=(self.scheduler.now_ns - self._sim0_ns) / NS_PER_S,
+            sim_s=(self.scheduler.now_ns - self._run_sim0_ns) / NS_PER_S,
             rate=self.rate,
+            re_anchors=self.re_anchors,
+            behind_total_ns=self.behind_total_ns,
+            behind_max_ns=self.behind_max_ns,
+            max_behind_ns=self.max_behind_ns,
         )
+
+
+class BehindNotice:
+    """One line to ``write`` when the runner falls behind: the first at once, then at most one per
+    ``interval_ns`` of wall time, each with what happened since the last."""
+
+    def __init__(self, write: Callable[[str], None], interval_ns: int = DEFAULT_WARN_INTERVAL_NS):
+        self.write = write
+        self.interval_ns = int(interval_ns)
+        self.lines = 0
+        self._last_wall_ns: int | None = None
+        self._since = 0          # re-anchorings not yet reported
+        self._since_max_ns = 0
+
+    def behind(self, wall_ns: int, behind_ns: int, runner: "RealtimeRunner") -> None:
+        self._since += 1
+        self._since_max_ns = max(self._since_max_ns, behind_ns)
+        if self._last_wall_ns is not None and wall_ns - self._last_wall_ns < self.interval_ns:
+            return
+        wall_s = (wall_ns - runner._started_wall_ns) / NS_PER_S
+        sim_s = (runner.scheduler.now_ns - runner._run_sim0_ns) / NS_PER_S
+        effective = f"{sim_s / wall_s:.3g}" if wall_s > 0 else "?"
+        times = "once" if self._since == 1 else f"{self._since} times"
+        self.write(f"cannot keep rate {runner.rate:g}: fell {self._since_max_ns / 1e6:.0f} ms behind the wall "
+                   f"clock ({times} since the last notice, {runner.re_anchors} in all); simulated time "
+                   f"re-anchored, running at {effective}x real time so far")
+        self.lines += 1
+        self._last_wall_ns = wall_ns
+        self._since = 0
+        self._since_max_ns = 0
 
 
 def _resolve(waiter: asyncio.Future) -> None:

@@ -34,10 +34,12 @@ class Service:
                  heartbeat: bool = True, robot: str | None = None, log_path: str | None = None,
                  bridge_interface: str | None = None, bridge_channel: str | None = None,
                  bridge_bitrate: int | None = None, server_options: dict | None = None,
-                 setup: Callable[[World], None] | None = None, seed: int = 0):
+                 setup: Callable[[World], None] | None = None, seed: int = 0,
+                 warn: Callable[[str], None] | None = None):
         scheduler = Scheduler()
         self.world = World(scheduler, SimBus(scheduler, bitrate, name=channel, seed=seed))
-        self.runner = RealtimeRunner(scheduler, rate=rate)
+        # ``warn`` hears at once (one line, rate-limited) when the simulation cannot keep ``rate``.
+        self.runner = RealtimeRunner(scheduler, rate=rate, warn=warn)
         # Validates host/port/allow_remote before anything binds.
         self.server = SocketcandServer(self.world.bus, self.runner, host=host, port=port,
                                        allow_remote=allow_remote, **(server_options or {}))

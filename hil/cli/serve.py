@@ -51,6 +51,10 @@ def parse_host_port(text: str) -> tuple[str, int]:
     return host, int(port)
 
 
+def _warn(line: str) -> None:
+    print(f"hil serve: {line}", file=sys.stderr, flush=True)
+
+
 def _do_serve(args) -> int:
     from hil.serving import Service
 
@@ -67,7 +71,7 @@ def _do_serve(args) -> int:
         service = Service(channel=args.channel, host=host, port=port, allow_remote=args.allow_remote,
                           rate=args.rate, bitrate=args.bitrate, robot=args.robot, log_path=args.log,
                           bridge_interface=args.bridge_interface, bridge_channel=args.bridge_channel,
-                          bridge_bitrate=args.bridge_bitrate)
+                          bridge_bitrate=args.bridge_bitrate, warn=_warn)
     except ValueError as exc:
         text = str(exc)
         if "allow_remote" in text:
@@ -109,6 +113,13 @@ def format_summary(s: dict) -> str:
         f"{s['frames']} frames, {s['error_frames']} error frames, load {s['load_percent']:.1f} %",
         f"realtime: {rt['events']} events, {rt['late_events']} later than {rt['tolerance_ms']:g} ms; "
         f"lateness p50 {rt['p50_lateness_ms']:.2f} ms, p99 {rt['p99_lateness_ms']:.2f} ms, max {rt['max_lateness_ms']:.2f} ms",
+    ]
+    if rt.get("re_anchors"):
+        lines.append(f"realtime: could not keep rate {rt['rate']:g}: fell more than {rt['max_behind_ms']:g} ms behind "
+                     f"{rt['re_anchors']} times (longest {1e3 * rt['behind_max_s']:.0f} ms, "
+                     f"{rt['behind_total_s']:.3f} s in all) and re-anchored simulated time to the wall; "
+                     f"effective rate {rt['effective_rate']:.3g}")
+    lines += [
         f"socketcand {s['socketcand']}: {server['connections']} connections, {server['frames_to_clients']} frames out, "
         f"{server['frames_from_clients']} in, {server['dropped_to_clients']} dropped (policy {server['overflow_policy']}), "
         f"{server['bad_input']} bad input",

@@ -7,8 +7,8 @@ import asyncio
 
 import pytest
 
-from hil.clock import NS_PER_MS, Scheduler
-from hil.realtime import LatenessHistogram, RealtimeRunner
+from hil.clock import NS_PER_MS, NS_PER_S, Scheduler
+from hil.realtime import BehindNotice, LatenessHistogram, RealtimeRunner
 
 
 class FakeClock:
@@ -47,7 +47,7 @@ def test_rate_factor_maps_wall_to_sim():
 
 def test_lateness_is_measured_per_event_against_its_wall_due_time():
     sched, clock = Scheduler(), FakeClock()
-    runner = RealtimeRunner(sched, tolerance_ns=2 * NS_PER_MS, clock_ns=clock)
+    runner = RealtimeRunner(sched, tolerance_ns=2 * NS_PER_MS, clock_ns=clock, slice_ns=NS_PER_S)
     # Each event costs 3 ms of "wall" time: the second one runs late by 3 ms, the third by 6 ms.
     def slow():
         clock.now += 3 * NS_PER_MS
@@ -90,10 +90,108 @@ def test_histogram_percentiles_and_counts():
 
 
 @pytest.mark.parametrize("kwargs, word", [({"rate": 0}, "rate"), ({"rate": -1}, "rate"),
-                                          ({"tolerance_ns": -1}, "tolerance_ns")])
+                                          ({"tolerance_ns": -1}, "tolerance_ns"),
+                                          ({"slice_ns": 0}, "slice_ns"), ({"max_behind_ns": 0}, "max_behind_ns")])
 def test_bad_arguments_name_themselves(kwargs, word):
     with pytest.raises(ValueError, match=word):
         RealtimeRunner(Scheduler(), **kwargs)
+
+
+def _slow_periodic(period_ns, cost_ns, clock, sched, seen):
+    """A periodic task whose every run costs ``cost_ns`` of (fake) wall time."""
+    def work(t_ns):
+        seen.append(t_ns)
+        clock.now += cost_ns
+    return sched.every(period_ns, work)
+
+
+def test_a_slice_ends_after_slice_ns_of_wall_time_and_input_lands_where_the_simulation_is():
+    """Events costing 2 ms each, a 5 ms slice: three run (the third starts at 4 ms < 5 ms), the
+    clock stays at the third's time, and that is where input lands — not at wall-now."""
+    sched, clock, seen = Scheduler(), FakeClock(), []
+    _slow_periodic(NS_PER_MS, 2 * NS_PER_MS, clock, sched, seen)
+    runner = RealtimeRunner(sched, clock_ns=clock, slice_ns=5 * NS_PER_MS)
+    runner.start()
+    clock.now += 9 * NS_PER_MS            # events 0..9 are due
+    assert runner.sync() == 2 * NS_PER_MS
+    assert seen == [0, NS_PER_MS, 2 * NS_PER_MS]
+    assert runner.sync() == 5 * NS_PER_MS   # wall 15 ms now: events 3, 4, 5
+    assert len(seen) == 6 and runner.re_anchors == 0     # 15 ms behind < the default 100 ms bound
+
+
+def _drive(runner, clock, sched, end_ns):
+    """What ``run`` does, on the fake clock: sync, and sleep (jump the clock) to the next due time."""
+    landed = []
+    while sched.now_ns < end_ns:
+        landed.append(runner.sync())
+        t = sched.peek_ns()
+        due = runner.wall_ns_at_sim(t)
+        if due > clock.now:
+            clock.now = due
+    return landed
+
+
+def test_a_runner_that_cannot_keep_up_re_anchors_and_runs_every_event_once_in_order():
+    """A 1 ms task costing 2 ms of wall time (the simulation can do 0.5x real time), 5 ms slices,
+    re-anchoring beyond 10 ms behind. Traced by hand: slices run events 0 | 1-2 | 3-5 | 6-8 |
+    9-11, after which event 12 is due at wall 12 ms but it is 24 ms: 12 ms behind -> event 12
+    (simulated 12 ms) is anchored to wall 24 ms."""
+    sched, clock, seen = Scheduler(), FakeClock(), []
+    wall0 = clock.now
+    _slow_periodic(NS_PER_MS, 2 * NS_PER_MS, clock, sched, seen)
+    notices = []
+    runner = RealtimeRunner(sched, clock_ns=clock, slice_ns=5 * NS_PER_MS, max_behind_ns=10 * NS_PER_MS,
+                            warn=notices.append, warn_interval_ns=NS_PER_S)
+    runner.start()
+    for expected_now_ms in (0, 2, 5, 8):
+        assert runner.sync() == expected_now_ms * NS_PER_MS
+        assert runner.re_anchors == 0
+    assert runner.sync() == 11 * NS_PER_MS
+    assert runner.re_anchors == 1 and runner.behind_max_ns == 12 * NS_PER_MS
+    assert clock.now - wall0 == 24 * NS_PER_MS
+    assert runner.wall_ns_at_sim(12 * NS_PER_MS) == clock.now     # re-anchored: sim 12 ms = wall now
+    assert len(notices) == 1 and "fell 12 ms behind" in notices[0]
+    # Event 12 is due at once; input lands after it, at the anchored time.
+    assert runner.sync() == 12 * NS_PER_MS and seen[-1] == 12 * NS_PER_MS
+    # On for a simulated second: every event exactly once, in order, on the grid.
+    _drive(runner, clock, sched, NS_PER_S)
+    assert seen == [k * NS_PER_MS for k in range(len(seen))] and len(seen) >= 1000
+    report = runner.report()
+    assert report.re_anchors == runner.re_anchors > 1
+    # each re-anchoring gave up more than the bound and less than one slice more than it
+    assert 10 * NS_PER_MS < report.behind_total_ns / report.re_anchors < 16 * NS_PER_MS
+    assert report.effective_rate == pytest.approx(0.5, rel=0.01)   # what the task's cost allows
+    # 2 s of wall for the simulated second, one line per warn_interval_ns (1 s): the first at 24 ms,
+    # the next at the first re-anchoring after 1.024 s, none after (the next would be >= 2.024 s)
+    assert len(notices) == 2 and "times since the last notice" in notices[1]
+
+
+def test_a_runner_that_keeps_up_never_re_anchors():
+    sched, clock, seen = Scheduler(), FakeClock(), []
+    _slow_periodic(NS_PER_MS, 300_000, clock, sched, seen)     # 0.3 ms of work per 1 ms
+    runner = RealtimeRunner(sched, clock_ns=clock, max_behind_ns=10 * NS_PER_MS)
+    runner.start()
+    _drive(runner, clock, sched, 200 * NS_PER_MS)
+    assert runner.re_anchors == 0 and seen == [k * NS_PER_MS for k in range(201)]
+    assert runner.report().effective_rate == pytest.approx(1.0, rel=0.01)
+
+
+def test_behind_notice_says_it_at_once_then_once_per_interval_with_what_happened_since():
+    sched, clock = Scheduler(), FakeClock()
+    runner = RealtimeRunner(sched, rate=20, clock_ns=clock)
+    runner.start()
+    lines = []
+    notice = BehindNotice(lines.append, interval_ns=5 * NS_PER_S)
+    start = clock.now
+    for k, behind_ms in enumerate((150, 120, 400)):        # at wall 0, 1 s, 2 s: one line
+        runner.re_anchors += 1
+        notice.behind(start + k * NS_PER_S, behind_ms * NS_PER_MS, runner)
+    assert len(lines) == 1 and "fell 150 ms behind" in lines[0] and "once since" in lines[0]
+    runner.re_anchors += 1
+    notice.behind(start + 5 * NS_PER_S, 110 * NS_PER_MS, runner)   # 5 s after the first: the next line
+    assert len(lines) == 2
+    assert "fell 400 ms behind" in lines[1] and "3 times since the last notice, 4 in all" in lines[1]
+    assert "cannot keep rate 20" in lines[1]
 
 
 @pytest.mark.realtime
@@ -114,3 +212,45 @@ def test_run_paces_events_to_the_wall_clock():
     report = asyncio.run(fast.run(0.3))
     assert seen[-1] == 600 * NS_PER_MS
     assert 0.09 < report.wall_s < 1.0
+
+
+@pytest.mark.realtime
+@pytest.mark.timeout(60)
+def test_run_that_cannot_keep_up_still_serves_callbacks_and_stops_within_a_second():
+    """A 1 ms task that busy-waits 5 ms of wall time per run can never keep rate 1: the loop still
+    runs other callbacks (as it would read a socket) and returns within 1 s of ``stop()``. Before
+    slicing, each catch-up batch was five times longer than the last (~0.16, 0.8, 3.9 s) and
+    ``stop()`` at 1 s waited for the batch in progress."""
+    import time
+    sched = Scheduler()
+
+    def busy(t_ns):
+        end = time.monotonic_ns() + 5 * NS_PER_MS
+        while time.monotonic_ns() < end:
+            pass
+    sched.every(NS_PER_MS, busy)
+    runner = RealtimeRunner(sched)
+    marks = {}
+
+    async def main():
+        import threading
+        loop = asyncio.get_running_loop()
+        marks["start"] = time.monotonic()
+        loop.call_later(0.2, lambda: marks.setdefault("callback", time.monotonic()))
+
+        def request_stop():             # from another thread, as a signal reaches the loop
+            marks["stop"] = time.monotonic()
+            loop.call_soon_threadsafe(runner.stop)
+        timer = threading.Timer(1.0, request_stop)
+        timer.start()
+        try:
+            report = await runner.run()
+        finally:
+            timer.cancel()
+        marks["returned"] = time.monotonic()
+        return report
+
+    report = asyncio.run(main())
+    assert marks["callback"] - marks["start"] < 0.2 + 1.0      # not held back by a catch-up batch
+    assert marks["returned"] - marks["stop"] < 1.0
+    assert report.re_anchors >= 1 and report.effective_rate < 1.0
