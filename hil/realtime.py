@@ -362,3 +362,94 @@ class BehindNotice:
 def _resolve(waiter: asyncio.Future) -> None:
     if not waiter.done():
         waiter.set_result(None)
+
+
+# A periodic frame is late when it comes more than this many of its cycle times after the last.
+LATE_CYCLES = 3
+
+
+class ArrivalWatch:
+    """Inter-arrival gaps of periodic frames on the wall clock, against their (DBC) cycle times.
+
+    For a client in realtime (``hil brain``/``hil bench`` on socketcand or a real adapter): a gap
+    longer than ``LATE_CYCLES`` cycle times is *late* (the sender fell behind, or this process
+    was not scheduled), and the frames that then arrive within one cycle time of it are *bunched*
+    (what piled up meanwhile). ``warn`` hears of a late gap at once, at most one line per
+    ``warn_interval_ns``. ``cycles`` maps frame id -> (name, cycle_ns); other ids are ignored.
+    """
+
+    def __init__(self, cycles: dict[int, tuple[str, int]], clock_ns: Callable[[], int] = time.monotonic_ns,
+                 warn: Callable[[str], None] | None = None,
+                 warn_interval_ns: int = DEFAULT_WARN_INTERVAL_NS, late_cycles: float = LATE_CYCLES):
+        for name, cycle_ns in cycles.values():
+            if cycle_ns <= 0:
+                raise ValueError(f"{name}: cycle time must be positive, got {cycle_ns} ns")
+        self._clock_ns = clock_ns
+        self._warn = warn
+        self.warn_interval_ns = int(warn_interval_ns)
+        self._watched = {fid: _Arrivals(name, int(cycle_ns), int(late_cycles * cycle_ns))
+                         for fid, (name, cycle_ns) in cycles.items()}
+        self._last_warn_ns: int | None = None
+        self._late_since_warn = 0
+
+    def saw(self, frame_id: int) -> None:
+        watched = self._watched.get(frame_id)
+        if watched is None:
+            return
+        now = self._clock_ns()
+        gap = watched.arrived(now)
+        if gap is not None:
+            self._late_since_warn += 1
+            if self._warn is not None and (self._last_warn_ns is None
+                                           or now - self._last_warn_ns >= self.warn_interval_ns):
+                more = "" if self._late_since_warn == 1 else f"; {self._late_since_warn} late gaps since the last notice"
+                self._warn(f"{watched.name} arrived {gap / 1e6:.0f} ms after the previous one (cycle "
+                           f"{watched.cycle_ns / 1e6:g} ms){more}: the sender is behind realtime or this "
+                           f"process was held up")
+                self._last_warn_ns = now
+                self._late_since_warn = 0
+
+    @property
+    def late(self) -> int:
+        return sum(w.late for w in self._watched.values())
+
+    def status(self) -> dict:
+        return {w.name: w.status() for w in self._watched.values()}
+
+    def summary(self) -> str | None:
+        """One line about the late ones, or None when every frame came on time."""
+        parts = [f"{w.name} {w.late} times (longest gap {w.max_gap_ns / 1e6:.0f} ms, cycle {w.cycle_ns / 1e6:g} ms, "
+                 f"{w.bunched} bunched after)" for w in self._watched.values() if w.late]
+        return ("frames arrived late: " + "; ".join(parts)) if parts else None
+
+
+class _Arrivals:
+    __slots__ = ("name", "cycle_ns", "late_ns", "frames", "late", "bunched", "max_gap_ns", "_last_ns",
+                 "_bunch_until_ns")
+
+    def __init__(self, name: str, cycle_ns: int, late_ns: int):
+        self.name, self.cycle_ns, self.late_ns = name, cycle_ns, late_ns
+        self.frames = self.late = self.bunched = self.max_gap_ns = 0
+        self._last_ns: int | None = None
+        self._bunch_until_ns = -1
+
+    def arrived(self, now_ns: int) -> int | None:
+        """Count a frame arriving at ``now_ns``; the gap if it was late, else None."""
+        last, self._last_ns = self._last_ns, now_ns
+        self.frames += 1
+        if last is None:
+            return None
+        gap = now_ns - last
+        if gap > self.max_gap_ns:
+            self.max_gap_ns = gap
+        if gap > self.late_ns:
+            self.late += 1
+            self._bunch_until_ns = now_ns + self.cycle_ns
+            return gap
+        if now_ns <= self._bunch_until_ns:
+            self.bunched += 1
+        return None
+
+    def status(self) -> dict:
+        return {"cycle_ms": self.cycle_ns / 1e6, "frames": self.frames, "late": self.late,
+                "bunched": self.bunched, "max_gap_ms": self.max_gap_ns / 1e6}

@@ -5,8 +5,9 @@ emulated nodes (the MCUs of ``--robot``, else one heartbeat node), a ``RealtimeR
 ``SocketcandServer``, optionally a ``Bridge`` to a python-can bus and a ``Recorder``.
 
 A served robot stands on its stand (its plant does not move) until every MCU is OPERATIONAL —
-a Brain's NMT START — as a bench leg is held until the controller runs; ``summary()["robot"]``
-says when it was released and whether it fell.
+a Brain's NMT START — as a bench leg is held until the controller runs; NMT RESET_NODE to the stand
+(``hil.robot.stand``) puts it back there after a fall; ``summary()["robot"]`` says when it was
+released, whether it fell and how often it was reset.
 
 ``ThreadedService`` runs a ``Service`` on its own asyncio loop in a background thread, for tests and
 benchmarks that drive it with blocking python-can clients from the main thread.
@@ -25,7 +26,6 @@ from hil.heartbeat import HeartbeatNode
 from hil.realtime import RealtimeRunner
 from hil.socketcand import DEFAULT_HOST, DEFAULT_PORT, SocketcandServer
 from hil.world import World
-from mcu_emulator import State
 
 
 class Service:
@@ -45,8 +45,6 @@ class Service:
                                        allow_remote=allow_remote, **(server_options or {}))
         self.robot = None
         self.heartbeat = None
-        self.fell_at_s: float | None = None        # plant time (from its release) of a fall
-        self.released_at_s: float | None = None    # simulated time the robot left its stand
         if robot is not None:
             from hil.robot import build_robot
             try:
@@ -55,8 +53,8 @@ class Service:
                 raise ValueError(f"--robot {robot}: {exc}") from None
             # On its stand (the plant does not move) until a Brain has started every MCU: a
             # Brain that connects seconds after the server starts finds the robot as it was.
+            # NMT RESET_NODE to the stand puts it back there after a fall (hil.robot.stand).
             self.robot.plant.held = True
-            self.robot.on_step.append(self._watch_robot)
         elif heartbeat:
             self.heartbeat = HeartbeatNode(self.world.bus)
         if setup is not None:
@@ -122,24 +120,17 @@ class Service:
             self._external.shutdown()
             self._external = None
 
-    def _watch_robot(self, t_ns: int) -> None:
-        plant = self.robot.plant
-        if plant.held:
-            if all(u.firmware.state == State.OPERATIONAL for u in self.robot.mcus):
-                plant.held = False
-                self.released_at_s = t_ns / NS_PER_S
-        elif self.fell_at_s is None and plant.fallen:
-            self.fell_at_s = plant.t_s
-
     def robot_status(self) -> dict:
-        """The served robot: when it left its stand, whether (and how long after) it fell, and each
-        MCU's state, faults and watchdog trips."""
+        """The served robot: when it left its stand (since the last reset), whether (and how long
+        after) it fell, how often the stand reset it, and each MCU's state, faults and watchdog trips."""
         robot = self.robot
+        stand = robot.stand.status()
         return {
             "name": robot.spec.name,
-            "released_at_s": self.released_at_s,
+            "released_at_s": stand["released_at_s"],
             "fallen": robot.plant.fallen,
-            "fell_at_s": self.fell_at_s,
+            "fell_at_s": stand["fell_at_s"],
+            "stand": stand,
             "mcus": {u.name: {"state": u.firmware.state.name, "faults": u.firmware.faults,
                                    "watchdog_trips": u.firmware.watchdog_trips} for u in robot.mcus},
         }

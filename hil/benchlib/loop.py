@@ -73,6 +73,7 @@ class BenchLoop:
         self.received = 0
         self.late_ticks = 0         # send instants missed by more than a period (real buses)
         self.send_errors = 0
+        self.arrivals = None        # a hil.realtime.ArrivalWatch on real buses: frames late/bunched
         self._next_ns: int | None = None
         self._offset_maxima: list[list] = []        # [bucket, largest offset in it]
 
@@ -91,6 +92,8 @@ class BenchLoop:
 
     def _received(self, msg: can.Message, on_message) -> None:
         self.received += 1
+        if self.arrivals is not None:
+            self.arrivals.saw(msg.arbitration_id)
         now = self.clock.now_ns()
         offset = msg.timestamp - now / NS_PER_S
         # Largest offset (least latency) per OFFSET_BUCKET_NS, over the last OFFSET_BUCKETS

@@ -4,6 +4,10 @@ All of them run on ``BenchLoop`` (send what is due every period, receive in betw
 code drives the in-process robot in simulated time and a real bus by the wall clock. Angles in
 degrees, times in seconds on the message timestamps' axis.
 
+Reset (``run_reset``; step and sweep with ``reset=True`` begin with it): NMT RESET_NODE to every
+node — the emulated robot's stand puts the plant back in its initial posture (``hil.robot.stand``)
+and every MCU reboots — then listen until each MCU heard says PRE_OPERATIONAL.
+
 Step and sweep (POSITION mode on the joint's pair):
 1. wait for the pair's JointState and take the present angles of both joints as the hold point;
 2. (``clear_fault``: Nmt CLEAR_FAULT) Nmt START to the joint's MCU, then Sync + Setpoint(POSITION,
@@ -20,7 +24,8 @@ from dataclasses import dataclass, field
 from hil.benchlib import metrics
 from hil.benchlib.loop import BenchLoop, NS_PER_S
 from hil.benchlib.protocol import (
-    MODE_OFF, MODE_POSITION, NMT_ALL_NODES, NMT_CLEAR_FAULT, NMT_ENTER_PRE_OPERATIONAL, NMT_START,
+    MODE_OFF, MODE_POSITION, NMT_ALL_NODES, NMT_CLEAR_FAULT, NMT_ENTER_PRE_OPERATIONAL, NMT_RESET_NODE,
+    NMT_START,
     STATE_NAMES, CONFIG_RESULTS, Joint, StatusMessages, SyncCounter, config_write_frame,
     decode_joint_state, decode_signals, nmt_frame, node_ids, setpoint_frame, summarize_status,
 )
@@ -195,8 +200,10 @@ def _prepare(session: PairSession, amplitude_deg: float, clear_fault: bool, gain
 
 def run_step(loop: BenchLoop, db, joint: Joint, amplitude_deg: float, *, pre_s: float = 0.1,
              hold_s: float = 0.4, clear_fault: bool = False, gains: dict | None = None,
-             start_timeout_s: float = 1.0, smooth_s: float = 0.005) -> dict:
-    """A POSITION step of ``amplitude_deg`` on ``joint`` from its present angle; metrics + trace."""
+             start_timeout_s: float = 1.0, smooth_s: float = 0.005, reset: bool = False) -> dict:
+    """A POSITION step of ``amplitude_deg`` on ``joint`` from its present angle; metrics + trace.
+    ``reset``: begin with ``run_reset`` (the robot back on its stand, its MCUs rebooted)."""
+    reset_result = run_reset(loop, db, start_timeout_s) if reset else None
     session = PairSession(loop, db, joint, start_timeout_s)
     hold, written = _prepare(session, amplitude_deg, clear_fault, gains)
     sig = joint.signal
@@ -236,7 +243,7 @@ def run_step(loop: BenchLoop, db, joint: Joint, amplitude_deg: float, *, pre_s: 
         "period_s": loop.period_ns / NS_PER_S, "step_time_s": t_step, "hold_deg": hold,
         **m.as_dict(),
         "other_joints_max_deviation_deg": {s: max(abs(v - hold[s]) for v in vals) for s, vals in others.items()},
-        "samples": len(y), "config_writes": written, "settling_smoothing_s": smooth_s,
+        "samples": len(y), "config_writes": written, "settling_smoothing_s": smooth_s, "reset": reset_result,
         "status_flags_seen": flags, "band_deg": band_deg, "position_resolution_deg": resolution,
         "trace": {"t_s": [round(t, 9) for t in t_rel], "position_deg": y,
                   "pre_t_s": [round(t - t_step, 9) for t in pre_t], "pre_position_deg": pre_y},
@@ -257,8 +264,10 @@ def sweep_plan(frequencies_hz, settle_cycles: float, measure_cycles: float, min_
 def run_sweep(loop: BenchLoop, db, joint: Joint, frequencies_hz, amplitude_deg: float, *,
               settle_cycles: float = 1.0, measure_cycles: float = 3.0, min_measure_s: float = 0.1,
               pre_s: float = 0.05, clear_fault: bool = False, gains: dict | None = None,
-              start_timeout_s: float = 1.0, progress=None) -> dict:
-    """Stepped sines about the present angle: gain and phase of the joint against its setpoint."""
+              start_timeout_s: float = 1.0, progress=None, reset: bool = False) -> dict:
+    """Stepped sines about the present angle: gain and phase of the joint against its setpoint.
+    ``reset``: begin with ``run_reset`` (the robot back on its stand, its MCUs rebooted)."""
+    reset_result = run_reset(loop, db, start_timeout_s) if reset else None
     session = PairSession(loop, db, joint, start_timeout_s)
     hold, written = _prepare(session, amplitude_deg, clear_fault, gains)
     sig = joint.signal
@@ -313,9 +322,46 @@ def run_sweep(loop: BenchLoop, db, joint: Joint, frequencies_hz, amplitude_deg: 
         p["phase_deg"] = ph
     return {"joint": joint.name, "node": joint.node, "amplitude_deg": amplitude_deg,
             "period_s": loop.period_ns / NS_PER_S, "hold_deg": hold, "config_writes": written,
-            "points": points, "aborted": aborted,
+            "points": points, "aborted": aborted, "reset": reset_result,
             "loop": {"sent": loop.sent, "received": loop.received, "late_ticks": loop.late_ticks,
                      "send_errors": loop.send_errors}}
+
+
+def run_reset(loop: BenchLoop, db, timeout_s: float = 1.0) -> dict:
+    """NMT RESET_NODE to every node (the stand and the MCUs), then each MCU's Status until all that
+    spoke say PRE_OPERATIONAL (their boot-up Status) or ``timeout_s`` passes."""
+    sources = StatusMessages.from_db(db)
+    nodes: dict[str, dict] = {}
+    sent_at = []
+
+    def tick(t_ns: int) -> list:
+        if not sent_at:
+            sent_at.append(loop.clock_to_timestamp_s(t_ns))
+            return [nmt_frame(db, NMT_RESET_NODE, NMT_ALL_NODES)]
+        return []
+
+    def on_message(msg):
+        src = sources.by_id.get(msg.arbitration_id)
+        if src is None or src[1] != "Status" or msg.is_error_frame or msg.is_remote_frame or not sent_at:
+            return
+        raw = _decode_raw(db, msg.arbitration_id, msg.data)
+        if raw is not None:
+            state = summarize_status(raw)["state"]
+            entry = nodes.setdefault(src[0], {"states": []})
+            entry["states"].append({"t_s": msg.timestamp, "state": state})
+
+    def booted() -> bool:
+        return bool(nodes) and all(e["states"][-1]["state"] == "PRE_OPERATIONAL" for e in nodes.values())
+
+    loop.run(timeout_s, tick, on_message, booted)
+    if not nodes:
+        raise BenchError(f"no MCU Status within {timeout_s:g} s after NMT RESET_NODE: is the robot on the bus?")
+    for node, entry in nodes.items():
+        if entry["states"][-1]["state"] != "PRE_OPERATIONAL":
+            raise BenchError(f"{node} did not report PRE_OPERATIONAL within {timeout_s:g} s after NMT "
+                             f"RESET_NODE (last state {entry['states'][-1]['state']})")
+        entry["pre_operational_at_s"] = entry["states"][-1]["t_s"]
+    return {"reset_sent_at_s": sent_at[0], "nodes": nodes}
 
 
 # ------------------------------------------------------------------------------ passive commands
@@ -384,5 +430,5 @@ def run_status(loop: BenchLoop, db, duration_s: float, start: bool = False) -> d
     return {"duration_s": duration_s, "started": start, "nodes": nodes}
 
 
-__all__ = ["BenchError", "PairSession", "run_step", "run_sweep", "run_sniff", "run_status",
+__all__ = ["BenchError", "PairSession", "run_reset", "run_step", "run_sweep", "run_sniff", "run_status",
            "sniff_record", "sweep_plan", "STATE_NAMES"]

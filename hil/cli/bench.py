@@ -4,6 +4,7 @@
     hil bench sweep  --joint NAME [--f-min-hz F] [--f-max-hz F] [--points N] [--amplitude-deg A] [--plot PNG] [--json]
     hil bench sniff  [--duration S] [--count N] [--json]
     hil bench status [--duration S] [--start] [--json]
+    hil bench reset  [--timeout S] [--json]
 
 Bus flags as python-can's tools: ``-i/--interface``, ``-c/--channel``, ``-b/--bitrate``,
 ``--bus-kwargs NAME=VALUE ...`` (e.g. ``-i socketcand -c hil0 --bus-kwargs host=127.0.0.1
@@ -13,6 +14,11 @@ faster than real time, no wall clock.
 
 Exit status: 0 done, 2 bad input or no usable robot (one-line error), 1 the MCU went to FAULT
 during a step (results still printed) or stopped a sweep.
+
+Reset sends NMT RESET_NODE to every node: an emulated robot's stand puts the plant back in its
+initial posture (a fallen ``hil serve --robot`` leg stands again) and every MCU reboots (BOOT, then
+PRE_OPERATIONAL); it waits for their boot-up Status. ``--reset`` on step/sweep does it first, so
+back-to-back runs start alike.
 
 Step/sweep work in POSITION mode on the joint's pair: START the joint's MCU, keep Sync + Setpoint
 going every ``--period-ms`` (the MCU's watchdog needs them), hold the pair's other joint where it
@@ -27,7 +33,7 @@ import sys
 
 from hil.cli import CliError
 
-SUBCOMMANDS = ("step", "sweep", "sniff", "status")
+SUBCOMMANDS = ("step", "sweep", "sniff", "status", "reset")
 
 
 def add_subparser(subparsers) -> None:
@@ -49,6 +55,8 @@ def add_subparser(subparsers) -> None:
     def drive(q):
         q.add_argument("--joint", required=True, metavar="NAME", help="DBC joint name, e.g. LeftLeg_AnklePitch")
         q.add_argument("--clear-fault", action="store_true", help="send Nmt CLEAR_FAULT before START")
+        q.add_argument("--reset", action="store_true",
+                       help="first put the robot back on its stand and reboot its MCUs (hil bench reset)")
         for key in ("kp", "ki", "kd"):
             q.add_argument(f"--{key}", type=float, metavar="GAIN",
                            help=f"write POSITION_{key.upper()} to both channels of the pair first (ConfigRequest; not saved)")
@@ -88,6 +96,12 @@ def add_subparser(subparsers) -> None:
     common(t)
     t.set_defaults(func=_do_bench)
 
+    r = sub.add_parser("reset", help="NMT RESET_NODE to every node: the robot back on its stand, MCUs rebooted")
+    r.add_argument("--timeout", type=float, default=1.0, metavar="S",
+                   help="wait this long for every MCU's boot-up Status (default 1 s)")
+    common(r, period=False)
+    r.set_defaults(func=_do_bench)
+
 
 def _positive(name: str, value: float | None) -> None:
     if value is not None and not (math.isfinite(value) and value > 0):
@@ -125,7 +139,7 @@ def _do_bench(args) -> int:
     from hil.benchlib.loop import BenchLoop, clock_for
 
     cmd = args.bench_command
-    for name in ("duration", "pre_s", "hold_s", "f_min_hz", "f_max_hz", "cycles"):
+    for name in ("duration", "pre_s", "hold_s", "f_min_hz", "f_max_hz", "cycles", "timeout"):
         if getattr(args, name, None) is not None:
             _positive("--" + name.replace("_", "-"), getattr(args, name))
     if getattr(args, "smooth_ms", None) is not None and not (math.isfinite(args.smooth_ms) and args.smooth_ms >= 0):
@@ -161,15 +175,39 @@ def _do_bench(args) -> int:
             raise CliError(f"--f-max-hz {args.f_max_hz:g}: above a quarter of the {1e9 / period_ns:g} Hz "
                            f"setpoint rate; lower it or --period-ms")
         loop = BenchLoop(opened.bus, clock_for(opened.bus), period_ns)
+        if joint is not None and not opened.in_process:
+            loop.arrivals = _arrival_watch(db, joint)
         if cmd == "step":
             return _step(args, loop, db, joint, opened)
         if cmd == "sweep":
             return _sweep(args, loop, db, joint, opened, frequencies)
         if cmd == "sniff":
             return _sniff(args, loop, db)
+        if cmd == "reset":
+            return _reset(args, loop, db, opened)
         return _status(args, loop, db, opened)
     finally:
         opened.close()
+
+
+def _warn(line: str) -> None:
+    print(f"hil bench: {line}", file=sys.stderr, flush=True)
+
+
+def _arrival_watch(db, joint):
+    """The pair's JointState arrival on the wall clock against its DBC cycle time (real buses)."""
+    from hil.realtime import ArrivalWatch
+    msg = db.get_message_by_name(joint.joint_state_message)
+    return ArrivalWatch({msg.frame_id: (msg.name, (msg.cycle_time or 5) * 1_000_000)}, warn=_warn)
+
+
+def _arrivals(loop, r: dict) -> str | None:
+    """Put the arrival statistics into the result; the line to print when frames came late."""
+    if loop.arrivals is None:
+        return None
+    r["arrivals"] = loop.arrivals.status()
+    r["loop"]["late_ticks"] = loop.late_ticks
+    return loop.arrivals.summary()
 
 
 def _gains(args) -> dict:
@@ -184,10 +222,12 @@ def _step(args, loop, db, joint, opened) -> int:
     from hil.benchlib.runs import BenchError, run_step
     try:
         r = run_step(loop, db, joint, args.amplitude_deg, pre_s=args.pre_s, hold_s=args.hold_s,
-                     clear_fault=args.clear_fault, gains=_gains(args), smooth_s=args.smooth_ms / 1e3)
+                     clear_fault=args.clear_fault, gains=_gains(args), smooth_s=args.smooth_ms / 1e3,
+                     reset=args.reset)
     except BenchError as exc:
         raise CliError(str(exc)) from None
     r["bus"] = opened.description
+    late = _arrivals(loop, r)
     if args.plot:
         from hil.benchlib.plots import plot_step
         plot_step(r, args.plot)
@@ -208,6 +248,7 @@ def _step(args, loop, db, joint, opened) -> int:
               f"({r['position_resolution_deg']:g} deg); use a larger step")
     if r["status_flags_seen"]:
         print(f"  warning: {r['node']} reported {', '.join(r['status_flags_seen'])} during the step")
+    _print_lateness(late, loop)
     if args.plot:
         print(f"  plot: {args.plot}")
     return faulted
@@ -222,13 +263,14 @@ def _sweep(args, loop, db, joint, opened, frequencies) -> int:
     try:
         r = run_sweep(loop, db, joint, frequencies, args.amplitude_deg, settle_cycles=args.settle_cycles,
                       measure_cycles=args.cycles, clear_fault=args.clear_fault, gains=_gains(args),
-                      progress=(lambda p: bar.update(1)) if bar else None)
+                      progress=(lambda p: bar.update(1)) if bar else None, reset=args.reset)
     except BenchError as exc:
         raise CliError(str(exc)) from None
     finally:
         if bar is not None:
             bar.close()
     r["bus"] = opened.description
+    late = _arrivals(loop, r)
     if args.plot:
         from hil.benchlib.plots import plot_bode
         plot_bode(r, args.plot)
@@ -244,9 +286,18 @@ def _sweep(args, loop, db, joint, opened, frequencies) -> int:
               f"{p['fit_residual_deg']:8.3f}  {', '.join(p['status_flags_seen']) or 'ok'}")
     if r["aborted"]:
         print(f"  stopped: {r['aborted']}")
+    _print_lateness(late, loop)
     if args.plot:
         print(f"  plot: {args.plot}")
     return stopped
+
+
+def _print_lateness(late: str | None, loop) -> None:
+    if late:
+        print(f"  warning: {late}: the robot's side fell behind realtime or this process was held up")
+    if loop.late_ticks:
+        print(f"  warning: {loop.late_ticks} Sync/Setpoint sends came more than a period late "
+              f"(this process was held up; the MCU's watchdog may trip)")
 
 
 def format_sniff_line(rec: dict) -> str:
@@ -270,6 +321,22 @@ def _sniff(args, loop, db) -> int:
     n, listened_s = run_sniff(loop, db, args.duration, emit, args.count)
     if not args.json:
         print(f"# {n} frames in {listened_s:.6g} s", file=sys.stderr)
+    return 0
+
+
+def _reset(args, loop, db, opened) -> int:
+    from hil.benchlib.runs import BenchError, run_reset
+    try:
+        r = run_reset(loop, db, args.timeout)
+    except BenchError as exc:
+        raise CliError(str(exc)) from None
+    r["bus"] = opened.description
+    if args.json:
+        print(json.dumps(r, sort_keys=True))
+        return 0
+    print(f"NMT RESET_NODE (all nodes) at {r['reset_sent_at_s']:.6f} s on {r['bus']}")
+    for node, e in r["nodes"].items():
+        print(f"  {node:<14} PRE_OPERATIONAL at {e['pre_operational_at_s']:.6f} s")
     return 0
 
 

@@ -131,6 +131,10 @@ def format_summary(s: dict) -> str:
         else:
             up = f"released at {r['released_at_s']:.3f} s, " + (
                 "standing" if r["fell_at_s"] is None else f"FELL {r['fell_at_s']:.3f} s later")
+        stand = r.get("stand") or {}
+        if stand.get("resets"):
+            up = (f"put back on its stand {stand['resets']} times (NMT RESET_NODE, last at "
+                  f"{stand['last_reset_at_s']:.3f} s), then " + up)
         mcus = ", ".join(f"{node} {m['state']} (faults 0x{m['faults']:x}, watchdog trips {m['watchdog_trips']})"
                          for node, m in r["mcus"].items())
         lines.append(f"robot {r['name']}: {up}; {mcus}")

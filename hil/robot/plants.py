@@ -5,6 +5,8 @@
     plant.torques_nm                        (J,) array the drive writes before each step
     plant.corner_forces_n(foot) -> (4,)     # counter-clockwise from front-left (as sim.posture)
     plant.step(); plant.fallen; plant.t_s
+    plant.reset()                           # back to the initial posture, plant time 0
+    plant.held                              # on its stand: step() leaves the state as it is
 
 Joint angles and torques are in the joint's own sense (a positive torque drives the angle up).
 """
@@ -45,6 +47,14 @@ class PosturePlantAdapter:
         self._torques_2d = self.torques_nm.reshape(1, 2)
         self.joint_angles_rad = np.zeros(2)
         self.joint_velocities_rad_s = np.zeros(2)
+        self._initial = (self.plant.state.copy(), self.plant.perturbation.copy())
+        self._read()
+
+    def reset(self) -> None:
+        """Back to the initial posture and plant time 0, with the same perturbation."""
+        state, perturbation = self._initial
+        self.plant.reset(state=state, perturbation=perturbation)
+        self._torques_2d[0] = 0.0
         self._read()
 
     @property
@@ -142,6 +152,11 @@ class BipedPlantAdapter:
             raise ValueError("the drive inertia must be set before the first step")
         armature = tuple(float(v) for v in np.diag(joint_inertia_kgm2))
         self.plant = BipedPlant(BipedParams(dt_s=self._step_s, armature_kg_m2=armature), seed=self._seed)
+        self._read()
+
+    def reset(self) -> None:
+        """Back to the initial pose (the seed's) at plant time 0."""
+        self.plant.reset(seed=self._seed)
         self._read()
 
     def joint_index(self, name: str) -> int:

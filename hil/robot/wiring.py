@@ -76,6 +76,17 @@ class Robot:
     on_step: list = field(default_factory=list)    # callbacks(t_ns) after each plant step
     steps: int = 0
     task: object = None
+    stepper: object = None
+    stand: object = None        # hil.robot.stand.Stand: NMT RESET_NODE puts the plant back on it
+
+    def reset_plant(self) -> None:
+        """The plant back in its initial posture at plant time 0 and the drive chain at rest, as
+        when the robot was built (the firmware is the MCUs' own business: NMT RESET_NODE)."""
+        self.plant.reset()
+        self.plant.torques_nm[:] = 0.0
+        self.bank_state = self.bank.initial_state()
+        if self.stepper is not None:
+            self.stepper.reset()
 
     def mcu(self, node: str) -> McuUnit:
         for m in self.mcus:
@@ -211,16 +222,18 @@ def build_robot(world, robot: str | Path | RobotSpec, seed: int = 0,
         if mspec.foot is not None:
             cells = LoadCellArray(foot_params, np.random.default_rng([seed, 2, len(mcus)]))
         unit = McuUnit(spec=mspec, firmware=fw, node=node, inputs=inputs, bank_slots=slots, foot_cells=cells)
-        node.listeners.append(_receiver(fw))
+        node.listeners.append(_receiver(fw, node))
         mcus.append(unit)
 
     bank = ActuatorBank(all_params, backend="numba")
     robot = Robot(spec=spec, world=world, plant=plant, mcus=mcus, bank=bank,
                   bank_state=bank.initial_state())
-    stepper = _Stepper(robot, mixes, np.array(joint_of_slot), rng)
+    stepper = robot.stepper = _Stepper(robot, mixes, np.array(joint_of_slot), rng)
     if hasattr(plant, "use_drive_inertia"):
         plant.use_drive_inertia(stepper.reflected_inertia_at_rest())
     stepper.warm_up()
+    from hil.robot.stand import Stand
+    robot.stand = Stand(robot)
     period_ns = spec.plant.step_us * 1000
     now = world.scheduler.now_ns
     start = -(-now // period_ns) * period_ns
@@ -233,11 +246,15 @@ def _sent_by(db, message_name: str) -> str | None:
     return msg.senders[0] if msg.senders else None
 
 
-def _receiver(fw):
+def _receiver(fw, node):
+    from mcu_emulator import State
     on_frame = fw.on_frame
+    boot = State.BOOT
 
     def deliver(frame, t_ns):
         on_frame(frame.can_id, frame.data, t_ns)
+        if fw.state == boot and node.tx_queue:
+            node.tx_queue.clear()   # rebooted (NMT RESET_NODE): the CAN controller's pending frames go too
     return deliver
 
 
@@ -293,6 +310,13 @@ class _Stepper:
         params = robot.bank.params
         self._m_eq = np.array([p.screw_equivalent_mass_kg for p in params])
         self._jac_rest = np.array([p.linkage.jacobian_m_per_rad(0.0) for p in params])
+
+    def reset(self) -> None:
+        """Forget the last period's drive: the next tick starts as the first one did."""
+        self.robot.steps = 0
+        self.seen_writes = [-1] * len(self.robot.mcus)
+        for unit in self.robot.mcus:
+            unit.inputs.thermal_flag = [False] * len(unit.bank_slots)
 
     def warm_up(self) -> None:
         """Compile (or load from numba's cache) every kernel of the tick on scratch copies, so the

@@ -8,7 +8,7 @@ import asyncio
 import pytest
 
 from hil.clock import NS_PER_MS, NS_PER_S, Scheduler
-from hil.realtime import BehindNotice, LatenessHistogram, RealtimeRunner
+from hil.realtime import ArrivalWatch, BehindNotice, LatenessHistogram, RealtimeRunner
 
 
 class FakeClock:
@@ -192,6 +192,41 @@ def test_behind_notice_says_it_at_once_then_once_per_interval_with_what_happened
     assert len(lines) == 2
     assert "fell 400 ms behind" in lines[1] and "3 times since the last notice, 4 in all" in lines[1]
     assert "cannot keep rate 20" in lines[1]
+
+
+def test_arrival_watch_counts_late_gaps_and_the_bunch_after_them_against_the_cycle():
+    """A 5 ms cycle: a 16 ms gap is late (> 3 cycles), the 4 frames within 5 ms after it are
+    bunched; 1 ms gaps from a faster sender are on time; other ids are not watched."""
+    clock, lines = FakeClock(), []
+    watch = ArrivalWatch({0x41: ("LeftFoot_Corners", 5 * NS_PER_MS)}, clock_ns=clock, warn=lines.append,
+                         warn_interval_ns=NS_PER_S)
+    def frames(*gaps_ms, fid=0x41):
+        for gap in gaps_ms:
+            clock.now += int(gap * NS_PER_MS)
+            watch.saw(fid)
+    frames(0, 1, 1, 1, 15)             # 15 ms = 3 cycles: not yet late
+    assert watch.late == 0 and lines == []
+    frames(16, 0.1, 0.1, 0.1, 0.1, 5)  # late, four bunched within 5 ms, then one 5 ms later
+    st = watch.status()["LeftFoot_Corners"]
+    assert st == {"cycle_ms": 5.0, "frames": 11, "late": 1, "bunched": 4, "max_gap_ms": 16.0}
+    assert len(lines) == 1 and lines[0].startswith("LeftFoot_Corners arrived 16 ms after the previous one (cycle 5 ms)")
+    frames(100, 1, 20, fid=0x41)       # two more late gaps (and one bunched) within the second: no new line
+    frames(500, fid=0x999)             # not watched
+    assert watch.late == 3 and len(lines) == 1
+    clock.now += NS_PER_S
+    frames(30)
+    assert len(lines) == 2 and "3 late gaps since the last notice" in lines[1]
+    assert watch.summary() == ("frames arrived late: LeftFoot_Corners 4 times (longest gap 1530 ms, cycle 5 ms, "
+                               "5 bunched after)")
+
+
+def test_arrival_watch_on_time_says_nothing():
+    clock = FakeClock()
+    watch = ArrivalWatch({1: ("A", NS_PER_MS)}, clock_ns=clock, warn=pytest.fail)
+    for _ in range(100):
+        clock.now += NS_PER_MS
+        watch.saw(1)
+    assert watch.late == 0 and watch.summary() is None
 
 
 @pytest.mark.realtime
