@@ -30,6 +30,8 @@ from typing import Callable
 import can
 import numpy as np
 
+from mcu_emulator import State
+
 NMT_START = 1
 NMT_CLEAR_FAULT = 130
 # Clock readings this close count as equal: a simulated clock in integer ns read as float seconds
@@ -81,6 +83,7 @@ class BrainStats:
     send_errors: int = 0
     waiting_for_pots: int = 0     # Corners frames before the first JointState (ankle controllers)
     mcu_state: int | None = None
+    mcu_was_operational: bool = False     # a Status said OPERATIONAL during the run
     mcu_faults: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
@@ -94,7 +97,8 @@ class PostureBrain:
     def __init__(self, bus: can.BusABC, controller, db, clock: Callable[[], float], *,
                  leg: str = "LeftLeg", foot: str = "LeftFoot", node_id: int = 1,
                  period_s: float = 0.001, late_fraction: float = 0.5,
-                 on_step: Callable | None = None) -> None:
+                 on_step: Callable | None = None,
+                 on_message: Callable[[can.Message], None] | None = None) -> None:
         if not (math.isfinite(period_s) and period_s > 0):
             raise ValueError(f"period_s must be positive, got {period_s!r}")
         self.bus, self.controller, self.db, self.clock = bus, controller, db, clock
@@ -102,6 +106,7 @@ class PostureBrain:
         self.late_s = period_s * (1.0 + late_fraction)
         self.node_id = node_id
         self.on_step = on_step
+        self.on_message = on_message      # sees every received frame first (e.g. arrival timing)
         self.stats = BrainStats()
         self._nmt = db.get_message_by_name("Nmt")
         self._sync = db.get_message_by_name("Sync")
@@ -185,6 +190,8 @@ class PostureBrain:
 
     def _handle(self, msg: can.Message) -> bool:
         """True if the frame was a usable Corners frame (the controller stepped)."""
+        if self.on_message is not None:
+            self.on_message(msg)
         if msg.is_error_frame or msg.is_remote_frame:
             return False
         if msg.arbitration_id == self._corners.frame_id:
@@ -212,6 +219,8 @@ class PostureBrain:
         if msg.arbitration_id == self._status.frame_id and len(msg.data) == self._status.length:
             values = self._status.decode(bytes(msg.data), decode_choices=False)
             self.stats.mcu_state = int(values.get("State", -1))
+            if self.stats.mcu_state == State.OPERATIONAL:   # the firmware's values are the DBC's
+                self.stats.mcu_was_operational = True
             self.stats.mcu_faults = {k: int(v) for k, v in values.items() if k.startswith("Fault_") and v}
         return False
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import logging
+import sys
 import time
 
 import can
@@ -45,10 +46,14 @@ def _do_brain(args) -> int:
     logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.ERROR)
     opened = open_bench_bus(args, error=CliError)
     bus = opened.bus
-    clock = (lambda: bus.sim_time_s) if hasattr(bus, "sim_time_s") else time.monotonic
+    db = dbc.load()
+    realtime = not hasattr(bus, "sim_time_s")
+    clock = time.monotonic if realtime else (lambda: bus.sim_time_s)
+    arrivals = _arrival_watch(db) if realtime else None
     lost = None
     try:
-        brain = PostureBrain(bus, controller, dbc.load(), clock=clock)
+        brain = PostureBrain(bus, controller, db, clock=clock,
+                             on_message=None if arrivals is None else (lambda msg: arrivals.saw(msg.arbitration_id)))
         brain.start(clear_fault=args.clear_fault)
         brain.run(args.duration)
     except KeyboardInterrupt:
@@ -63,15 +68,25 @@ def _do_brain(args) -> int:
     stats = brain.stats
     out = {"bus": opened.description, "controller": path, "arch": doc.get("arch"),
            "duration_s": args.duration, **stats.to_dict()}
+    late = arrivals.summary() if arrivals is not None else None
+    if arrivals is not None:
+        out["arrivals"] = arrivals.status()
     if lost is not None:
         reason = (str(lost).strip().splitlines() or [type(lost).__name__])[0]   # python-can appends a traceback
         out["warning"] = f"the bus connection was lost after {stats.steps} controller steps: {reason}"
     elif stats.corner_frames == 0:
         out["warning"] = "no foot-sensor frames received: is the robot on this bus?"
+    elif stats.mcu_state == State.FAULT and stats.mcu_was_operational:   # faulted during this run
+        faults = ", ".join(sorted(stats.mcu_faults)) or "no flag"
+        why = (f"; {late}: this Brain's setpoints were late too" if late else
+               "; the foot frames came on time" if arrivals is not None else "")
+        out["warning"] = f"the MCU went to FAULT ({faults}) during the run{why}"
     elif stats.mcu_state == State.FAULT:   # the firmware's state values are the DBC's Status.State
         faults = ", ".join(sorted(stats.mcu_faults)) or "no flag"
         out["warning"] = (f"the MCU is in FAULT ({faults}) and ignores setpoints; "
                           f"--clear-fault clears it at start")
+    if late and "warning" not in out:
+        out["warning"] = late
     if args.json:
         print(json.dumps(out, indent=1))
     else:
@@ -81,3 +96,14 @@ def _do_brain(args) -> int:
         if "warning" in out:
             print(f"  warning: {out['warning']}")
     return 0 if stats.corner_frames and lost is None else 1
+
+
+def _warn(line: str) -> None:
+    print(f"hil brain: {line}", file=sys.stderr, flush=True)
+
+
+def _arrival_watch(db):
+    """The foot frames' arrival on the wall clock against their DBC cycle time (realtime only)."""
+    from hil.realtime import ArrivalWatch
+    corners = db.get_message_by_name("LeftFoot_Corners")
+    return ArrivalWatch({corners.frame_id: (corners.name, (corners.cycle_time or 5) * 1_000_000)}, warn=_warn)
