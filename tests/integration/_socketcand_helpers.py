@@ -3,6 +3,8 @@ import contextlib
 import socket
 import time
 
+import pytest
+
 from hil.serving import Service, ThreadedService
 
 HEARTBEAT_ID = 0x501  # LeftLeg_Status in dbc/robot.dbc, sent every 100 ms by the heartbeat node
@@ -18,6 +20,33 @@ def served(**options):
         yield ts
     finally:
         ts.stop()
+
+
+def require_realtime(ts, window_s: float = 1.0) -> None:
+    """Skip, saying what was measured, when this machine cannot keep the served bus in realtime
+    now: over ``window_s`` of wall time its runner fell so far behind that it re-anchored simulated
+    time (events merely late by a few ms are what a loaded machine does; the tests allow them)."""
+    runner = ts.service.runner
+    before = ts.call(runner.report)
+    time.sleep(window_s)
+    after = ts.call(runner.report)
+    events = after.events - before.events
+    late = after.late_events - before.late_events
+    anchors = after.re_anchors - before.re_anchors
+    if anchors or events == 0:
+        pytest.skip(f"this machine cannot keep realtime now: in {window_s:g} s of wall time the served bus ran "
+                    f"{events} events, {late} later than {after.tolerance_ns / 1e6:g} ms, and re-anchored "
+                    f"{anchors} times")
+
+
+def wait_for(predicate, timeout_s: float, poll_s: float = 0.02) -> bool:
+    """Poll ``predicate`` until it holds or ``timeout_s`` of wall time passes; its last value."""
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(poll_s)
+    return True
 
 
 class RawClient:

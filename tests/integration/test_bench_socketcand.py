@@ -2,16 +2,15 @@
 the same bench code paced by the wall clock instead of simulated time."""
 import json
 import math
-import time
 
 import pytest
 
 from hil.cli import main
 
 from _bench_helpers import FirstOrderMcu
-from _socketcand_helpers import served
+from _socketcand_helpers import require_realtime, served, wait_for
 
-pytestmark = [pytest.mark.realtime, pytest.mark.timeout(60)]
+pytestmark = [pytest.mark.realtime, pytest.mark.timeout(90)]
 
 
 def _bus_args(port):
@@ -20,7 +19,8 @@ def _bus_args(port):
 
 def test_status_over_socketcand_shows_the_served_leg_mcu_operational_after_start(capsys):
     with served(robot="posture_leg") as ts:
-        rc = main(["bench", "status", "--start", "--duration", "1.0", "--json", *_bus_args(ts.port)])
+        require_realtime(ts)
+        rc = main(["bench", "status", "--start", "--duration", "2.0", "--json", *_bus_args(ts.port)])
     out, err = capsys.readouterr()
     assert rc == 0, err
     r = json.loads(out)
@@ -34,11 +34,10 @@ def test_step_over_socketcand_measures_the_first_order_joint(capsys):
     tau = 0.02
     fakes = []
     with served(heartbeat=False, setup=lambda world: fakes.append(FirstOrderMcu(world, tau_s=tau))) as ts:
+        require_realtime(ts)
         rc = main(["bench", "step", "--joint", "LeftLeg_AnklePitch", "--amplitude-deg", "40", "--hold-s", "0.3",
                    "--period-ms", "1", "--json", *_bus_args(ts.port)])
-        deadline = time.monotonic() + 2.0           # the last frames cross the loopback in realtime
-        while fakes[0].state != 1 and time.monotonic() < deadline:
-            time.sleep(0.01)
+        wait_for(lambda: fakes[0].state == 1, timeout_s=10.0)   # the last frames cross the loopback
     out, err = capsys.readouterr()
     assert rc == 0, err
     r = json.loads(out)
