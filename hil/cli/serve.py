@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import os
 import signal
 import sys
 
@@ -103,7 +104,21 @@ def _do_serve(args) -> int:
         print(json.dumps(summary, indent=2, sort_keys=True))
     else:
         print(format_summary(summary))
+    _leave_at_once_if_the_program()
     return 0
+
+
+def _leave_at_once_if_the_program() -> None:
+    """Run as the ``hil`` program, exit now that the summary is out: the interpreter's teardown
+    of a robot's objects took 0.4-2 s of wall time on a loaded 2-core machine, past the 1 s a
+    stopping server may take. Files are closed by then (``Service.run``); nothing else is pending.
+    Called in-process (``main([...])`` in tests), it returns."""
+    main_module = sys.modules.get("__main__")
+    spec = getattr(main_module, "__spec__", None)
+    if (spec is not None and spec.name == "hil.__main__") or os.path.basename(sys.argv[0]) == "hil":
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(0)
 
 
 def format_summary(s: dict) -> str:

@@ -22,21 +22,22 @@ def served(**options):
         ts.stop()
 
 
-def require_realtime(ts, window_s: float = 1.0) -> None:
-    """Skip, saying what was measured, when this machine cannot keep the served bus in realtime
-    now: over ``window_s`` of wall time its runner fell so far behind that it re-anchored simulated
-    time (events merely late by a few ms are what a loaded machine does; the tests allow them)."""
+def require_realtime(ts, window_s: float = 1.0, min_rate: float = 0.25) -> None:
+    """Skip, saying what was measured, when this machine cannot run the served bus near realtime
+    now: over ``window_s`` of wall time its simulated time advanced less than ``min_rate`` times
+    as fast (it re-anchors and runs slower when it cannot keep up; the tests' assertions hold
+    down to that, checked with one core burnt on a machine at load average 12)."""
     runner = ts.service.runner
     before = ts.call(runner.report)
     time.sleep(window_s)
     after = ts.call(runner.report)
-    events = after.events - before.events
-    late = after.late_events - before.late_events
-    anchors = after.re_anchors - before.re_anchors
-    if anchors or events == 0:
-        pytest.skip(f"this machine cannot keep realtime now: in {window_s:g} s of wall time the served bus ran "
-                    f"{events} events, {late} later than {after.tolerance_ns / 1e6:g} ms, and re-anchored "
-                    f"{anchors} times")
+    wall_s = after.wall_s - before.wall_s
+    rate = (after.sim_s - before.sim_s) / wall_s if wall_s > 0 else 0.0
+    if rate < min_rate:
+        pytest.skip(f"this machine cannot run the served bus near realtime now: {rate:.2f}x real time over "
+                    f"{wall_s:.2f} s of wall time ({after.re_anchors - before.re_anchors} re-anchorings, "
+                    f"{after.late_events - before.late_events} of {after.events - before.events} events later "
+                    f"than {after.tolerance_ns / 1e6:g} ms)")
 
 
 def wait_for(predicate, timeout_s: float, poll_s: float = 0.02) -> bool:

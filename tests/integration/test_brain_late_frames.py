@@ -18,7 +18,7 @@ from hil.robot import build_robot
 from hil.world import drop_world, get_world
 from mcu_emulator import State
 
-from _socketcand_helpers import served
+from _socketcand_helpers import require_realtime, served, wait_for
 
 MS = 1_000_000
 
@@ -42,12 +42,13 @@ def test_a_fault_during_the_run_is_not_reported_as_one_to_clear(capsys):
 
 
 @pytest.mark.realtime
-@pytest.mark.timeout(120)
+@pytest.mark.timeout(240)
 def test_a_brain_held_up_says_its_frames_came_late_and_why_the_watchdog_tripped():
     """The Brain (its own process) is stopped for 0.5 s of wall time while it drives the served
     leg: the served MCU's 50 ms watchdog trips; the Brain says on stderr, as soon as it runs again,
     that the foot frames came late, and its final warning names them."""
     with served(robot="posture_leg") as ts:
+        require_realtime(ts)
         firmware = ts.service.robot.mcus[0].firmware
         env = dict(os.environ, PYTHONUNBUFFERED="1")
         brain = subprocess.Popen(
@@ -55,10 +56,11 @@ def test_a_brain_held_up_says_its_frames_came_late_and_why_the_watchdog_tripped(
              "--bus-kwargs", "host=127.0.0.1", f"port={ts.port}"],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
         try:
-            deadline = time.monotonic() + 60         # imports and connecting: seconds under load
-            while ts.call(lambda: firmware.state) != State.OPERATIONAL and time.monotonic() < deadline:
-                time.sleep(0.02)
-            assert ts.call(lambda: firmware.state) == State.OPERATIONAL, "the Brain never started the MCU"
+            # imports and connecting take seconds under load; the leg leaves its stand at the START
+            # (its watchdog may trip soon after on a loaded machine: the state alone may be missed)
+            stand = ts.service.robot.stand
+            assert wait_for(lambda: ts.call(lambda: stand.released_at_ns) is not None, timeout_s=120), \
+                "the Brain never started the MCU"
             time.sleep(0.2)
             brain.send_signal(signal.SIGSTOP)
             time.sleep(0.5)
@@ -79,6 +81,6 @@ def test_a_brain_held_up_says_its_frames_came_late_and_why_the_watchdog_tripped(
     assert r["arrivals"]["LeftFoot_Corners"]["late"] >= 1
     assert r["arrivals"]["LeftFoot_Corners"]["max_gap_ms"] >= 400
     assert r["arrivals"]["LeftFoot_Corners"]["cycle_ms"] == 5.0
-    assert trips == 1 and r["mcu_state"] == State.FAULT
+    assert trips >= 1 and r["mcu_state"] == State.FAULT
     assert r["warning"].startswith("the MCU went to FAULT (Fault_Watchdog) during the run; frames arrived late: "
                                    "LeftFoot_Corners ")

@@ -18,6 +18,14 @@ pytestmark = [pytest.mark.realtime, pytest.mark.timeout(180)]
 READY = "on socketcand 127.0.0.1:"
 
 
+def _cpu_share(cpu_s: float = 0.05) -> float:
+    """The share of one core this process gets now: CPU time over wall time of a busy loop."""
+    wall0, cpu0 = time.monotonic(), time.process_time()
+    while time.process_time() - cpu0 < cpu_s:
+        pass
+    return cpu_s / (time.monotonic() - wall0)
+
+
 def _start_server(*args):
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen([sys.executable, "-m", "hil", "serve", "--socketcand", "127.0.0.1:0", *args],
@@ -54,6 +62,9 @@ def _stderr_until(proc, sel, lines, predicate, timeout_s):
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_a_served_robot_that_cannot_keep_its_rate_answers_says_so_and_stops_within_a_second(sig):
+    share = _cpu_share()
+    if share < 0.15:
+        pytest.skip(f"this process gets {share:.0%} of a core now: too little to time a 1 s stop")
     proc, port, sel, lines = _start_server("--robot", "posture_leg", "--rate", "20", "--json")
     try:
         assert _stderr_until(proc, sel, lines, lambda l: "cannot keep rate 20" in l, 30), "".join(lines)
