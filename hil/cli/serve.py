@@ -148,7 +148,8 @@ def format_summary(s: dict) -> str:
                 "standing" if r["fell_at_s"] is None else f"FELL {r['fell_at_s']:.3f} s later")
         stand = r.get("stand") or {}
         if stand.get("resets"):
-            up = (f"put back on its stand {stand['resets']} times (NMT RESET_NODE, last at "
+            times = "once" if stand["resets"] == 1 else f"{stand['resets']} times"
+            up = (f"put back on its stand {times} (NMT RESET_NODE, last at "
                   f"{stand['last_reset_at_s']:.3f} s), then " + up)
         mcus = ", ".join(f"{node} {m['state']} (faults 0x{m['faults']:x}, watchdog trips {m['watchdog_trips']})"
                          for node, m in r["mcus"].items())

@@ -30,3 +30,24 @@ def test_the_served_leg_is_held_until_nmt_start_then_released():
     # braked bridges do not hold the paper's inverted pendulum: it falls, timed from the release
     assert status["fallen"] and 0.0 < status["fell_at_s"] < 2.5
     assert f"FELL {status['fell_at_s']:.3f} s later" in format_summary(service.summary())
+
+
+def test_the_served_leg_stands_again_after_a_reset_over_the_bus():
+    """A fall, then NMT RESET_NODE to every node: back on its stand in its initial posture, the
+    MCU rebooted, and the summary says it was put back (and that it has not been released since)."""
+    service = Service(robot="posture_leg", port=0)
+    plant, scheduler = service.robot.plant, service.world.scheduler
+    start = plant.joint_angles_rad.copy()
+    brain = service.world.bus.attach("brain")
+    brain.send(Frame(0x001, bytes([1, 0])))          # NMT START, no Sync after: watchdog, fall
+    scheduler.run_until(3_000 * MS)
+    assert service.summary()["robot"]["fallen"]
+    brain.send(Frame(0x001, bytes([129, 0])))        # NMT RESET_NODE, every node
+    scheduler.run_until(3_010 * MS)
+    status = service.summary()["robot"]
+    np.testing.assert_array_equal(plant.joint_angles_rad, start)
+    assert not status["fallen"] and status["released_at_s"] is None and status["fell_at_s"] is None
+    assert status["stand"]["resets"] == 1 and 3.0 < status["stand"]["last_reset_at_s"] < 3.001
+    assert status["mcus"]["MCU_LEFT_LEG"] == {"state": "PRE_OPERATIONAL", "faults": 0, "watchdog_trips": 0}
+    text = format_summary(service.summary())
+    assert "put back on its stand once (NMT RESET_NODE, last at 3.000 s), then on its stand" in text
