@@ -12,7 +12,7 @@ import time
 
 import pytest
 
-from tests.integration._socketcand_helpers import RawClient
+from _socketcand_helpers import RawClient
 
 pytestmark = [pytest.mark.realtime, pytest.mark.timeout(180)]
 READY = "on socketcand 127.0.0.1:"
