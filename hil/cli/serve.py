@@ -12,6 +12,7 @@ heartbeat node.
 from __future__ import annotations
 
 import json
+import os
 import sys
 
 from hil.addresses import DEFAULT_HOST, DEFAULT_PORT, TIMESTAMPS
@@ -54,6 +55,10 @@ def parse_host_port(text: str) -> tuple[str, int]:
     return host, int(port)
 
 
+def _warn(line: str) -> None:
+    print(f"hil serve: {line}", file=sys.stderr, flush=True)
+
+
 def _do_serve(args) -> int:
     import asyncio
     import signal
@@ -77,7 +82,7 @@ def _do_serve(args) -> int:
                           rate=args.rate, bitrate=args.bitrate, robot=args.robot, log_path=args.log,
                           bridge_interface=args.bridge_interface, bridge_channel=args.bridge_channel,
                           bridge_bitrate=args.bridge_bitrate, eeprom_dir=eeprom_dir,
-                          server_options={"timestamps": args.timestamps})
+                          server_options={"timestamps": args.timestamps}, warn=_warn)
     except ValueError as exc:
         text = str(exc)
         if "allow_remote" in text:
@@ -109,7 +114,21 @@ def _do_serve(args) -> int:
         print(json.dumps(summary, indent=2, sort_keys=True))
     else:
         print(format_summary(summary))
+    _leave_at_once_if_the_program()
     return 0
+
+
+def _leave_at_once_if_the_program() -> None:
+    """Run as the ``hil`` program, exit now that the summary is out: the interpreter's teardown
+    of a robot's objects took 0.4-2 s of wall time on a loaded 2-core machine, past the 1 s a
+    stopping server may take. Files are closed by then (``Service.run``); nothing else is pending.
+    Called in-process (``main([...])`` in tests), it returns."""
+    main_module = sys.modules.get("__main__")
+    spec = getattr(main_module, "__spec__", None)
+    if (spec is not None and spec.name == "hil.__main__") or os.path.basename(sys.argv[0]) == "hil":
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(0)
 
 
 def format_summary(s: dict) -> str:
@@ -119,6 +138,13 @@ def format_summary(s: dict) -> str:
         f"{s['frames']} frames, {s['error_frames']} error frames, load {s['load_percent']:.1f} %",
         f"realtime: {rt['events']} events, {rt['late_events']} later than {rt['tolerance_ms']:g} ms; "
         f"lateness p50 {rt['p50_lateness_ms']:.2f} ms, p99 {rt['p99_lateness_ms']:.2f} ms, max {rt['max_lateness_ms']:.2f} ms",
+    ]
+    if rt.get("re_anchors"):
+        lines.append(f"realtime: could not keep rate {rt['rate']:g}: fell more than {rt['max_behind_ms']:g} ms behind "
+                     f"{rt['re_anchors']} times (longest {1e3 * rt['behind_max_s']:.0f} ms, "
+                     f"{rt['behind_total_s']:.3f} s in all) and re-anchored simulated time to the wall; "
+                     f"effective rate {rt['effective_rate']:.3g}")
+    lines += [
         f"socketcand {s['socketcand']}: {server['connections']} connections, {server['frames_to_clients']} frames out, "
         f"{server['frames_from_clients']} in, {server['dropped_to_clients']} dropped (policy {server['overflow_policy']}), "
         f"{server['bad_input']} bad input",
@@ -130,6 +156,11 @@ def format_summary(s: dict) -> str:
         else:
             up = f"released at {r['released_at_s']:.3f} s, " + (
                 "standing" if r["fell_at_s"] is None else f"FELL {r['fell_at_s']:.3f} s later")
+        stand = r.get("stand") or {}
+        if stand.get("resets"):
+            times = "once" if stand["resets"] == 1 else f"{stand['resets']} times"
+            up = (f"put back on its stand {times} (NMT RESET_NODE, last at "
+                  f"{stand['last_reset_at_s']:.3f} s), then " + up)
         mcus = ", ".join(f"{node} {m['state']} (faults 0x{m['faults']:x}, watchdog trips {m['watchdog_trips']}"
                          + ("; EEPROM error, defaults in effect or SAVE failed" if m.get("eeprom_error") else "")
                          + ")" for node, m in r["mcus"].items())

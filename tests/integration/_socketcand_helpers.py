@@ -3,6 +3,8 @@ import contextlib
 import socket
 import time
 
+import pytest
+
 from hil.serving import Service, ThreadedService
 
 HEARTBEAT_ID = 0x501  # LeftLeg_Status in dbc/robot.dbc, sent every 100 ms by the heartbeat node
@@ -18,6 +20,34 @@ def served(**options):
         yield ts
     finally:
         ts.stop()
+
+
+def require_realtime(ts, window_s: float = 1.0, min_rate: float = 0.25) -> None:
+    """Skip, saying what was measured, when this machine cannot run the served bus near realtime
+    now: over ``window_s`` of wall time its simulated time advanced less than ``min_rate`` times
+    as fast (it re-anchors and runs slower when it cannot keep up; the tests' assertions hold
+    down to that, checked with one core burnt on a machine at load average 12)."""
+    runner = ts.service.runner
+    before = ts.call(runner.report)
+    time.sleep(window_s)
+    after = ts.call(runner.report)
+    wall_s = after.wall_s - before.wall_s
+    rate = (after.sim_s - before.sim_s) / wall_s if wall_s > 0 else 0.0
+    if rate < min_rate:
+        pytest.skip(f"this machine cannot run the served bus near realtime now: {rate:.2f}x real time over "
+                    f"{wall_s:.2f} s of wall time ({after.re_anchors - before.re_anchors} re-anchorings, "
+                    f"{after.late_events - before.late_events} of {after.events - before.events} events later "
+                    f"than {after.tolerance_ns / 1e6:g} ms)")
+
+
+def wait_for(predicate, timeout_s: float, poll_s: float = 0.02) -> bool:
+    """Poll ``predicate`` until it holds or ``timeout_s`` of wall time passes; its last value."""
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        if time.monotonic() > deadline:
+            return False
+        time.sleep(poll_s)
+    return True
 
 
 class RawClient:
