@@ -32,7 +32,7 @@ def test_a_fault_during_the_run_is_not_reported_as_one_to_clear(capsys):
         estop = dbc.load().get_message_by_name("EStop")
         node = world.bus.attach("estop-button")
         world.scheduler.call_at(300 * MS, lambda: node.send(Frame(estop.frame_id, estop.encode({"Engage": 1}))))
-        assert main(["brain", "--duration", "0.5", "--json", "-i", "hilsim", "-c", channel]) == 0
+        assert main(["brain", "--duration", "0.5", "--json", "-i", "hilsim", "-c", channel]) == 1   # ended in FAULT
         r = json.loads(capsys.readouterr().out)
         assert r["mcu_state"] == State.FAULT and r["mcu_was_operational"]
         assert r["warning"] == "the MCU went to FAULT (Fault_EStop) during the run"
