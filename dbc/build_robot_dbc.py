@@ -49,11 +49,28 @@ NODES = (
 )
 MCUS = tuple(n.dbc_name for n in NODES)
 
-# Cycle times in ms for the full robot with the Brain loop at 200 Hz.
-CYCLE_MS = {
-    "Sync": 5, "Setpoint": 5, "Corners": 5, "Wrench": 10, "JointState": 5,
-    "Status": 100, "Counters": 500,
+# Traffic profiles: which periodic messages a robot sends, and at which cycle time (ms). A key is a
+# message name or a message kind (the name's last part: "Setpoint" for every <Node>_Setpoint<p>);
+# a message a profile does not name is not sent in it. Each profile becomes the message attribute
+# GenMsgCycleTime_<profile>; the standard GenMsgCycleTime is DEFAULT_PROFILE's.
+PROFILES = {
+    # the full robot with the Brain loop at 200 Hz
+    "biped15": {"Sync": 5, "Setpoint": 5, "Corners": 5, "Wrench": 10, "JointState": 5,
+                "Status": 100, "Counters": 500},
+    # the one-leg posture bench (paper section 3.1): the left-leg MCU drives the ankle pair and
+    # reads one foot; the Brain loop, setpoints, joint state and corner forces run at 1 kHz
+    "posture_leg": {"Sync": 1, "LeftLeg_Setpoint0": 1, "LeftLeg_JointState0": 1,
+                    "LeftFoot_Corners": 1, "LeftFoot_Wrench": 10, "LeftLeg_Status": 100,
+                    "LeftLeg_Counters": 500},
 }
+DEFAULT_PROFILE = "biped15"
+PROFILE_ATTRIBUTE_PREFIX = "GenMsgCycleTime_"
+
+
+def profile_cycle_ms(profile: str, message: str, kind: str) -> int | None:
+    """The cycle time (ms) of ``message`` (of ``kind``) in ``profile``; None: not sent."""
+    table = PROFILES[profile]
+    return table.get(message, table.get(kind))
 
 MODE_VALUES = {0: "OFF", 1: "DUTY", 2: "POSITION", 3: "TORQUE"}
 STATE_VALUES = {0: "BOOT", 1: "PRE_OPERATIONAL", 2: "OPERATIONAL", 3: "FAULT"}
@@ -105,19 +122,29 @@ class _Writer:
         self.attributes: list[str] = []
         self.values: list[str] = []
         self.valtypes: list[str] = []
+        self.names: set[str] = set()
 
-    def message(self, frame_id, name, length, sender, signals, comment, cycle_ms=None):
+    def message(self, frame_id, name, length, sender, signals, comment, kind=None):
+        """``kind``: the periodic message's kind in PROFILES (None: an event message)."""
         lines = [f"BO_ {frame_id} {name}: {length} {sender}"]
         for text, (sig_name, is_float) in signals:
             lines.append(text)
             if is_float:
                 self.valtypes.append(f"SIG_VALTYPE_ {frame_id} {sig_name} : 1;")
         self.messages.append("\n".join(lines))
-        self.comments.append(f'CM_ BO_ {frame_id} "{comment}";')
-        if cycle_ms is None:
+        self.names.add(name)
+        if kind is None:
+            self.comments.append(f'CM_ BO_ {frame_id} "{comment}";')
             self.attributes.append(f'BA_ "GenMsgSendType" BO_ {frame_id} 1;')
-        else:
-            self.attributes.append(f'BA_ "GenMsgCycleTime" BO_ {frame_id} {cycle_ms};')
+            return
+        cycles = {p: profile_cycle_ms(p, name, kind) for p in PROFILES}
+        sent = ", ".join(f"{p} {ms} ms" for p, ms in cycles.items() if ms) or "none"
+        self.comments.append(f'CM_ BO_ {frame_id} "{comment} Cycle time by profile: {sent}.";')
+        default = cycles[DEFAULT_PROFILE]
+        self.attributes.append(f'BA_ "GenMsgCycleTime" BO_ {frame_id} {default or 0};')
+        for p, ms in cycles.items():
+            if ms:
+                self.attributes.append(f'BA_ "{PROFILE_ATTRIBUTE_PREFIX}{p}" BO_ {frame_id} {ms};')
 
     def value_table(self, frame_id, signal, table):
         pairs = " ".join(f'{k} "{v}"' for k, v in table.items())
@@ -143,7 +170,7 @@ def _broadcast(w: _Writer):
     w.message(0x010, "Sync", 1, BRAIN,
               [_sig("Counter", 0, 8, False, 1, 0, 0, 255, "", MCUS)],
               "Brain loop tick; feeds every MCU watchdog. Counter wraps at 256.",
-              CYCLE_MS["Sync"])
+              kind="Sync")
 
 
 def _node(w: _Writer, node: NodeSpec):
@@ -160,7 +187,7 @@ def _node(w: _Writer, node: NodeSpec):
                   f"Joint-space setpoints of pair {p} ({', '.join(joints)}); Mode selects the "
                   f"meaning. DUTY drives the actuators directly (bench work); POSITION and TORQUE "
                   f"are joint angles/torques mapped to the actuators by the firmware.",
-                  CYCLE_MS["Setpoint"])
+                  kind="Setpoint")
         w.value_table(fid, "Mode", MODE_VALUES)
 
     if node.foot:
@@ -171,14 +198,14 @@ def _node(w: _Writer, node: NodeSpec):
                 for i, c in enumerate(corners)]
         w.message(fid, f"{node.foot}_Corners", 8, mcu, sigs,
                   f"{node.foot} strain-gauge corner forces (calibrated by {mcu}); positive = "
-                  f"ground pushes up. x forward, y left; corners counter-clockwise from front-left.", CYCLE_MS["Corners"])
+                  f"ground pushes up. x forward, y left; corners counter-clockwise from front-left.", kind="Corners")
         fid = 0x048 + n
         sigs = [_sig("Fz", 0, 16, True, 0.05, 0, -1638.4, 1638.35, "N", [BRAIN]),
                 _sig("Mx", 16, 16, True, 0.002, 0, -65.536, 65.534, "Nm", [BRAIN]),
                 _sig("My", 32, 16, True, 0.002, 0, -65.536, 65.534, "Nm", [BRAIN])]
         w.message(fid, f"{node.foot}_Wrench", 6, mcu, sigs,
                   f"{node.foot} total vertical force and moments about the foot centre: "
-                  f"Fz = sum F, Mx = sum y F, My = -sum x F.", CYCLE_MS["Wrench"])
+                  f"Fz = sum F, Mx = sum y F, My = -sum x F.", kind="Wrench")
 
     for p, joints in enumerate(node.pairs):
         fid = 0x100 + 16 * n + p
@@ -191,7 +218,7 @@ def _node(w: _Writer, node: NodeSpec):
         w.message(fid, f"{node.short}_JointState{p}", 4 * len(joints), mcu, sigs,
                   f"Measured state of pair {p} ({', '.join(joints)}): joint angle and velocity "
                   f"from the potentiometers, signed motor current of the slot's actuator.",
-                  CYCLE_MS["JointState"])
+                  kind="JointState")
 
     fid = 0x500 + n
     sigs = [_sig("State", 0, 4, False, 1, 0, 0, 3, "", [BRAIN]),
@@ -205,7 +232,7 @@ def _node(w: _Writer, node: NodeSpec):
     w.message(fid, f"{node.short}_Status", 8, mcu, sigs,
               "Heartbeat: state machine state, fault/warning/event bits, board temperature, CAN "
               "error counters, bit mask of channels with a latched fault. Also sent at once on a "
-              "state change.", CYCLE_MS["Status"])
+              "state change.", kind="Status")
     w.value_table(fid, "State", STATE_VALUES)
     for i, (name, text) in enumerate(STATUS_BITS):
         w.value_table(fid, name, {0: "CLEAR", 1: "ACTIVE"})
@@ -219,7 +246,7 @@ def _node(w: _Writer, node: NodeSpec):
             _sig("LastConfigResult", 56, 8, False, 1, 0, 0, 255, "", [BRAIN])]
     w.message(fid, f"{node.short}_Counters", 8, mcu, sigs,
               "Saturating counters since boot of every rejection the firmware made.",
-              CYCLE_MS["Counters"])
+              kind="Counters")
     w.value_table(fid, "LastConfigResult", CONFIG_RESULTS)
 
     for fid, name, sender, rx, length in (
@@ -244,6 +271,9 @@ def _node(w: _Writer, node: NodeSpec):
             w.value_table(fid, "Result", CONFIG_RESULTS)
 
 
+_KINDS = ("Sync", "Setpoint", "Corners", "Wrench", "JointState", "Status", "Counters")
+
+
 def render() -> str:
     w = _Writer()
     _broadcast(w)
@@ -255,11 +285,17 @@ def render() -> str:
         "BS_:", "",
         "BU_: " + " ".join([BRAIN, *MCUS]), "",
     ]
+    unknown = sorted(k for table in PROFILES.values() for k in table
+                     if k not in w.names and k not in _KINDS)
+    if unknown:
+        raise ValueError(f"PROFILES: no message or kind {unknown[0]!r}")
     defs = [
         'BA_DEF_ BO_ "GenMsgCycleTime" INT 0 65535;',
+        *(f'BA_DEF_ BO_ "{PROFILE_ATTRIBUTE_PREFIX}{p}" INT 0 65535;' for p in PROFILES),
         'BA_DEF_ BO_ "GenMsgSendType" ENUM "Cyclic","Event";',
         'BA_DEF_ BU_ "NodeId" INT 0 127;',
         'BA_DEF_DEF_ "GenMsgCycleTime" 0;',
+        *(f'BA_DEF_DEF_ "{PROFILE_ATTRIBUTE_PREFIX}{p}" 0;' for p in PROFILES),
         'BA_DEF_DEF_ "GenMsgSendType" "Cyclic";',
         'BA_DEF_DEF_ "NodeId" 0;',
     ]

@@ -1,11 +1,12 @@
-"""The frames one MCU node sends and receives, found in the DBC, with fast struct/bit packing.
+"""The frames one MCU node sends and receives, compiled from the DBC by ``dbc.codec``.
 
-The hot-path frames are packed with plain integer arithmetic (little-endian Intel signals) and
-checked against cantools in tests/unit/test_mcu_protocol.py. ``NodeProtocol.from_db`` finds the
+Nothing here writes a layout, scale or value down: the packers below are ``dbc.codec`` functions
+compiled from ``robot.dbc``, and the constants are read from it. ``NodeProtocol.from_db`` finds the
 node's messages by the naming plan of ``dbc/build_robot_dbc.py``: ``<Prefix>_Setpoint<p>``
 (received), ``<Prefix>_JointState<p>``, ``<Foot>_Corners``, ``<Foot>_Wrench``, ``<Prefix>_Status``,
 ``<Prefix>_Counters``, ``<Prefix>_ConfigResponse`` (sent), ``<Prefix>_ConfigRequest`` (received),
-and the broadcast ``EStop``, ``Nmt``, ``Sync``.
+and the broadcast ``EStop``, ``Nmt``, ``Sync``. Every message of a kind has the same layout (checked
+when this module loads), so the packers take no message argument.
 """
 from __future__ import annotations
 
@@ -13,18 +14,111 @@ import re
 import struct
 from dataclasses import dataclass, field
 
-_PAIR_RE = re.compile(r"_(Setpoint|JointState)(\d+)$")
+from dbc.codec import Span, robot
 
-# Scalings as in robot.dbc.
-SETPOINT_SCALE = {1: 0.01, 2: 0.01, 3: 0.002}      # DUTY %, POSITION deg, TORQUE Nm per raw
-SETPOINT_RANGE = {1: 100.0, 2: 180.0, 3: 60.0}     # DBC [min|max] = +/- these
-JS_POS_DEG, JS_VEL_DEG_S, JS_CUR_A = 0.05, 0.5, 0.05
-FOOT_N, WRENCH_FZ_N, WRENCH_M_NM = 0.02, 0.05, 0.002
-CONFIG_REQUEST = struct.Struct("<BBfB")     # cmd|channel<<4, parameter, value, sequence
-CONFIG_RESPONSE = struct.Struct("<BBfBB")   # ... + result
-COUNTERS = struct.Struct("<HHHBB")
-INT16X4 = struct.Struct("<hhhh")
-INT16X3 = struct.Struct("<hhh")
+_PAIR_RE = re.compile(r"_(Setpoint|JointState)(\d+)$")
+_KIND_RE = re.compile(r"_(Setpoint|JointState|Corners|Wrench|Status|Counters|ConfigRequest|ConfigResponse)\d*$")
+_CODEC = robot()
+
+
+def _messages_of(kind: str) -> list:
+    return [_CODEC[n] for n in _CODEC.names() if (m := _KIND_RE.search(n)) and m.group(1) == kind]
+
+
+def _layout_key(mc) -> tuple:
+    """A message's layout without the signals' names (two messages of one kind must agree)."""
+    return mc.length, tuple((s.start, s.length, s.signed, s.is_float, s.scale, s.offset,
+                             s.minimum, s.maximum, tuple(sorted(s.choices.items())), s.multiplexer_ids)
+                            for s in mc.signals.values())
+
+
+def _one_layout(kind: str, by=lambda mc: 0) -> dict:
+    """Representative message per ``by`` key among the messages of ``kind``; ValueError if two
+    with the same key differ in layout."""
+    out: dict = {}
+    for mc in _messages_of(kind):
+        key = by(mc)
+        if key in out and _layout_key(out[key]) != _layout_key(mc):
+            raise ValueError(f"robot.dbc: {mc.name} is laid out unlike {out[key].name}")
+        out.setdefault(key, mc)
+    if not out:
+        raise ValueError(f"robot.dbc: no {kind} message")
+    return out
+
+
+# ---------------------------------------------------------------- value tables (from the DBC)
+_SETPOINT = _one_layout("Setpoint", by=lambda mc: len(mc.signals))
+_SETPOINT_ANY = next(iter(_SETPOINT.values()))
+MODES: dict[str, int] = _SETPOINT_ANY.choices(_SETPOINT_ANY.multiplexer)        # OFF, DUTY, ...
+NMT_COMMANDS: dict[str, int] = _CODEC.choices("Command", "Nmt")                  # START, ...
+NMT_ALL_NODES: int = _CODEC.choices("NodeId", "Nmt")["ALL"]
+STATES: dict[str, int] = _CODEC.choices("State")                                 # BOOT, ...
+_CONFIG_REQUEST = _one_layout("ConfigRequest")[0]
+_CONFIG_RESPONSE = _one_layout("ConfigResponse")[0]
+CONFIG_COMMANDS: dict[str, int] = _CONFIG_REQUEST.choices("Command")
+CONFIG_PARAMETERS: dict[str, int] = _CONFIG_REQUEST.choices("Parameter")
+CONFIG_RESULTS: dict[str, int] = _CONFIG_RESPONSE.choices("Result")
+
+# Setpoint scaling per Mode: raw -> value factor and the DBC's symmetric [min|max] span.
+SETPOINT_SCALE: dict[int, float] = {}
+SETPOINT_RANGE: dict[int, float] = {}
+for _mode in _SETPOINT_ANY.mux_values():
+    _sigs = {(s.scale, s.maximum, -s.minimum) for s in _SETPOINT_ANY.signals.values()
+             if s.multiplexer_ids and _mode in s.multiplexer_ids}
+    if len(_sigs) != 1 or len({v for v in next(iter(_sigs))[1:]}) != 1:
+        raise ValueError(f"robot.dbc: Setpoint Mode {_mode} signals differ in scale or are not symmetric")
+    SETPOINT_SCALE[_mode], SETPOINT_RANGE[_mode], _ = next(iter(_sigs))
+
+# ---------------------------------------------------------------- packers (compiled from the DBC)
+_JOINT_STATE = _one_layout("JointState", by=lambda mc: len(mc.signals) // 3)
+_JOINT_STATE_PACK = {n: mc.packer() for n, mc in _JOINT_STATE.items()}
+_js = _JOINT_STATE[min(_JOINT_STATE)]
+_js_first = [s for s in _js.signals.values()][:3]       # position, velocity, current of joint 0
+JS_POS_DEG, JS_VEL_DEG_S, JS_CUR_A = (s.scale for s in _js_first)
+
+_CORNERS = _one_layout("Corners")[0]
+_WRENCH = _one_layout("Wrench")[0]
+FOOT_N = _CORNERS.signal(next(iter(_CORNERS.signals))).scale
+_pack_corners = _CORNERS.packer()
+pack_wrench = _WRENCH.packer()
+pack_wrench.__doc__ = "Wrench frame from (Fz N, Mx Nm, My Nm)."
+
+_STATUS = _one_layout("Status")[0]
+STATUS_FLAGS: tuple[str, ...] = tuple(n for n in _STATUS.signals if n.split("_")[0] in ("Fault", "Warn", "Event"))
+_STATUS_FIELDS = ("State", "HeartbeatCounter", Span(STATUS_FLAGS), "Temperature", "CanTec", "CanRec",
+                  "FaultedChannels")
+pack_status = _STATUS.packer(_STATUS_FIELDS, raw=("State", "HeartbeatCounter", "CanTec", "CanRec",
+                                                  "FaultedChannels"))
+pack_status.__doc__ = ("Status frame from (state, heartbeat, flag bits (bit i = STATUS_FLAGS[i]), "
+                       "temperature degC, TEC, REC, faulted-channel mask).")
+
+_COUNTERS = _one_layout("Counters")[0]
+pack_counters = _COUNTERS.packer(raw=tuple(_COUNTERS.signals))
+pack_counters.__doc__ = "Counters frame; every counter saturates at its field's maximum."
+
+pack_config_response = _CONFIG_RESPONSE.packer(
+    raw=tuple(n for n, s in _CONFIG_RESPONSE.signals.items() if not s.is_float))
+pack_config_response.__doc__ = "ConfigResponse frame from (command, channel, parameter, value, sequence, result)."
+
+# The request as the firmware unpacks it: (command | channel << 4, parameter, value, sequence).
+CONFIG_REQUEST = struct.Struct(_CONFIG_REQUEST.struct_format())
+unpack_config_request = _CONFIG_REQUEST.unpacker(
+    raw=tuple(n for n, s in _CONFIG_REQUEST.signals.items() if not s.is_float))
+
+
+def pack_joint_state(angles_deg, velocities_deg_s, currents_a) -> bytes:
+    """One JointState frame for 1 or 2 joints (the DBC's JointState layouts); out-of-range values
+    saturate."""
+    if len(angles_deg) == 2:
+        return _JOINT_STATE_PACK[2](angles_deg[0], velocities_deg_s[0], currents_a[0],
+                                    angles_deg[1], velocities_deg_s[1], currents_a[1])
+    return _JOINT_STATE_PACK[len(angles_deg)](
+        *[v for joint in zip(angles_deg, velocities_deg_s, currents_a) for v in joint])
+
+
+def pack_corners(forces_n) -> bytes:
+    """Corners frame from the four corner forces (N, the DBC's corner order)."""
+    return _pack_corners(*forces_n)
 
 
 @dataclass(frozen=True)
@@ -76,10 +170,10 @@ class NodeProtocol:
             cycle = overrides.get(m.name, m.cycle_time)
             if match and match.group(1) == "Setpoint" and received and not sent:
                 pair = int(match.group(2))
-                setpoints[m.frame_id] = (pair, (m.length - 1) // 2)
+                setpoints[m.frame_id] = (pair, _joints_in(m))
             elif match and sent:
                 pair = int(match.group(2))
-                joints_per_pair[pair] = m.length // 4
+                joints_per_pair[pair] = _joints_in(m)
                 periodic.append(PeriodicTx(m.name, m.frame_id, cycle, "JointState", pair))
             elif sent and m.name.endswith(("_Corners", "_Wrench", "_Status", "_Counters")):
                 periodic.append(PeriodicTx(m.name, m.frame_id, cycle, m.name.rsplit("_", 1)[1]))
@@ -97,48 +191,6 @@ class NodeProtocol:
                    tuple(sorted(periodic, key=lambda t: t.frame_id)), joints_per_pair)
 
 
-def _clamp(v: int, lo: int, hi: int) -> int:
-    return lo if v < lo else hi if v > hi else v
-
-
-def pack_joint_state(angles_deg, velocities_deg_s, currents_a) -> bytes:
-    """One JointState frame: per joint a 32-bit word (13-bit angle, 11-bit velocity, 8-bit current)."""
-    out = bytearray()
-    for a, v, i in zip(angles_deg, velocities_deg_s, currents_a):
-        p = _clamp(round(a / JS_POS_DEG), -4096, 4095) & 0x1FFF
-        w = _clamp(round(v / JS_VEL_DEG_S), -1024, 1023) & 0x7FF
-        c = _clamp(round(i / JS_CUR_A), -128, 127) & 0xFF
-        out += (p | (w << 13) | (c << 24)).to_bytes(4, "little")
-    return bytes(out)
-
-
-def pack_corners(forces_n) -> bytes:
-    return INT16X4.pack(*(_clamp(round(f / FOOT_N), -32768, 32767) for f in forces_n))
-
-
-def pack_wrench(fz_n: float, mx_nm: float, my_nm: float) -> bytes:
-    return INT16X3.pack(_clamp(round(fz_n / WRENCH_FZ_N), -32768, 32767),
-                        _clamp(round(mx_nm / WRENCH_M_NM), -32768, 32767),
-                        _clamp(round(my_nm / WRENCH_M_NM), -32768, 32767))
-
-
-def pack_status(state: int, heartbeat: int, flag_bits: int, temperature_c: float, tec: int,
-                rec: int, faulted_channels: int) -> bytes:
-    temp = _clamp(round(temperature_c), -128, 127) & 0xFF
-    return bytes((
-        (state & 0x0F) | ((heartbeat & 0x0F) << 4),
-        flag_bits & 0xFF, (flag_bits >> 8) & 0x7F, temp,
-        _clamp(tec, 0, 255), _clamp(rec, 0, 255),
-        faulted_channels & 0xFF, (faulted_channels >> 8) & 0xFF))
-
-
-def pack_counters(malformed: int, clamped: int, rejected: int, watchdog_trips: int,
-                  last_result: int) -> bytes:
-    return COUNTERS.pack(min(malformed, 0xFFFF), min(clamped, 0xFFFF), min(rejected, 0xFFFF),
-                         min(watchdog_trips, 0xFF), last_result & 0xFF)
-
-
-def pack_config_response(command: int, channel: int, parameter: int, value: float,
-                         sequence: int, result: int) -> bytes:
-    return CONFIG_RESPONSE.pack((command & 0x0F) | ((channel & 0x0F) << 4), parameter & 0xFF,
-                                value, sequence & 0xFF, result & 0xFF)
+def _joints_in(message) -> int:
+    """Joints a Setpoint/JointState message carries: its ``<Joint>_Position`` signals."""
+    return sum(1 for s in message.signals if s.name.endswith("_Position"))

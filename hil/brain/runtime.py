@@ -16,59 +16,22 @@ Loop (event-driven on the foot sensor, as the paper's controller reads only the 
   goes out anyway, so the MCU's watchdog stays fed; frames that arrive with a timestamp older than
   the last one are counted as out of order and dropped.
 
-Frames are packed and unpacked with the layouts read from the DBC (scale, offset, start bit,
-length, sign); byte-aligned little-endian fields go through ``struct``, anything else through
-cantools.
+Frames are packed and unpacked by ``dbc.codec`` functions compiled from the DBC it is given
+(layout, scale, offset and value tables all read from there).
 """
 from __future__ import annotations
 
 import math
-import struct
 from dataclasses import dataclass, field
 from typing import Callable
 
 import can
 import numpy as np
 
-NMT_START = 1
-NMT_CLEAR_FAULT = 130
+from dbc.codec import Codec
 # Clock readings this close count as equal: a simulated clock in integer ns read as float seconds
 # cannot advance by less than 1 ns, so waiting for a smaller remainder would never end.
 CLOCK_TOLERANCE_S = 1e-8
-
-
-class _LittleEndianField:
-    """One little-endian DBC signal, unpacked from the frame as an integer bit field."""
-
-    def __init__(self, signal) -> None:
-        if signal.byte_order != "little_endian":
-            raise ValueError(f"{signal.name}: only little-endian signals are unpacked here")
-        self.start, self.length, self.signed = signal.start, signal.length, signal.is_signed
-        self.scale, self.offset = signal.scale, signal.offset
-        self.mask = (1 << signal.length) - 1
-
-    def value(self, frame_int: int) -> float:
-        raw = (frame_int >> self.start) & self.mask
-        if self.signed and raw >> (self.length - 1):
-            raw -= 1 << self.length
-        return raw * self.scale + self.offset
-
-
-def _fast_layout(message, names: list[str]):
-    """struct format and scales for the named signals if they are byte-aligned little-endian
-    8/16-bit fields in that order after an optional leading byte, else None."""
-    fmt, scales, offsets, pos = "<", [], [], None
-    sigs = [message.get_signal_by_name(n) for n in names]
-    for s in sigs:
-        if s.byte_order != "little_endian" or s.start % 8 or s.length not in (8, 16):
-            return None
-        if pos is not None and s.start != pos:
-            return None
-        pos = s.start + s.length
-        fmt += {8: "b", 16: "h"}[s.length] if s.is_signed else {8: "B", 16: "H"}[s.length]
-        scales.append(s.scale)
-        offsets.append(s.offset)
-    return sigs[0].start // 8, struct.Struct(fmt), scales, offsets
 
 
 @dataclass
@@ -103,28 +66,33 @@ class PostureBrain:
         self.node_id = node_id
         self.on_step = on_step
         self.stats = BrainStats()
-        self._nmt = db.get_message_by_name("Nmt")
-        self._sync = db.get_message_by_name("Sync")
-        self._setpoint = db.get_message_by_name(f"{leg}_Setpoint0")
-        self._corners = db.get_message_by_name(f"{foot}_Corners")
-        self._status = db.get_message_by_name(f"{leg}_Status")
-        self._corner_names = [s.name for s in self._corners.signals]
-        self._corner_fast = _fast_layout(self._corners, self._corner_names)
-        torque = [f"{j}_Torque" for j in ("AnklePitch", "AnkleRoll")]
-        self._torque_fast = _fast_layout(self._setpoint, torque)
-        self._torque_names = torque
-        mode = self._setpoint.get_signal_by_name("Mode")
-        choices = mode.choices or {}
-        self._torque_mode = next((int(k) for k, v in choices.items() if str(v) == "TORQUE"), 3)
-        self._torque_limits = [(self._setpoint.get_signal_by_name(n).minimum,
-                                self._setpoint.get_signal_by_name(n).maximum) for n in torque]
+        codec = Codec.of(db)
+        nmt, sync = codec["Nmt"], codec["Sync"]
+        self._nmt_id, self._sync_id = nmt.frame_id, sync.frame_id
+        self._nmt_commands = nmt.choices("Command")
+        self._pack_nmt = nmt.packer(("Command", "NodeId"), raw=("Command", "NodeId"))
+        self._pack_sync = sync.packer(("Counter",), raw=("Counter",))
+        setpoint = codec[f"{leg}_Setpoint0"]
+        self._setpoint_id = setpoint.frame_id
+        torque_mode = setpoint.choices(setpoint.multiplexer)["TORQUE"]
+        # ankle pitch = tau_y, ankle roll = tau_x, clamped to the DBC's [min|max]
+        self._pack_setpoint = setpoint.packer(("AnklePitch_Torque", "AnkleRoll_Torque"),
+                                              mux=torque_mode, limit=True)
+        corners = codec[f"{foot}_Corners"]
+        self._corners_id, self._corners_length = corners.frame_id, corners.length
+        self._unpack_corners = corners.unpacker()
+        status = codec[f"{leg}_Status"]
+        self._status_id, self._status_length = status.frame_id, status.length
+        self._fault_names = tuple(n for n in status.signals if n.startswith("Fault_"))
+        self._unpack_status = status.unpacker(("State", *self._fault_names),
+                                              raw=("State", *self._fault_names))
         # A controller may read the ankle potentiometers too (hil.brain.champion schema 2: inputs
         # forces + ankle angles, x = (F_0..F_3, q_x, q_y) with q in rad): those come from the
         # MCU's JointState frame of the ankle pair.
         self.reads_ankle = getattr(controller, "n_inputs", 4) == 6
-        self._joint_state = db.get_message_by_name(f"{leg}_JointState0")
-        self._ankle_fields = [_LittleEndianField(self._joint_state.get_signal_by_name(f"{j}_Position"))
-                              for j in ("AnkleRoll", "AnklePitch")]   # (about x, about y)
+        joint_state = codec[f"{leg}_JointState0"]
+        self._joint_state_id, self._joint_state_length = joint_state.frame_id, joint_state.length
+        self._unpack_ankles = joint_state.unpacker(("AnkleRoll_Position", "AnklePitch_Position"))  # (about x, about y)
         self.inputs = np.zeros((1, 6 if self.reads_ankle else 4))
         self._have_ankle = False
         self.forces_n = self.inputs[:, :4]
@@ -144,40 +112,19 @@ class PostureBrain:
         MCU, e.g. whose watchdog tripped when a previous Brain stopped, leaves FAULT only so;
         ignored by an MCU that is not in FAULT)."""
         self.controller.reset(1)
+        commands = self._nmt_commands
         if clear_fault:
-            self._send(self._nmt.frame_id, self._nmt.encode({"Command": NMT_CLEAR_FAULT, "NodeId": self.node_id}))
-        self._send(self._nmt.frame_id, self._nmt.encode({"Command": NMT_START, "NodeId": self.node_id}))
-
-    def _decode_corners(self, data: bytes) -> list[float] | None:
-        if len(data) != self._corners.length:
-            return None
-        fast = self._corner_fast
-        if fast is not None:
-            first, st, scales, offsets = fast
-            raw = st.unpack_from(data, first)
-            return [r * s + o for r, s, o in zip(raw, scales, offsets)]
-        values = self._corners.decode(data, decode_choices=False)
-        return [values[n] for n in self._corner_names]
-
-    def _encode_setpoint(self, tau_pitch: float, tau_roll: float) -> bytes:
-        values = []
-        for v, (lo, hi) in zip((tau_pitch, tau_roll), self._torque_limits):
-            values.append(min(max(v, lo), hi))
-        fast = self._torque_fast
-        if fast is not None and fast[0] == 1:
-            _first, st, scales, offsets = fast
-            raw = [int(round((v - o) / s)) for v, s, o in zip(values, scales, offsets)]
-            return bytes([self._torque_mode]) + st.pack(*raw)
-        return self._setpoint.encode({"Mode": self._torque_mode, **dict(zip(self._torque_names, values))})
+            self._send(self._nmt_id, self._pack_nmt(commands["CLEAR_FAULT"], self.node_id))
+        self._send(self._nmt_id, self._pack_nmt(commands["START"], self.node_id))
 
     # --------------------------------------------------------------- control
     def _step(self, t_s: float) -> None:
         out = self.controller.step(self.inputs, self.period_s)
         tau_x, tau_y = float(out[0, 0]), float(out[0, 1])
         self.torques_nm[0], self.torques_nm[1] = tau_x, tau_y
-        self._send(self._sync.frame_id, bytes([self._sync_counter]))
-        self._sync_counter = (self._sync_counter + 1) & 0xFF
-        self._send(self._setpoint.frame_id, self._encode_setpoint(tau_y, tau_x))
+        self._send(self._sync_id, self._pack_sync(self._sync_counter))
+        self._sync_counter = (self._sync_counter + 1) & 0xFF     # Sync.Counter wraps at 256
+        self._send(self._setpoint_id, self._pack_setpoint(tau_y, tau_x))
         self.stats.setpoints_sent += 1
         self.stats.steps += 1
         if self.on_step is not None:
@@ -187,14 +134,13 @@ class PostureBrain:
         """True if the frame was a usable Corners frame (the controller stepped)."""
         if msg.is_error_frame or msg.is_remote_frame:
             return False
-        if msg.arbitration_id == self._corners.frame_id:
+        if msg.arbitration_id == self._corners_id:
             if self._last_corner_t is not None and msg.timestamp < self._last_corner_t:
                 self.stats.out_of_order_frames += 1
                 return False
-            forces = self._decode_corners(bytes(msg.data))
-            if forces is None:
+            if len(msg.data) != self._corners_length:
                 return False
-            self.forces_n[0] = forces
+            self.forces_n[0] = self._unpack_corners(bytes(msg.data))
             self.stats.corner_frames += 1
             self._last_corner_t = msg.timestamp
             if self.reads_ankle and not self._have_ankle:
@@ -202,17 +148,16 @@ class PostureBrain:
                 return True
             self._step(msg.timestamp)
             return True
-        if (self.reads_ankle and msg.arbitration_id == self._joint_state.frame_id
-                and len(msg.data) == self._joint_state.length):
-            bits = int.from_bytes(bytes(msg.data), "little")
-            for k, ankle in enumerate(self._ankle_fields):
-                self.inputs[0, 4 + k] = math.radians(ankle.value(bits))
+        if (self.reads_ankle and msg.arbitration_id == self._joint_state_id
+                and len(msg.data) == self._joint_state_length):
+            for k, angle_deg in enumerate(self._unpack_ankles(bytes(msg.data))):
+                self.inputs[0, 4 + k] = math.radians(angle_deg)
             self._have_ankle = True
             return False
-        if msg.arbitration_id == self._status.frame_id and len(msg.data) == self._status.length:
-            values = self._status.decode(bytes(msg.data), decode_choices=False)
-            self.stats.mcu_state = int(values.get("State", -1))
-            self.stats.mcu_faults = {k: int(v) for k, v in values.items() if k.startswith("Fault_") and v}
+        if msg.arbitration_id == self._status_id and len(msg.data) == self._status_length:
+            state, *faults = self._unpack_status(bytes(msg.data))
+            self.stats.mcu_state = state
+            self.stats.mcu_faults = {k: v for k, v in zip(self._fault_names, faults) if v}
         return False
 
     def run(self, duration_s: float) -> BrainStats:

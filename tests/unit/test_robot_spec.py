@@ -96,17 +96,16 @@ def test_compiled_adc_matches_pdu_model_sensors():
 
 def test_brain_unpacks_joint_state_fields_as_cantools_does():
     import dbc
-    from hil.brain.runtime import _LittleEndianField
+    from dbc.codec import Codec
     db = dbc.load()
     msg = db.get_message_by_name("LeftLeg_JointState0")
-    fields = {s.name: _LittleEndianField(s) for s in msg.signals}
+    names = ("AnkleRoll_Position", "AnklePitch_Position")     # what the Brain reads, in its order
+    unpack = Codec.of(db)[msg.name].unpacker(names)
     rng = np.random.default_rng(0)
     for _ in range(200):
         data = bytes(rng.integers(0, 256, msg.length, dtype=np.uint8))
-        bits = int.from_bytes(data, "little")
         ref = msg.decode(data, decode_choices=False, scaling=True)
-        for name, f in fields.items():
-            assert f.value(bits) == pytest.approx(ref[name], abs=1e-9), name
+        assert unpack(data) == tuple(ref[n] for n in names)
 
 
 def test_out_of_range_firmware_tunables_in_a_robot_file_are_refused():
