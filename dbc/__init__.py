@@ -5,7 +5,9 @@
   the parser reports one).
 - ``worst_case_frame_bits(n_bytes, extended=False)``: Davis et al. 2007 worst-case frame length.
 - ``bus_load(db, bitrate=..., cycle_times_ms=None, only=None)``: each periodic message's share.
-- ``PROFILES`` / ``profile(name)``: named traffic sets (message -> cycle time in ms).
+- ``profile_names(db=None)`` / ``profile(name, db=None)``: the DBC's traffic profiles (message ->
+  cycle time in ms, the ``GenMsgCycleTime_<profile>`` attributes).
+- ``dbc.codec``: every message's layout compiled into fast pack/unpack functions.
 
 Pure: cantools only; no python-can, no clock.
 """
@@ -13,9 +15,9 @@ from __future__ import annotations
 
 from dbc.loader import DEFAULT_DBC_PATH, load
 from dbc.busload import BusLoad, MessageLoad, bus_load, unstuffed_frame_bits, worst_case_frame_bits
-from dbc.profiles import PROFILES, profile
+from dbc.profiles import profile, profile_names
 
 __all__ = [
     "DEFAULT_DBC_PATH", "load", "BusLoad", "MessageLoad", "bus_load", "unstuffed_frame_bits",
-    "worst_case_frame_bits", "PROFILES", "profile",
+    "worst_case_frame_bits", "profile", "profile_names",
 ]

@@ -1,31 +1,39 @@
-"""Named traffic sets: which messages a robot puts on the bus and at which cycle time (ms).
+"""Traffic profiles, read from the DBC: which periodic messages a robot sends, at which cycle time.
 
-Kept as plain data so a robot description file can carry the same mapping later. ``None`` as the
-message map means "every periodic message of the DBC at its GenMsgCycleTime".
+A profile ``P`` is the message attribute ``GenMsgCycleTime_P`` (``dbc/build_robot_dbc.py`` writes
+one per profile, ``BA_DEF_ BO_ "GenMsgCycleTime_P" INT``); a message without it (or with 0) is not
+sent in that profile. The standard ``GenMsgCycleTime`` (what ``cantools dump`` shows) is the
+default profile's: the full robot.
 """
 from __future__ import annotations
 
-# The one-leg posture bench (paper section 3.1): the left-leg MCU drives the ankle pair and reads
-# one foot; the Brain loop, setpoints, joint state and corner forces run at 1 kHz.
-POSTURE_LEG = {
-    "Sync": 1,
-    "LeftLeg_Setpoint0": 1,
-    "LeftLeg_JointState0": 1,
-    "LeftFoot_Corners": 1,
-    "LeftFoot_Wrench": 10,
-    "LeftLeg_Status": 100,
-    "LeftLeg_Counters": 500,
-}
-
-PROFILES: dict[str, dict | None] = {
-    "biped15": None,  # the full robot with the Brain loop at 200 Hz: the DBC's own cycle times
-    "posture_leg": POSTURE_LEG,
-}
+PROFILE_ATTRIBUTE_PREFIX = "GenMsgCycleTime_"
 
 
-def profile(name: str) -> dict | None:
-    """The message -> cycle time (ms) map of a named profile (None: the DBC's cycle times)."""
-    if name not in PROFILES:
-        raise ValueError(f"profile: unknown profile {name!r} (known: {', '.join(PROFILES)})")
-    value = PROFILES[name]
-    return None if value is None else dict(value)
+def _db(db):
+    if db is not None:
+        return db
+    from dbc.codec import robot
+    return robot().db
+
+
+def profile_names(db=None) -> tuple[str, ...]:
+    """The profiles the DBC defines (``robot.dbc`` by default), in definition order."""
+    definitions = _db(db).dbc.attribute_definitions if _db(db).dbc is not None else {}
+    return tuple(name[len(PROFILE_ATTRIBUTE_PREFIX):] for name in definitions
+                 if name.startswith(PROFILE_ATTRIBUTE_PREFIX))
+
+
+def profile(name: str, db=None) -> dict[str, int]:
+    """Message -> cycle time (ms) of the named profile; ValueError naming the known ones."""
+    db = _db(db)
+    known = profile_names(db)
+    if name not in known:
+        raise ValueError(f"profile: unknown profile {name!r} (known: {', '.join(known)})")
+    attribute = PROFILE_ATTRIBUTE_PREFIX + name
+    out = {}
+    for msg in db.messages:
+        attrs = msg.dbc.attributes if msg.dbc is not None else {}
+        if attribute in attrs and attrs[attribute].value:
+            out[msg.name] = attrs[attribute].value
+    return out

@@ -103,7 +103,7 @@ def _period_ns(args, opened, db) -> int:
             raise CliError(str(exc)) from None
     ms = None
     spec = getattr(opened.robot, "spec", None)
-    if spec is not None:                       # the robot file's [traffic] table
+    if spec is not None:                       # the robot file's traffic profile
         ms = (getattr(spec, "traffic_ms", None) or {}).get("Sync")
     if ms is None and opened.robot_name is not None:
         import dbc

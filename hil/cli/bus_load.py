@@ -1,11 +1,12 @@
 """``hil bus-load``: worst-case bus load of the robot's periodic CAN traffic.
 
-    hil bus-load [--dbc PATH] [--bitrate B] [--profile biped15|posture_leg] [--json]
+    hil bus-load [--dbc PATH] [--bitrate B] [--profile NAME | --robot NAME|PATH] [--json]
+    e.g. hil bus-load --profile posture_leg
 
 Each periodic message's share (worst-case frame bits with bit stuffing, Davis et al. 2007; cycle
-time; percent of the bit rate) and the total. ``--profile`` selects a named traffic set (which
-messages exist at which rate, ``dbc.PROFILES``); without it every periodic message of the DBC
-counts at its GenMsgCycleTime.
+time; percent of the bit rate) and the total. ``--profile`` selects one of the DBC's traffic
+profiles (which messages exist at which rate: the ``GenMsgCycleTime_<profile>`` attributes, e.g.
+biped15, posture_leg); without it every periodic message of the DBC counts at its GenMsgCycleTime.
 """
 from __future__ import annotations
 
@@ -22,8 +23,9 @@ def add_subparser(subparsers) -> None:
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--dbc", metavar="PATH", help="DBC file (default: the shipped robot.dbc)")
     parser.add_argument("-b", "--bitrate", type=int, default=1_000_000, help="bit rate in bit/s (default 1000000)")
-    parser.add_argument("--profile", choices=sorted(dbc.PROFILES),
-                        help="named traffic set (default: every periodic message at its DBC cycle time)")
+    parser.add_argument("--profile", metavar="NAME",
+                        help="one of the DBC's traffic profiles, e.g. biped15, posture_leg "
+                             "(default: every periodic message at its DBC cycle time)")
     parser.add_argument("--robot", metavar="NAME|PATH",
                         help="the traffic of a robot file ([traffic]; empty = every periodic message)")
     parser.add_argument("--json", action="store_true", help="machine-readable output")
@@ -36,7 +38,10 @@ def _do_bus_load(args) -> int:
     if args.robot and args.profile:
         raise CliError("give --robot or --profile, not both")
     db = dbc.load(args.dbc)
-    cycles = dbc.profile(args.profile) if args.profile else None
+    try:
+        cycles = dbc.profile(args.profile, db) if args.profile else None
+    except ValueError as exc:
+        raise CliError(f"--{exc}") from None
     if args.robot:
         from hil.robot import load_robot_spec
         cycles = load_robot_spec(args.robot).traffic_ms or None

@@ -2,8 +2,9 @@
 
 A robot file lists its MCUs (DBC node, channels and the joints they drive, differential pairs,
 firmware tunables), the actuators (overrides of ``pdu_model.LeadScrewActuatorParams``), the plant
-and the bus traffic (message -> cycle time in ms, what ``hil bus-load --robot`` counts and what the
-Brain and the MCUs send). Bundled robots live in ``hil/robots/NAME.toml``; any path works too.
+and the bus traffic: ``[traffic] profile = "NAME"`` names one of the DBC's traffic profiles
+(message -> cycle time in ms, ``dbc.profile``: what ``hil bus-load --robot`` counts and what the
+Brain and the MCUs send); without it every periodic message runs at its DBC GenMsgCycleTime. Bundled robots live in ``hil/robots/NAME.toml``; any path works too.
 """
 from __future__ import annotations
 
@@ -64,8 +65,9 @@ class RobotSpec:
     plant: PlantSpec
     mcus: tuple[McuSpec, ...]
     actuators: dict              # name -> LeadScrewActuatorParams
-    traffic_ms: dict             # DBC message name -> cycle time (ms)
+    traffic_ms: dict             # DBC message name -> cycle time (ms), from the profile
     source: str                  # the file it came from
+    traffic_profile: str | None = None   # the DBC traffic profile named in [traffic]
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -205,14 +207,32 @@ def parse_robot(doc: dict, source: str = "<dict>") -> RobotSpec:
         mcus.append(mcu)
     if not mcus:
         raise ValueError(f"{where}: no [[mcu]] entries")
-    traffic = doc.get("traffic", {})
-    for msg, ms in traffic.items():
-        if isinstance(ms, bool) or not isinstance(ms, (int, float)) or not ms > 0:
-            raise ValueError(f"{where}: traffic.{msg} must be a positive cycle time in ms")
+    profile_name, traffic = _traffic(doc.get("traffic", {}), where)
     return RobotSpec(name=name, description=str(doc.get("description", "")),
                      plant=PlantSpec(kind=kind, step_us=step_us, options=plant_doc),
                      mcus=tuple(mcus), actuators=actuators,
-                     traffic_ms={k: float(v) for k, v in traffic.items()}, source=source)
+                     traffic_ms={k: float(v) for k, v in traffic.items()}, source=source,
+                     traffic_profile=profile_name)
+
+
+def _traffic(doc, where: str) -> tuple[str | None, dict]:
+    """``[traffic]``: ``profile = "NAME"``, one of the DBC's profiles (cycle times live there)."""
+    import dbc
+    if not isinstance(doc, dict):
+        raise ValueError(f"{where}: [traffic] must be a table with profile = \"NAME\"")
+    other = sorted(set(doc) - {"profile"})
+    if other:
+        raise ValueError(f"{where}: traffic.{other[0]}: cycle times live in the DBC's traffic profiles; "
+                         f"name one with traffic.profile (known: {', '.join(dbc.profile_names())})")
+    if "profile" not in doc:
+        return None, {}
+    name = doc["profile"]
+    if not isinstance(name, str):
+        raise ValueError(f"{where}: traffic.profile must be a profile name (a string), got {name!r}")
+    try:
+        return name, dbc.profile(name)
+    except ValueError as exc:
+        raise ValueError(f"{where}: traffic.{exc}") from None
 
 
 def load_robot_spec(name_or_path: str | Path) -> RobotSpec:

@@ -70,3 +70,14 @@ def test_override_can_schedule_an_event_message_and_rejects_unknown_names():
         bus_load(db, bitrate=0)
     with pytest.raises(ValueError, match="profile"):
         profile("nope")
+
+
+def test_profiles_live_in_the_dbc_and_the_default_is_gen_msg_cycle_time():
+    from dbc import profile_names
+    db = dbc.load()
+    assert profile_names(db) == ("biped15", "posture_leg")
+    periodic = {m.name: m.cycle_time for m in db.messages if m.cycle_time}
+    assert profile("biped15", db) == periodic
+    leg = profile("posture_leg", db)
+    assert leg["Sync"] == 1 and leg["LeftFoot_Corners"] == 1 and "RightLeg_Status" not in leg
+    assert db.get_message_by_name("Sync").dbc.attributes["GenMsgCycleTime_posture_leg"].value == 1

@@ -18,7 +18,7 @@ def test_bundled_robots_parse_with_their_joints():
     leg = load_robot_spec("posture_leg")
     assert leg.joint_names == ("LeftLeg_AnklePitch", "LeftLeg_AnkleRoll")
     assert leg.mcus[0].differential[0].roll_ratio == pytest.approx(0.64)
-    assert leg.traffic_ms["LeftFoot_Corners"] == 1.0
+    assert leg.traffic_profile == "posture_leg" and leg.traffic_ms["LeftFoot_Corners"] == 1.0
     assert not leg.actuators["ankle"].is_self_locking      # two-start screw: back-drivable
     biped = load_robot_spec("biped15")
     assert len(biped.joint_names) == 15 and [m.node for m in biped.mcus] == [
@@ -46,13 +46,25 @@ def _with(**changes):
     ({"mcu.0.channel": []}, "needs 1..16 channels"),
     ({"mcu.0.foot": "middle"}, "expected 'left' or 'right'"),
     ({"mcu.0.differential": [{"pitch": "LeftLeg_AnklePitch", "roll": "LeftLeg_Knee"}]}, "not a channel"),
-    ({"traffic": {"Sync": -1}}, "positive cycle time"),
+    ({"traffic": {"Sync": 1}}, "traffic.Sync: cycle times live in the DBC's traffic profiles"),
+    ({"traffic": {"profile": "hexapod"}}, "traffic.profile: unknown profile 'hexapod'"),
+    ({"traffic": {"profile": 3}}, "traffic.profile must be a profile name"),
     ({"mcu": []}, "no [[mcu]] entries"),
 ])
 def test_bad_robot_files_name_the_problem(changes, message):
     with pytest.raises(ValueError, match=message.replace("[", r"\[").replace("]", r"\]")) as info:
         parse_robot(_with(**changes), "bad.toml")
     assert "\n" not in str(info.value) and str(info.value).startswith("bad.toml")
+
+
+def test_robot_files_name_a_dbc_traffic_profile():
+    import dbc
+    leg, biped = load_robot_spec("posture_leg"), load_robot_spec("biped15")
+    assert leg.traffic_ms == dbc.profile("posture_leg") and len(leg.traffic_ms) == 7
+    db = dbc.load()
+    periodic = {m.name: m.cycle_time for m in db.messages if m.cycle_time}
+    assert biped.traffic_profile == "biped15" and biped.traffic_ms == periodic   # = GenMsgCycleTime
+    assert parse_robot(MINIMAL, "t.toml").traffic_ms == {}      # no profile: the DBC's own times
 
 
 def test_unknown_robot_name_lists_the_bundled_ones(tmp_path):
