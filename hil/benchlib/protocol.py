@@ -1,6 +1,7 @@
 """Joints, frames and decoding for the bench, all found in the DBC (``dbc/robot.dbc``).
 
-Pure: cantools only (frames are ``(frame_id, bytes)``), no python-can, no clock.
+Pure: cantools only (frames are ``(frame_id, bytes)``), no python-can, no clock. Frames are packed
+and unpacked by ``dbc.codec``; the value tables (modes, NMT commands, states, results) are the DBC's.
 
 The naming plan (docs/protocol.md): a joint pair p of an MCU travels in ``<Prefix>_Setpoint<p>``
 (BRAIN -> MCU, multiplexed on ``Mode``; ``<Joint>_Position`` under Mode 2) and
@@ -12,14 +13,17 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-MODE_OFF, MODE_DUTY, MODE_POSITION, MODE_TORQUE = 0, 1, 2, 3
-NMT_START, NMT_STOP, NMT_ENTER_PRE_OPERATIONAL, NMT_RESET_NODE, NMT_CLEAR_FAULT = 1, 2, 128, 129, 130
-NMT_ALL_NODES = 0
-STATE_NAMES = {0: "BOOT", 1: "PRE_OPERATIONAL", 2: "OPERATIONAL", 3: "FAULT"}
-CONFIG_WRITE = 1
-CONFIG_RESULTS = {0: "OK", 1: "UNKNOWN_PARAMETER", 2: "BAD_CHANNEL", 3: "OUT_OF_RANGE",
-                  4: "NOT_A_NUMBER", 5: "INCONSISTENT", 6: "BAD_COMMAND", 7: "WRONG_STATE",
-                  8: "EEPROM_ERROR"}
+from dbc.codec import Codec, robot
+
+_TABLES = robot()
+_MODES = _TABLES.choices("Mode")                       # the same table in every Setpoint
+MODE_OFF, MODE_DUTY, MODE_POSITION, MODE_TORQUE = (_MODES[k] for k in ("OFF", "DUTY", "POSITION", "TORQUE"))
+_NMT = _TABLES.choices("Command", "Nmt")
+NMT_START, NMT_STOP, NMT_ENTER_PRE_OPERATIONAL, NMT_RESET_NODE, NMT_CLEAR_FAULT = (
+    _NMT[k] for k in ("START", "STOP", "ENTER_PRE_OPERATIONAL", "RESET_NODE", "CLEAR_FAULT"))
+NMT_ALL_NODES = _TABLES.choices("NodeId", "Nmt")["ALL"]
+STATE_NAMES = {v: k for k, v in _TABLES.choices("State").items()}
+CONFIG_RESULTS = {v: k for k, v in _TABLES.choices("Result").items()}
 
 _SETPOINT_RE = re.compile(r"^(?P<prefix>\w+?)_Setpoint(?P<pair>\d+)$")
 
@@ -110,19 +114,21 @@ def find_joint(db, name: str) -> Joint:
 # ---------------------------------------------------------------------------------------- frames
 
 def nmt_frame(db, command: int, node_id: int = NMT_ALL_NODES) -> tuple[int, bytes]:
-    msg = db.get_message_by_name("Nmt")
-    return msg.frame_id, bytes(msg.encode({"Command": command, "NodeId": node_id}))
+    msg = Codec.of(db)["Nmt"]
+    return msg.frame_id, msg.packer(("Command", "NodeId"), check=True)(command, node_id)
 
 
 class SyncCounter:
-    """``Sync`` frames with ``Counter`` counting mod 256."""
+    """``Sync`` frames with ``Counter`` counting mod 256 (its raw range)."""
 
     def __init__(self, db):
-        self._msg = db.get_message_by_name("Sync")
+        self._msg = Codec.of(db)["Sync"]
+        self._pack = self._msg.packer(("Counter",), raw=("Counter",))
+        self._wrap = self._msg.signal("Counter").raw_max + 1
         self.count = 0
 
     def next_frame(self) -> tuple[int, bytes]:
-        data = bytes(self._msg.encode({"Counter": self.count & 0xFF}))
+        data = self._pack(self.count % self._wrap)
         self.count += 1
         return self._msg.frame_id, data
 
@@ -130,35 +136,38 @@ class SyncCounter:
 def setpoint_frame(db, joint: Joint, mode: int, values: dict[str, float] | None = None) -> tuple[int, bytes]:
     """The pair's Setpoint frame in ``mode``; ``values`` maps signal prefix -> value (deg in
     POSITION, % in DUTY, Nm in TORQUE); missing joints get 0. Out-of-range values raise."""
-    msg = db.get_message_by_name(joint.setpoint_message)
-    suffix = {MODE_DUTY: "_Duty", MODE_POSITION: "_Position", MODE_TORQUE: "_Torque"}.get(mode)
-    signals: dict[str, float] = {"Mode": mode}
-    if suffix is not None:
-        values = values or {}
-        for sig in joint.pair_signals:
-            signals[sig + suffix] = float(values.get(sig, 0.0))
-    return msg.frame_id, bytes(msg.encode(signals))
+    msg = Codec.of(db)[joint.setpoint_message]
+    names = msg.choices(msg.multiplexer)
+    name = next((k for k, v in names.items() if v == mode), None)
+    if name is None:
+        raise ValueError(f"{joint.setpoint_message}: unknown mode {mode!r}")
+    suffix = f"_{name.capitalize()}"
+    fields = [sig + suffix for sig in joint.pair_signals if sig + suffix in msg.signals]
+    values = values or {}
+    pack = msg.packer(fields, mux=mode, check=True)
+    return msg.frame_id, pack(*(float(values.get(f[:-len(suffix)], 0.0)) for f in fields))
 
 
 def config_write_frame(db, joint: Joint, channel: int, parameter: str, value: float,
                        sequence: int) -> tuple[int, bytes]:
-    msg = db.get_message_by_name(joint.config_request_message)
-    table = {str(v): int(k) for k, v in msg.get_signal_by_name("Parameter").choices.items()}
+    msg = Codec.of(db)[joint.config_request_message]
+    table = msg.choices("Parameter")
     if parameter not in table:
         raise ValueError(f"unknown config parameter {parameter!r}")
-    return msg.frame_id, bytes(msg.encode({"Command": CONFIG_WRITE, "Channel": channel,
-                                           "Parameter": int(table[parameter]), "Value": float(value),
-                                           "Sequence": sequence & 0xFF}))
+    pack = msg.packer(("Command", "Channel", "Parameter", "Value", "Sequence"), check=True)
+    return msg.frame_id, pack(msg.choices("Command")["WRITE"], channel, table[parameter], float(value),
+                              sequence % (msg.signal("Sequence").raw_max + 1))
 
 
 # -------------------------------------------------------------------------------------- decoding
 
 def decode_joint_state(db, joint: Joint, data: bytes) -> dict[str, dict[str, float]]:
     """JointState frame -> {signal prefix: {"position_deg", "velocity_deg_s", "current_a"}}."""
-    values = db.get_message_by_name(joint.joint_state_message).decode(data, decode_choices=False)
-    return {sig: {"position_deg": float(values[f"{sig}_Position"]),
-                  "velocity_deg_s": float(values[f"{sig}_Velocity"]),
-                  "current_a": float(values[f"{sig}_Current"])} for sig in joint.pair_signals}
+    msg = Codec.of(db)[joint.joint_state_message]
+    fields = [f"{sig}_{k}" for sig in joint.pair_signals for k in ("Position", "Velocity", "Current")]
+    values = iter(msg.unpacker(fields)(data))
+    return {sig: {"position_deg": float(next(values)), "velocity_deg_s": float(next(values)),
+                  "current_a": float(next(values))} for sig in joint.pair_signals}
 
 
 @dataclass(frozen=True)

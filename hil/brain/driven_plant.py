@@ -65,13 +65,13 @@ import sim.posture.params
 from hil.brain.sensor import noise_keys, splitmix64   # the GA sensor path's hash and keys
 from hil.numba_cache import compiled_in, flush_if_sources_changed
 from hil.robot._fast import ankle_torques_through_drive_inertia
+from mcu_emulator.protocol import JS_POS_DEG as JOINT_STATE_POSITION_DEG   # the DBC's JointState scale
 from pdu_model import _bank_numba
 from sim.posture import PostureParams, PosturePlant
 import sim.posture.kernel
 from sim.posture.kernel import posture_step_inplace
 
 ENGINES = ("fused", "bank")
-JOINT_STATE_POSITION_DEG = 0.05   # dbc/robot.dbc JointState <Joint>_Position scale
 
 # rows of the per-actuator firmware float state
 FW_INTEGRAL, FW_DUTY, FW_SCALE, FW_THETA, FW_CURRENT, FW_TARGET, FW_APPLIED = range(7)
