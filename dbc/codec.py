@@ -16,7 +16,8 @@ masks, scales and saturation limits written in as constants, and compiled once.
 
 Packing (as cantools' encode): a physical value v becomes raw = round((v - offset) / scale), then
 is saturated to the raw range of its bit field, never wrapped. ``raw=`` names fields passed as raw
-integers (no scaling; saturated). ``limit=True`` saturates physical values to the DBC's
+integers (no scaling; saturated); ``wrap=`` names raw integer fields kept modulo their bit width
+(sequence numbers, heartbeat counters, bit masks). ``limit=True`` saturates physical values to the DBC's
 ``[minimum|maximum]`` first; ``check=True`` raises ``ValueError`` for a value outside it.
 A ``Span`` is a run of adjacent signals packed/unpacked as one unsigned raw integer (a bit mask of
 one-bit flags: bit i is the i-th signal). Signals not among the fields are 0.
@@ -154,13 +155,13 @@ class MessageCodec:
         return {v: k for k, v in self.signal(signal).choices.items()}
 
     # ---------------------------------------------------------------- compiled functions
-    def packer(self, fields: Sequence | None = None, *, raw: Iterable[str] = (), mux: int | None = None,
-               limit: bool = False, check: bool = False) -> Callable[..., bytes]:
+    def packer(self, fields: Sequence | None = None, *, raw: Iterable[str] = (), wrap: Iterable[str] = (),
+               mux: int | None = None, limit: bool = False, check: bool = False) -> Callable[..., bytes]:
         """A function ``pack(*values) -> bytes`` over ``fields`` (default: every signal of the frame,
         or of multiplexer value ``mux`` without the multiplexer itself)."""
         if fields is None:
             fields = [n for n in self.signal_names(mux) if n != self.multiplexer]
-        key = (tuple(fields), frozenset(raw), mux, limit, check)
+        key = (tuple(fields), frozenset(raw), frozenset(wrap), mux, limit, check)
         fn = self._packers.get(key)
         if fn is None:
             fn = self._packers[key] = self._compile_packer(*key)
@@ -199,8 +200,18 @@ class MessageCodec:
             raise ValueError(f"{self.name}: Span signals must be given in bit order")
         return sigs[0].start, sigs[-1].start + sigs[-1].length - sigs[0].start
 
-    def _item(self, field, arg: str, raw: frozenset, limit: bool, check: bool) -> tuple[_Item, list[str]]:
+    def _item(self, field, arg: str, raw: frozenset, limit: bool, check: bool,
+              wrap: frozenset = frozenset()) -> tuple[_Item, list[str]]:
         """The bit field for ``field`` and the packer lines that compute its raw value from ``arg``."""
+        if field in wrap:
+            s = self.signal(field)
+            if s.is_float:
+                raise ValueError(f"{self.name}.{field}: a float signal cannot wrap")
+            mask = (1 << s.length) - 1
+            if s.signed:     # two's complement of the low bits, for the struct's signed slot
+                sb = 1 << (s.length - 1)
+                return _Item(s.start, s.length, True, False, f"((({arg} & {mask}) ^ {sb}) - {sb})", None), []
+            return _Item(s.start, s.length, False, False, f"({arg} & {mask})", None), []
         if isinstance(field, Span):
             start, length = self._span_bits(field)
             mask = (1 << length) - 1
@@ -340,12 +351,12 @@ class MessageCodec:
             terms.append(str(const))
         return " | ".join(terms)
 
-    def _compile_packer(self, fields, raw, mux, limit, check):
+    def _compile_packer(self, fields, raw, wrap, mux, limit, check):
         self._check_fields(fields, mux)
         args = [f"a{i}" for i in range(len(fields))]
         body, items = [], []
         for f, a in zip(fields, args):
-            item, lines = self._item(f, a, raw, limit, check)
+            item, lines = self._item(f, a, raw, limit, check, wrap)
             body += lines
             items.append(item)
         if mux is not None:

@@ -87,8 +87,8 @@ _STATUS = _one_layout("Status")[0]
 STATUS_FLAGS: tuple[str, ...] = tuple(n for n in _STATUS.signals if n.split("_")[0] in ("Fault", "Warn", "Event"))
 _STATUS_FIELDS = ("State", "HeartbeatCounter", Span(STATUS_FLAGS), "Temperature", "CanTec", "CanRec",
                   "FaultedChannels")
-pack_status = _STATUS.packer(_STATUS_FIELDS, raw=("State", "HeartbeatCounter", "CanTec", "CanRec",
-                                                  "FaultedChannels"))
+pack_status = _STATUS.packer(_STATUS_FIELDS, raw=("CanTec", "CanRec"),
+                             wrap=("State", "HeartbeatCounter", "FaultedChannels"))
 pack_status.__doc__ = ("Status frame from (state, heartbeat, flag bits (bit i = STATUS_FLAGS[i]), "
                        "temperature degC, TEC, REC, faulted-channel mask).")
 
@@ -97,7 +97,7 @@ pack_counters = _COUNTERS.packer(raw=tuple(_COUNTERS.signals))
 pack_counters.__doc__ = "Counters frame; every counter saturates at its field's maximum."
 
 pack_config_response = _CONFIG_RESPONSE.packer(
-    raw=tuple(n for n, s in _CONFIG_RESPONSE.signals.items() if not s.is_float))
+    wrap=tuple(n for n, s in _CONFIG_RESPONSE.signals.items() if not s.is_float))
 pack_config_response.__doc__ = "ConfigResponse frame from (command, channel, parameter, value, sequence, result)."
 
 # The request as the firmware unpacks it: (command | channel << 4, parameter, value, sequence).
