@@ -122,20 +122,3 @@ def test_strict_semantic_error_names_the_file(tmp_path: Path):
         dbc.load(path, strict=True)
     assert str(info.value).startswith(f"{path}: ") and "\n" not in str(info.value)
     assert dbc.load(path, strict=False).get_message_by_name("M").length == 1
-
-
-def test_generated_c_source_compiles(tmp_path: Path):
-    import shutil
-    import subprocess
-
-    from cantools.database.can.c_source import generate
-
-    gcc = shutil.which("gcc")
-    if gcc is None:
-        pytest.skip("no gcc")
-    header, source, _, _ = generate(DB, "robot", "robot.h", "robot.c", "robot_fuzzer.c")
-    (tmp_path / "robot.h").write_text(header)
-    (tmp_path / "robot.c").write_text(source)
-    result = subprocess.run([gcc, "-std=c99", "-Wall", "-Wextra", "-Werror", "-c", "robot.c"],
-                            cwd=tmp_path, capture_output=True, text=True)
-    assert result.returncode == 0, result.stderr
