@@ -12,6 +12,8 @@ import bisect
 import math
 from dataclasses import dataclass, field, fields
 
+from mcu_emulator.protocol import CONFIG_PARAMETERS
+
 ADC_CHANNEL_BITS = 12
 PWM_MAX_COUNTS = 1023  # 10-bit PWM (PIC18-class CCP at 19.53 kHz = 20 MHz / 1024; REFERENCE.md)
 LMD18200_SENSE_A_PER_A = 377e-6  # LMD18200 datasheet (TI SNVS091): 377 uA/A typical, sourcing switches only
@@ -53,24 +55,28 @@ class Parameter:
     per_channel: bool = True
 
 
-# Index and names as the DBC's ConfigRequest.Parameter value table.
+def _parameter(name: str, field_name: str, minimum: float, maximum: float, per_channel: bool = True) -> Parameter:
+    """A parameter at its index in the DBC's ConfigRequest.Parameter value table."""
+    return Parameter(CONFIG_PARAMETERS[name], name, field_name, minimum, maximum, per_channel)
+
+
 PARAMETERS: dict[int, Parameter] = {p.index: p for p in (
-    Parameter(0, "POSITION_KP", "position_kp", 0.0, 1000.0),
-    Parameter(1, "POSITION_KI", "position_ki", 0.0, 100000.0),
-    Parameter(2, "POSITION_KD", "position_kd", 0.0, 100.0),
-    Parameter(3, "INTEGRAL_LIMIT_PCT", "integral_limit_pct", 0.0, 100.0),
-    Parameter(4, "DUTY_LIMIT_PCT", "duty_limit_pct", 0.0, 100.0),
-    Parameter(5, "POSITION_MIN_DEG", "position_min_deg", -180.0, 180.0),
-    Parameter(6, "POSITION_MAX_DEG", "position_max_deg", -180.0, 180.0),
-    Parameter(7, "CURRENT_LIMIT_A", "current_limit_a", 0.0, 10.0),
-    Parameter(8, "CURRENT_KP", "current_kp", 0.0, 1000.0),
-    Parameter(9, "CURRENT_KI", "current_ki", 0.0, 1.0e6),
-    Parameter(10, "TORQUE_LIMIT_NM", "torque_limit_nm", 0.0, 60.0),
-    Parameter(11, "POT_ZERO_COUNTS", "pot_zero_counts", 0.0, 4095.0),
-    Parameter(12, "POT_DEG_PER_COUNT", "pot_deg_per_count", -1.0, 1.0),
-    Parameter(13, "BACK_DRIVE_TORQUE_RATIO", "back_drive_torque_ratio", 0.01, 1.0),
-    Parameter(14, "FRICTION_VELOCITY_DEG_S", "friction_velocity_deg_s", 0.1, 1000.0),
-    Parameter(32, "WATCHDOG_MS", "watchdog_ms", 2.0, 60000.0, per_channel=False),
+    _parameter("POSITION_KP", "position_kp", 0.0, 1000.0),
+    _parameter("POSITION_KI", "position_ki", 0.0, 100000.0),
+    _parameter("POSITION_KD", "position_kd", 0.0, 100.0),
+    _parameter("INTEGRAL_LIMIT_PCT", "integral_limit_pct", 0.0, 100.0),
+    _parameter("DUTY_LIMIT_PCT", "duty_limit_pct", 0.0, 100.0),
+    _parameter("POSITION_MIN_DEG", "position_min_deg", -180.0, 180.0),
+    _parameter("POSITION_MAX_DEG", "position_max_deg", -180.0, 180.0),
+    _parameter("CURRENT_LIMIT_A", "current_limit_a", 0.0, 10.0),
+    _parameter("CURRENT_KP", "current_kp", 0.0, 1000.0),
+    _parameter("CURRENT_KI", "current_ki", 0.0, 1.0e6),
+    _parameter("TORQUE_LIMIT_NM", "torque_limit_nm", 0.0, 60.0),
+    _parameter("POT_ZERO_COUNTS", "pot_zero_counts", 0.0, 4095.0),
+    _parameter("POT_DEG_PER_COUNT", "pot_deg_per_count", -1.0, 1.0),
+    _parameter("BACK_DRIVE_TORQUE_RATIO", "back_drive_torque_ratio", 0.01, 1.0),
+    _parameter("FRICTION_VELOCITY_DEG_S", "friction_velocity_deg_s", 0.1, 1000.0),
+    _parameter("WATCHDOG_MS", "watchdog_ms", 2.0, 60000.0, per_channel=False),
 )}
 CHANNEL_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(ChannelTunables))
 
@@ -189,7 +195,7 @@ class FirmwareConfig:
             raise ValueError("control_period_ns must be a positive integer")
         if not isinstance(self.current_loop_divider, int) or self.current_loop_divider < 1:
             raise ValueError("current_loop_divider must be an integer >= 1")
-        wd = PARAMETERS[32]
+        wd = PARAMETERS[CONFIG_PARAMETERS["WATCHDOG_MS"]]
         if not wd.minimum <= self.watchdog_ms <= wd.maximum:
             raise ValueError(f"watchdog_ms must be in [{wd.minimum:g}, {wd.maximum:g}]")
         for name in ("adc_reference_v", "current_sense_resistor_ohm", "temperature_v_per_c",

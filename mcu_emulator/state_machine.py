@@ -7,18 +7,16 @@
     any --RESET_NODE (NMT)--> BOOT
 
 An event without an entry leaves the state unchanged (as canopen's p402 table ignores commands
-that are not valid in the present state). State values equal the DBC's Status.State table.
+that are not valid in the present state). The states and their values are the DBC's Status.State
+value table (BOOT, PRE_OPERATIONAL, OPERATIONAL, FAULT).
 """
 from __future__ import annotations
 
 from enum import IntEnum
 
+from mcu_emulator.protocol import STATES
 
-class State(IntEnum):
-    BOOT = 0
-    PRE_OPERATIONAL = 1
-    OPERATIONAL = 2
-    FAULT = 3
+State = IntEnum("State", STATES, module=__name__)
 
 
 class Event(IntEnum):
