@@ -11,6 +11,8 @@ import platform
 import time
 
 import dbc
+from dbc.codec import Codec
+from hil.benchlib.protocol import NMT_START, nmt_frame
 from mcu_emulator import DifferentialPair, FirmwareConfig, FootSensorConfig, Firmware, Inputs
 
 MODES = {"position": ("Position", 5.0), "torque": ("Torque", 0.5)}
@@ -22,7 +24,7 @@ def build(n_channels: int, mode: str, db):
     fw = Firmware(cfg, db)
     inputs = Inputs(n_channels)
     fw.control_isr(0, inputs)
-    fw.on_frame(db.get_message_by_name("Nmt").frame_id, bytes([1, 0]), 0)
+    fw.on_frame(*nmt_frame(db, NMT_START), 0)
     suffix, value = MODES[mode]
     for msg in db.messages:
         if msg.name.startswith("LeftLeg_Setpoint"):
@@ -32,7 +34,8 @@ def build(n_channels: int, mode: str, db):
 
 
 def run(fw, inputs, ticks: int, db) -> float:
-    sync_id = db.get_message_by_name("Sync").frame_id
+    sync = Codec.of(db)["Sync"]
+    sync_id, pack_sync = sync.frame_id, sync.packer(wrap=("Counter",))
     divider = fw.config.current_loop_divider
     period = fw.config.control_period_ns
     sub = fw.config.current_period_ns
@@ -43,7 +46,7 @@ def run(fw, inputs, ticks: int, db) -> float:
         for c in range(len(inputs.pot_counts)):
             inputs.pot_counts[c] = wiggle
             inputs.current_counts[c] = 150
-        fw.on_frame(sync_id, bytes([k & 0xFF]), t)
+        fw.on_frame(sync_id, pack_sync(k), t)
         fw.control_isr(t, inputs)
         for j in range(divider):
             fw.current_isr(t + j * sub, inputs)
@@ -55,12 +58,14 @@ def breakdown(fw, inputs, ticks: int) -> dict[str, float]:
     """Per-call cost of each entry point (operational, moving joint), best of 3."""
     period = fw.config.control_period_ns
     t = [fw.config.control_period_ns * 10_000_000]
+    sync = Codec.of(dbc.load())["Sync"]
+    sync_frame = sync.packer()(0)
 
     def control():
         t[0] += period
         for c in range(len(inputs.pot_counts)):
             inputs.pot_counts[c] = 2048 + (t[0] // period & 7)
-        fw.on_frame(0x10, b"\x00", t[0])
+        fw.on_frame(sync.frame_id, sync_frame, t[0])
         fw.control_isr(t[0], inputs)
 
     def timed(fn):

@@ -53,13 +53,14 @@ def main() -> None:
                 raise SystemExit(f"hil serve did not start: {server.stderr.read()}")
             time.sleep(0.2)
     bus = can.Bus(interface="socketcand", channel="hil0", host="127.0.0.1", port=args.port, tcp_tune=True)
-    nmt = db.get_message_by_name("Nmt")
-    bus.send(can.Message(arbitration_id=nmt.frame_id, data=nmt.encode({"Command": 1, "NodeId": 0}),
-                         is_extended_id=False))
+    from hil.benchlib.protocol import NMT_START, SyncCounter, nmt_frame
+    nmt_id, nmt_data = nmt_frame(db, NMT_START)
+    bus.send(can.Message(arbitration_id=nmt_id, data=nmt_data, is_extended_id=False))
+    sync = SyncCounter(db)
     t0, k = time.monotonic(), 0
     while time.monotonic() - t0 < args.seconds:
-        bus.send(can.Message(arbitration_id=db.get_message_by_name("Sync").frame_id, data=bytes([k % 256]),
-                             is_extended_id=False))
+        sync_id, sync_data = sync.next_frame()
+        bus.send(can.Message(arbitration_id=sync_id, data=sync_data, is_extended_id=False))
         for f in frames:
             bus.send(can.Message(arbitration_id=f.can_id, data=f.data, is_extended_id=False))
         k += 1

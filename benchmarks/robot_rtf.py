@@ -195,8 +195,9 @@ def biped15(seconds: float) -> float:
     parts.wrap_robot(robot)
     db = dbc.load()
     brain = world.bus.attach("brain", queue_size=256)
-    nmt, sync = db.get_message_by_name("Nmt"), db.get_message_by_name("Sync")
-    brain.send(Frame(nmt.frame_id, nmt.encode({"Command": 1, "NodeId": 0})))
+    from hil.benchlib.protocol import NMT_START, SyncCounter, nmt_frame
+    brain.send(Frame(*nmt_frame(db, NMT_START)))
+    sync = SyncCounter(db)
     frames = position_setpoint_frames(db, robot.spec, dict(zip(JOINT_NAMES, np.degrees(standing_pose_rad(0.3)))))
     try:
         t0 = None
@@ -205,7 +206,7 @@ def biped15(seconds: float) -> float:
                 parts.start()
                 t0 = time.process_time()
             if k % 5 == 0:
-                brain.send(Frame(sync.frame_id, bytes([k // 5 % 256])))
+                brain.send(Frame(*sync.next_frame()))
                 for f in frames:
                     brain.send(f)
             world.scheduler.run_for(1_000_000)
