@@ -47,25 +47,22 @@ def _driver(codec: Codec, messages: list[str]) -> str:
         out.append(f"static void run_{k}(int pack, const long long *raw, const uint8_t *frame, int n) {{")
         out.append(f"    struct robot_{m}_t s, u; uint8_t buf[8]; memset(&s, 0, sizeof s); memset(&u, 0, sizeof u);")
         out.append("    memset(buf, 0, sizeof buf);")
-        out.append("    if (pack) {")
-        for i, s in enumerate(sigs):
+        fills, prints = [], []
+        for i, s in enumerate(sigs):     # float signals travel as their IEEE bits
             f = _snake(s.name)
-            if s.is_float:
-                out.append(f"        {{ uint32_t b = (uint32_t)raw[{i}]; memcpy(&s.{f}, &b, sizeof b); }}")
-            else:
-                out.append(f"        s.{f} = raw[{i}];")
+            fills.append(f"{{ uint32_t b = (uint32_t)raw[{i}]; memcpy(&s.{f}, &b, sizeof b); }}" if s.is_float
+                         else f"s.{f} = raw[{i}];")
+            prints.append(f"{{ uint32_t b; memcpy(&b, &u.{f}, sizeof b); printf(\" %lu\", (unsigned long)b); }}"
+                          if s.is_float else f"printf(\" %lld\", (long long)u.{f});")
+            prints.append(f"printf(\" %.17g\", robot_{m}_{f}_decode(u.{f}));")
+        out.append("    if (pack) {")
+        out += [f"        {line}" for line in fills]
         out.append(f"        n = robot_{m}_pack(buf, &s, sizeof buf);")
         out.append("    } else { memcpy(buf, frame, (size_t)n); }")
         out.append("    if (n < 0) { printf(\"ERR\\n\"); return; }")
         out.append("    hex(buf, n);")
         out.append(f"    if (robot_{m}_unpack(&u, buf, (size_t)n) != 0) {{ printf(\" ERR\\n\"); return; }}")
-        for s in sigs:
-            f = _snake(s.name)
-            if s.is_float:
-                out.append(f"    {{ uint32_t b; memcpy(&b, &u.{f}, sizeof b); printf(\" %lu\", (unsigned long)b); }}")
-            else:
-                out.append(f"    printf(\" %lld\", (long long)u.{f});")
-            out.append(f"    printf(\" %.17g\", robot_{m}_{f}_decode(u.{f}));")
+        out += [f"    {line}" for line in prints]
         out.append("    printf(\"\\n\");")
         out.append("}")
     out.append("int main(void) {")
