@@ -25,6 +25,13 @@ def _messages_of(kind: str) -> list:
     return [_CODEC[n] for n in _CODEC.names() if (m := _KIND_RE.search(n)) and m.group(1) == kind]
 
 
+def _joints_in(message) -> int:
+    """Joints a Setpoint/JointState message (cantools or codec) carries: its ``<Joint>_Position``
+    signals."""
+    names = message.signals if isinstance(message.signals, dict) else [s.name for s in message.signals]
+    return sum(1 for n in names if n.endswith("_Position"))
+
+
 def _layout_key(mc) -> tuple:
     """A message's layout without the signals' names (two messages of one kind must agree)."""
     return mc.length, tuple((s.start, s.length, s.signed, s.is_float, s.scale, s.offset,
@@ -47,7 +54,7 @@ def _one_layout(kind: str, by=lambda mc: 0) -> dict:
 
 
 # ---------------------------------------------------------------- value tables (from the DBC)
-_SETPOINT = _one_layout("Setpoint", by=lambda mc: len(mc.signals))
+_SETPOINT = _one_layout("Setpoint", by=_joints_in)
 _SETPOINT_ANY = next(iter(_SETPOINT.values()))
 MODES: dict[str, int] = _SETPOINT_ANY.choices(_SETPOINT_ANY.multiplexer)        # OFF, DUTY, ...
 NMT_COMMANDS: dict[str, int] = _CODEC.choices("Command", "Nmt")                  # START, ...
@@ -70,7 +77,7 @@ for _mode in _SETPOINT_ANY.mux_values():
     SETPOINT_SCALE[_mode], SETPOINT_RANGE[_mode], _ = next(iter(_sigs))
 
 # ---------------------------------------------------------------- packers (compiled from the DBC)
-_JOINT_STATE = _one_layout("JointState", by=lambda mc: len(mc.signals) // 3)
+_JOINT_STATE = _one_layout("JointState", by=_joints_in)
 _JOINT_STATE_PACK = {n: mc.packer() for n, mc in _JOINT_STATE.items()}
 _js = _JOINT_STATE[min(_JOINT_STATE)]
 _js_first = [s for s in _js.signals.values()][:3]       # position, velocity, current of joint 0
@@ -102,8 +109,19 @@ pack_config_response.__doc__ = "ConfigResponse frame from (command, channel, par
 
 # The request as the firmware unpacks it: (command | channel << 4, parameter, value, sequence).
 CONFIG_REQUEST = struct.Struct(_CONFIG_REQUEST.struct_format())
+
+# ---------------------------------------------------------------- unpackers of the received frames
 unpack_config_request = _CONFIG_REQUEST.unpacker(
     raw=tuple(n for n, s in _CONFIG_REQUEST.signals.items() if not s.is_float))
+unpack_config_request.__doc__ = "ConfigRequest -> (command, channel, parameter, value, sequence)."
+unpack_nmt = _CODEC["Nmt"].unpacker(raw=_CODEC["Nmt"].signal_names())
+unpack_nmt.__doc__ = "Nmt -> (command, node id)."
+unpack_estop = _CODEC["EStop"].unpacker(raw=_CODEC["EStop"].signal_names())
+unpack_estop.__doc__ = "EStop -> (engage,)."
+# joints in the frame -> Setpoint frame -> (mode,); joints -> mode -> frame -> values (%, deg, Nm)
+SETPOINT_MODE = {n: mc.unpacker((mc.multiplexer,), raw=(mc.multiplexer,)) for n, mc in _SETPOINT.items()}
+SETPOINT_VALUES = {n: {mode: mc.unpacker([f for f in mc.signal_names(mode) if f != mc.multiplexer])
+                       for mode in mc.mux_values()} for n, mc in _SETPOINT.items()}
 
 
 def pack_joint_state(angles_deg, velocities_deg_s, currents_a) -> bytes:
@@ -189,8 +207,3 @@ class NodeProtocol:
         return cls(node_name, int(attr.value), by_name["EStop"].frame_id, by_name["Nmt"].frame_id,
                    by_name["Sync"].frame_id, setpoints, request, response,
                    tuple(sorted(periodic, key=lambda t: t.frame_id)), joints_per_pair)
-
-
-def _joints_in(message) -> int:
-    """Joints a Setpoint/JointState message carries: its ``<Joint>_Position`` signals."""
-    return sum(1 for s in message.signals if s.name.endswith("_Position"))

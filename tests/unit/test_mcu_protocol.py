@@ -119,3 +119,20 @@ def test_unknown_cycle_override_is_rejected():
         p.NodeProtocol.from_db(DB, "MCU_LEFT_LEG", {"Nope": 1})
     with pytest.raises(ValueError, match="must be > 0"):
         p.NodeProtocol.from_db(DB, "MCU_LEFT_LEG", {"LeftLeg_Status": 0})
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.binary(min_size=7, max_size=7), st.integers(0, 3))
+def test_receive_side_unpackers_match_cantools(data, mode):
+    assert p.unpack_nmt(data[:2]) == tuple(msg("Nmt").decode(data[:2], decode_choices=False).values())
+    assert p.unpack_estop(data[:1]) == (msg("EStop").decode(data[:1], decode_choices=False)["Engage"],)
+    request = msg("Spine_ConfigRequest").decode(data, decode_choices=False)
+    got = p.unpack_config_request(data)
+    assert got[:3] + got[4:] == tuple(request[k] for k in ("Command", "Channel", "Parameter", "Sequence"))
+    assert got[3] == request["Value"] or (math.isnan(got[3]) and math.isnan(request["Value"]))
+    for joints, name in ((2, "LeftLeg_Setpoint0"), (1, "Spine_Setpoint1")):
+        frame = bytes([mode | (data[0] & 0xF0)]) + data[1:1 + 2 * joints]
+        decoded = msg(name).decode(frame, decode_choices=False)
+        assert p.SETPOINT_MODE[joints](frame) == (mode,)
+        values = p.SETPOINT_VALUES[joints].get(mode)
+        assert (values(frame) if values else ()) == tuple(v for k, v in decoded.items() if k != "Mode")
