@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import functools
 import struct
-import weakref
 from dataclasses import dataclass
 from typing import Callable, Iterable, Sequence
 
@@ -137,8 +136,8 @@ class MessageCodec:
             raise KeyError(f"{self.name}: no signal {name!r}") from None
 
     def signal_names(self, mux: int | None = None) -> tuple[str, ...]:
-        """The signals present in the frame (DBC order); with ``mux``: in that multiplexer value,
-        the multiplexer first."""
+        """The signals present in the frame, in DBC order: the non-multiplexed ones and, with
+        ``mux``, those of that multiplexer value."""
         out = []
         for s in self.signals.values():
             if s.multiplexer_ids is None or (mux is not None and mux in s.multiplexer_ids):
@@ -444,10 +443,11 @@ class Codec:
 
     @classmethod
     def of(cls, db) -> "Codec":
-        """The codec of ``db`` (one per database object)."""
-        codec = _CODECS.get(db)
+        """The codec of ``db``, one per database object (kept on it, so both go together)."""
+        codec = getattr(db, _ATTRIBUTE, None)
         if codec is None:
-            codec = _CODECS[db] = cls(db)
+            codec = cls(db)
+            setattr(db, _ATTRIBUTE, codec)
         return codec
 
     def __getitem__(self, name: str) -> MessageCodec:
@@ -484,7 +484,7 @@ class Codec:
         return {v: k for k, v in next(iter(tables))}
 
 
-_CODECS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
+_ATTRIBUTE = "_dbc_codec"
 
 
 @functools.lru_cache(maxsize=None)
