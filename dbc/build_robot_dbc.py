@@ -4,6 +4,10 @@
 repetitive per-node, per-pair messages. A test checks that the committed file equals this output,
 so edit here and regenerate with ``python -m dbc.build_robot_dbc``.
 
+``python -m dbc.build_robot_dbc --profile posture_leg OUT.dbc`` writes the same database with
+``GenMsgCycleTime`` set to that traffic profile's cycle times (0 for what it does not send), for
+tools that read only the standard attribute (``cantools dump``, cantools' ``Tester``).
+
 Identifier plan (11-bit standard IDs, lower ID = higher priority on the bus):
 
     0x000            EStop                  BRAIN -> all        event
@@ -116,7 +120,8 @@ def _sig(name, start, length, signed, scale, offset, lo, hi, unit, receivers, mu
 
 
 class _Writer:
-    def __init__(self):
+    def __init__(self, default_profile: str = DEFAULT_PROFILE):
+        self.default_profile = default_profile
         self.messages: list[str] = []
         self.comments: list[str] = []
         self.attributes: list[str] = []
@@ -140,7 +145,7 @@ class _Writer:
         cycles = {p: profile_cycle_ms(p, name, kind) for p in PROFILES}
         sent = ", ".join(f"{p} {ms} ms" for p, ms in cycles.items() if ms) or "none"
         self.comments.append(f'CM_ BO_ {frame_id} "{comment} Cycle time by profile: {sent}.";')
-        default = cycles[DEFAULT_PROFILE]
+        default = cycles[self.default_profile]
         self.attributes.append(f'BA_ "GenMsgCycleTime" BO_ {frame_id} {default or 0};')
         for p, ms in cycles.items():
             if ms:
@@ -274,8 +279,11 @@ def _node(w: _Writer, node: NodeSpec):
 _KINDS = ("Sync", "Setpoint", "Corners", "Wrench", "JointState", "Status", "Counters")
 
 
-def render() -> str:
-    w = _Writer()
+def render(default_profile: str = DEFAULT_PROFILE) -> str:
+    """The DBC text; ``GenMsgCycleTime`` holds ``default_profile``'s cycle times."""
+    if default_profile not in PROFILES:
+        raise ValueError(f"--profile: unknown profile {default_profile!r} (known: {', '.join(PROFILES)})")
+    w = _Writer(default_profile)
     _broadcast(w)
     for node in NODES:
         _node(w, node)
@@ -308,12 +316,21 @@ def render() -> str:
     return "\n".join(head) + "\n" + body + "\n\n" + "\n".join(tail) + "\n"
 
 
-def main() -> int:
-    out = Path(__file__).with_name("robot.dbc")
-    if len(sys.argv) > 1:
-        out = Path(sys.argv[1])
-    out.write_text(render(), encoding="ascii")
-    print(out)
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+    parser = argparse.ArgumentParser(prog="python -m dbc.build_robot_dbc",
+                                     description="write robot.dbc (or OUT) from this description")
+    parser.add_argument("out", nargs="?", type=Path, default=Path(__file__).with_name("robot.dbc"))
+    parser.add_argument("--profile", default=DEFAULT_PROFILE,
+                        help=f"the traffic profile GenMsgCycleTime holds (default {DEFAULT_PROFILE}; "
+                             f"known: {', '.join(PROFILES)})")
+    args = parser.parse_args(argv)
+    try:
+        text = render(args.profile)
+    except ValueError as exc:
+        parser.error(str(exc))
+    args.out.write_text(text, encoding="ascii")
+    print(args.out)
     return 0
 
 

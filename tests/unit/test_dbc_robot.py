@@ -122,3 +122,14 @@ def test_strict_semantic_error_names_the_file(tmp_path: Path):
         dbc.load(path, strict=True)
     assert str(info.value).startswith(f"{path}: ") and "\n" not in str(info.value)
     assert dbc.load(path, strict=False).get_message_by_name("M").length == 1
+
+
+def test_a_profile_dbc_carries_that_profile_as_gen_msg_cycle_time(tmp_path: Path):
+    out = tmp_path / "posture_leg.dbc"
+    assert build_robot_dbc.main(["--profile", "posture_leg", str(out)]) == 0
+    leg = dbc.load(out)
+    sent = {m.name: m.cycle_time for m in leg.messages if m.cycle_time}
+    assert sent == dbc.profile("posture_leg") == dbc.profile("posture_leg", leg)
+    assert [m.name for m in leg.messages] == [m.name for m in DB.messages]
+    with pytest.raises(SystemExit):
+        build_robot_dbc.main(["--profile", "hexapod", str(out)])
