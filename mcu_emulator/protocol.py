@@ -163,6 +163,9 @@ class NodeProtocol:
 
     @classmethod
     def from_db(cls, db, node_name: str, cycle_overrides_ms: dict | None = None) -> "NodeProtocol":
+        """The node's frames; ``cycle_overrides_ms`` maps a message to its cycle time (ms) in place
+        of the DBC's GenMsgCycleTime, or to None: not sent (a traffic profile that leaves it out;
+        the Status heartbeat cannot be left out)."""
         overrides = dict(cycle_overrides_ms or {})
         nodes = {n.name: n for n in db.nodes}
         if node_name not in nodes:
@@ -174,7 +177,9 @@ class NodeProtocol:
         for name, cycle in overrides.items():
             if name not in by_name:
                 raise ValueError(f"tx_cycle_ms: unknown message {name!r}")
-            if not (isinstance(cycle, (int, float)) and cycle > 0):
+            if cycle is None and name.endswith("_Status"):
+                raise ValueError(f"tx_cycle_ms: {name!r} is the heartbeat and cannot be left out")
+            if cycle is not None and not (isinstance(cycle, (int, float)) and cycle > 0):
                 raise ValueError(f"tx_cycle_ms: cycle time of {name!r} must be > 0 ms, got {cycle!r}")
         for name in ("EStop", "Nmt", "Sync"):
             if name not in by_name:
@@ -186,6 +191,8 @@ class NodeProtocol:
             received = node_name in m.receivers or any(node_name in s.receivers for s in m.signals)
             match = _PAIR_RE.search(m.name)
             cycle = overrides.get(m.name, m.cycle_time)
+            if m.name in overrides and cycle is None:
+                continue                                   # left out of the traffic profile
             if match and match.group(1) == "Setpoint" and received and not sent:
                 pair = int(match.group(2))
                 setpoints[m.frame_id] = (pair, _joints_in(m))

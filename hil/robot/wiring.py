@@ -198,7 +198,7 @@ def build_robot(world, robot: str | Path | RobotSpec, seed: int = 0,
         for i in range(len(names)):
             if i not in paired:
                 mixes.append((slots[i], -1, plant_idx[i], -1, 0.0))
-        own = {msg: ms for msg, ms in spec.traffic_ms.items() if _sent_by(db, msg) == mspec.node}
+        own = _own_traffic(db, spec, mspec.node)
         config = _firmware_config(mspec, acts, pair_ratio, foot_params, own)
         eeprom = None if eeprom_dir is None else Path(eeprom_dir) / f"{mspec.node}.eeprom"
         fw = Firmware(config, db, eeprom_path=eeprom)
@@ -226,6 +226,15 @@ def build_robot(world, robot: str | Path | RobotSpec, seed: int = 0,
     start = -(-now // period_ns) * period_ns
     robot.task = world.scheduler.every(period_ns, stepper.tick, start_ns=start, priority=PRIORITY_HARDWARE)
     return robot
+
+
+def _own_traffic(db, spec: RobotSpec, node: str) -> dict:
+    """The cycle times of what ``node`` sends: its traffic profile's, None for a periodic message
+    the profile leaves out (not sent); without a profile, the DBC's own."""
+    if spec.traffic_profile is None:
+        return {msg: ms for msg, ms in spec.traffic_ms.items() if _sent_by(db, msg) == node}
+    return {m.name: spec.traffic_ms.get(m.name) for m in db.messages
+            if node in m.senders and (m.cycle_time or m.name in spec.traffic_ms)}
 
 
 def _sent_by(db, message_name: str) -> str | None:

@@ -126,3 +126,33 @@ def test_out_of_range_firmware_tunables_in_a_robot_file_are_refused():
     doc = _with(**{"mcu.0.channel.0.tunables": {"position_kp": -3.0}})
     with pytest.raises(ValueError, match="position_kp = -3.0 is outside"):
         build_robot(get_world("badtun", 1_000_000, 0), parse_robot(doc, "t.toml"))
+
+
+def test_the_mcus_send_only_what_the_traffic_profile_names():
+    import dataclasses
+
+    from hil.robot import build_robot
+    from hil.world import drop_world, get_world
+    leg = load_robot_spec("posture_leg")
+
+    def sent_ids(spec, channel):
+        world = get_world(channel, 1_000_000, 0)
+        try:
+            build_robot(world, spec)
+            spy = world.bus.attach("spy", queue_size=256)
+            ids = set()
+            spy.listeners.append(lambda frame, t_ns: ids.add(frame.can_id))
+            world.scheduler.run_for(120_000_000)
+            return ids
+        finally:
+            drop_world(channel)
+
+    assert 0x049 in sent_ids(leg, "profile-all")                     # LeftFoot_Wrench, every 10 ms
+    no_wrench = dataclasses.replace(leg, traffic_ms={k: v for k, v in leg.traffic_ms.items()
+                                                     if k != "LeftFoot_Wrench"})
+    ids = sent_ids(no_wrench, "profile-no-wrench")
+    assert 0x049 not in ids and {0x041, 0x501} <= ids                # Corners and Status still go
+    no_status = dataclasses.replace(leg, traffic_ms={k: v for k, v in leg.traffic_ms.items()
+                                                     if k != "LeftLeg_Status"})
+    with pytest.raises(ValueError, match="LeftLeg_Status' is the heartbeat and cannot be left out"):
+        sent_ids(no_status, "profile-no-status")
