@@ -7,19 +7,19 @@ default profile's: the full robot.
 """
 from __future__ import annotations
 
+from dbc.codec import robot
+
 PROFILE_ATTRIBUTE_PREFIX = "GenMsgCycleTime_"
 
 
 def _db(db):
-    if db is not None:
-        return db
-    from dbc.codec import robot
-    return robot().db
+    return robot().db if db is None else db
 
 
 def profile_names(db=None) -> tuple[str, ...]:
     """The profiles the DBC defines (``robot.dbc`` by default), in definition order."""
-    definitions = _db(db).dbc.attribute_definitions if _db(db).dbc is not None else {}
+    db = _db(db)
+    definitions = db.dbc.attribute_definitions if db.dbc is not None else {}
     return tuple(name[len(PROFILE_ATTRIBUTE_PREFIX):] for name in definitions
                  if name.startswith(PROFILE_ATTRIBUTE_PREFIX))
 

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 
+import dbc
 from pdu_model import LeadScrewActuatorParams
 
 PLANT_KINDS = ("posture", "biped")
@@ -217,7 +218,6 @@ def parse_robot(doc: dict, source: str = "<dict>") -> RobotSpec:
 
 def _traffic(doc, where: str) -> tuple[str | None, dict]:
     """``[traffic]``: ``profile = "NAME"``, one of the DBC's profiles (cycle times live there)."""
-    import dbc
     if not isinstance(doc, dict):
         raise ValueError(f"{where}: [traffic] must be a table with profile = \"NAME\"")
     other = sorted(set(doc) - {"profile"})
