@@ -4,6 +4,10 @@
 repetitive per-node, per-pair messages. A test checks that the committed file equals this output,
 so edit here and regenerate with ``python -m dbc.build_robot_dbc``.
 
+``python -m dbc.build_robot_dbc --profile posture_leg OUT.dbc`` writes the same database with
+``GenMsgCycleTime`` set to that traffic profile's cycle times (0 for what it does not send), for
+tools that read only the standard attribute (``cantools dump``, cantools' ``Tester``).
+
 Identifier plan (11-bit standard IDs, lower ID = higher priority on the bus):
 
     0x000            EStop                  BRAIN -> all        event
@@ -49,11 +53,28 @@ NODES = (
 )
 MCUS = tuple(n.dbc_name for n in NODES)
 
-# Cycle times in ms for the full robot with the Brain loop at 200 Hz.
-CYCLE_MS = {
-    "Sync": 5, "Setpoint": 5, "Corners": 5, "Wrench": 10, "JointState": 5,
-    "Status": 100, "Counters": 500,
+# Traffic profiles: which periodic messages a robot sends, and at which cycle time (ms). A key is a
+# message name or a message kind (the name's last part: "Setpoint" for every <Node>_Setpoint<p>);
+# a message a profile does not name is not sent in it. Each profile becomes the message attribute
+# GenMsgCycleTime_<profile>; the standard GenMsgCycleTime is DEFAULT_PROFILE's.
+PROFILES = {
+    # the full robot with the Brain loop at 200 Hz
+    "biped15": {"Sync": 5, "Setpoint": 5, "Corners": 5, "Wrench": 10, "JointState": 5,
+                "Status": 100, "Counters": 500},
+    # the one-leg posture bench (paper section 3.1): the left-leg MCU drives the ankle pair and
+    # reads one foot; the Brain loop, setpoints, joint state and corner forces run at 1 kHz
+    "posture_leg": {"Sync": 1, "LeftLeg_Setpoint0": 1, "LeftLeg_JointState0": 1,
+                    "LeftFoot_Corners": 1, "LeftFoot_Wrench": 10, "LeftLeg_Status": 100,
+                    "LeftLeg_Counters": 500},
 }
+DEFAULT_PROFILE = "biped15"
+PROFILE_ATTRIBUTE_PREFIX = "GenMsgCycleTime_"
+
+
+def profile_cycle_ms(profile: str, message: str, kind: str) -> int | None:
+    """The cycle time (ms) of ``message`` (of ``kind``) in ``profile``; None: not sent."""
+    table = PROFILES[profile]
+    return table.get(message, table.get(kind))
 
 MODE_VALUES = {0: "OFF", 1: "DUTY", 2: "POSITION", 3: "TORQUE"}
 STATE_VALUES = {0: "BOOT", 1: "PRE_OPERATIONAL", 2: "OPERATIONAL", 3: "FAULT"}
@@ -101,25 +122,36 @@ def _sig(name, start, length, signed, scale, offset, lo, hi, unit, receivers, mu
 
 
 class _Writer:
-    def __init__(self):
+    def __init__(self, default_profile: str = DEFAULT_PROFILE):
+        self.default_profile = default_profile
         self.messages: list[str] = []
         self.comments: list[str] = []
         self.attributes: list[str] = []
         self.values: list[str] = []
         self.valtypes: list[str] = []
+        self.names: set[str] = set()
 
-    def message(self, frame_id, name, length, sender, signals, comment, cycle_ms=None):
+    def message(self, frame_id, name, length, sender, signals, comment, kind=None):
+        """``kind``: the periodic message's kind in PROFILES (None: an event message)."""
         lines = [f"BO_ {frame_id} {name}: {length} {sender}"]
         for text, (sig_name, is_float) in signals:
             lines.append(text)
             if is_float:
                 self.valtypes.append(f"SIG_VALTYPE_ {frame_id} {sig_name} : 1;")
         self.messages.append("\n".join(lines))
-        self.comments.append(f'CM_ BO_ {frame_id} "{comment}";')
-        if cycle_ms is None:
+        self.names.add(name)
+        if kind is None:
+            self.comments.append(f'CM_ BO_ {frame_id} "{comment}";')
             self.attributes.append(f'BA_ "GenMsgSendType" BO_ {frame_id} 1;')
-        else:
-            self.attributes.append(f'BA_ "GenMsgCycleTime" BO_ {frame_id} {cycle_ms};')
+            return
+        cycles = {p: profile_cycle_ms(p, name, kind) for p in PROFILES}
+        sent = ", ".join(f"{p} {ms} ms" for p, ms in cycles.items() if ms) or "none"
+        self.comments.append(f'CM_ BO_ {frame_id} "{comment} Cycle time by profile: {sent}.";')
+        default = cycles[self.default_profile]
+        self.attributes.append(f'BA_ "GenMsgCycleTime" BO_ {frame_id} {default or 0};')
+        for p, ms in cycles.items():
+            if ms:
+                self.attributes.append(f'BA_ "{PROFILE_ATTRIBUTE_PREFIX}{p}" BO_ {frame_id} {ms};')
 
     def value_table(self, frame_id, signal, table):
         pairs = " ".join(f'{k} "{v}"' for k, v in table.items())
@@ -145,7 +177,7 @@ def _broadcast(w: _Writer):
     w.message(0x010, "Sync", 1, BRAIN,
               [_sig("Counter", 0, 8, False, 1, 0, 0, 255, "", MCUS)],
               "Brain loop tick; feeds every MCU watchdog. Counter wraps at 256.",
-              CYCLE_MS["Sync"])
+              kind="Sync")
 
 
 def _node(w: _Writer, node: NodeSpec):
@@ -162,7 +194,7 @@ def _node(w: _Writer, node: NodeSpec):
                   f"Joint-space setpoints of pair {p} ({', '.join(joints)}); Mode selects the "
                   f"meaning. DUTY drives the actuators directly (bench work); POSITION and TORQUE "
                   f"are joint angles/torques mapped to the actuators by the firmware.",
-                  CYCLE_MS["Setpoint"])
+                  kind="Setpoint")
         w.value_table(fid, "Mode", MODE_VALUES)
 
     if node.foot:
@@ -173,14 +205,14 @@ def _node(w: _Writer, node: NodeSpec):
                 for i, c in enumerate(corners)]
         w.message(fid, f"{node.foot}_Corners", 8, mcu, sigs,
                   f"{node.foot} strain-gauge corner forces (calibrated by {mcu}); positive = "
-                  f"ground pushes up. x forward, y left; corners counter-clockwise from front-left.", CYCLE_MS["Corners"])
+                  f"ground pushes up. x forward, y left; corners counter-clockwise from front-left.", kind="Corners")
         fid = 0x048 + n
         sigs = [_sig("Fz", 0, 16, True, 0.05, 0, -1638.4, 1638.35, "N", [BRAIN]),
                 _sig("Mx", 16, 16, True, 0.002, 0, -65.536, 65.534, "Nm", [BRAIN]),
                 _sig("My", 32, 16, True, 0.002, 0, -65.536, 65.534, "Nm", [BRAIN])]
         w.message(fid, f"{node.foot}_Wrench", 6, mcu, sigs,
                   f"{node.foot} total vertical force and moments about the foot centre: "
-                  f"Fz = sum F, Mx = sum y F, My = -sum x F.", CYCLE_MS["Wrench"])
+                  f"Fz = sum F, Mx = sum y F, My = -sum x F.", kind="Wrench")
 
     for p, joints in enumerate(node.pairs):
         fid = 0x100 + 16 * n + p
@@ -193,7 +225,7 @@ def _node(w: _Writer, node: NodeSpec):
         w.message(fid, f"{node.short}_JointState{p}", 4 * len(joints), mcu, sigs,
                   f"Measured state of pair {p} ({', '.join(joints)}): joint angle and velocity "
                   f"from the potentiometers, signed motor current of the slot's actuator.",
-                  CYCLE_MS["JointState"])
+                  kind="JointState")
 
     fid = 0x500 + n
     sigs = [_sig("State", 0, 4, False, 1, 0, 0, 3, "", [BRAIN]),
@@ -207,7 +239,7 @@ def _node(w: _Writer, node: NodeSpec):
     w.message(fid, f"{node.short}_Status", 8, mcu, sigs,
               "Heartbeat: state machine state, fault/warning/event bits, board temperature, CAN "
               "error counters, bit mask of channels with a latched fault. Also sent at once on a "
-              "state change.", CYCLE_MS["Status"])
+              "state change.", kind="Status")
     w.value_table(fid, "State", STATE_VALUES)
     for i, (name, text) in enumerate(STATUS_BITS):
         w.value_table(fid, name, {0: "CLEAR", 1: "ACTIVE"})
@@ -223,7 +255,7 @@ def _node(w: _Writer, node: NodeSpec):
     w.message(fid, f"{node.short}_Counters", 8, mcu, sigs,
               "Saturating counters since boot of every rejection the firmware made, and of the "
               "times its CAN controller went bus-off.",
-              CYCLE_MS["Counters"])
+              kind="Counters")
     w.value_table(fid, "LastConfigResult", CONFIG_RESULTS)
 
     for fid, name, sender, rx, length in (
@@ -248,8 +280,14 @@ def _node(w: _Writer, node: NodeSpec):
             w.value_table(fid, "Result", CONFIG_RESULTS)
 
 
-def render() -> str:
-    w = _Writer()
+_KINDS = ("Sync", "Setpoint", "Corners", "Wrench", "JointState", "Status", "Counters")
+
+
+def render(default_profile: str = DEFAULT_PROFILE) -> str:
+    """The DBC text; ``GenMsgCycleTime`` holds ``default_profile``'s cycle times."""
+    if default_profile not in PROFILES:
+        raise ValueError(f"--profile: unknown profile {default_profile!r} (known: {', '.join(PROFILES)})")
+    w = _Writer(default_profile)
     _broadcast(w)
     for node in NODES:
         _node(w, node)
@@ -259,11 +297,17 @@ def render() -> str:
         "BS_:", "",
         "BU_: " + " ".join([BRAIN, *MCUS]), "",
     ]
+    unknown = sorted(k for table in PROFILES.values() for k in table
+                     if k not in w.names and k not in _KINDS)
+    if unknown:
+        raise ValueError(f"PROFILES: no message or kind {unknown[0]!r}")
     defs = [
         'BA_DEF_ BO_ "GenMsgCycleTime" INT 0 65535;',
+        *(f'BA_DEF_ BO_ "{PROFILE_ATTRIBUTE_PREFIX}{p}" INT 0 65535;' for p in PROFILES),
         'BA_DEF_ BO_ "GenMsgSendType" ENUM "Cyclic","Event";',
         'BA_DEF_ BU_ "NodeId" INT 0 127;',
         'BA_DEF_DEF_ "GenMsgCycleTime" 0;',
+        *(f'BA_DEF_DEF_ "{PROFILE_ATTRIBUTE_PREFIX}{p}" 0;' for p in PROFILES),
         'BA_DEF_DEF_ "GenMsgSendType" "Cyclic";',
         'BA_DEF_DEF_ "NodeId" 0;',
     ]
@@ -276,12 +320,21 @@ def render() -> str:
     return "\n".join(head) + "\n" + body + "\n\n" + "\n".join(tail) + "\n"
 
 
-def main() -> int:
-    out = Path(__file__).with_name("robot.dbc")
-    if len(sys.argv) > 1:
-        out = Path(sys.argv[1])
-    out.write_text(render(), encoding="ascii")
-    print(out)
+def main(argv: list[str] | None = None) -> int:
+    import argparse
+    parser = argparse.ArgumentParser(prog="python -m dbc.build_robot_dbc",
+                                     description="write robot.dbc (or OUT) from this description")
+    parser.add_argument("out", nargs="?", type=Path, default=Path(__file__).with_name("robot.dbc"))
+    parser.add_argument("--profile", default=DEFAULT_PROFILE,
+                        help=f"the traffic profile GenMsgCycleTime holds (default {DEFAULT_PROFILE}; "
+                             f"known: {', '.join(PROFILES)})")
+    args = parser.parse_args(argv)
+    try:
+        text = render(args.profile)
+    except ValueError as exc:
+        parser.error(str(exc))
+    args.out.write_text(text, encoding="ascii")
+    print(args.out)
     return 0
 
 

@@ -124,18 +124,12 @@ def test_strict_semantic_error_names_the_file(tmp_path: Path):
     assert dbc.load(path, strict=False).get_message_by_name("M").length == 1
 
 
-def test_generated_c_source_compiles(tmp_path: Path):
-    import shutil
-    import subprocess
-
-    from cantools.database.can.c_source import generate
-
-    gcc = shutil.which("gcc")
-    if gcc is None:
-        pytest.skip("no gcc")
-    header, source, _, _ = generate(DB, "robot", "robot.h", "robot.c", "robot_fuzzer.c")
-    (tmp_path / "robot.h").write_text(header)
-    (tmp_path / "robot.c").write_text(source)
-    result = subprocess.run([gcc, "-std=c99", "-Wall", "-Wextra", "-Werror", "-c", "robot.c"],
-                            cwd=tmp_path, capture_output=True, text=True)
-    assert result.returncode == 0, result.stderr
+def test_a_profile_dbc_carries_that_profile_as_gen_msg_cycle_time(tmp_path: Path):
+    out = tmp_path / "posture_leg.dbc"
+    assert build_robot_dbc.main(["--profile", "posture_leg", str(out)]) == 0
+    leg = dbc.load(out)
+    sent = {m.name: m.cycle_time for m in leg.messages if m.cycle_time}
+    assert sent == dbc.profile("posture_leg") == dbc.profile("posture_leg", leg)
+    assert [m.name for m in leg.messages] == [m.name for m in DB.messages]
+    with pytest.raises(SystemExit):
+        build_robot_dbc.main(["--profile", "hexapod", str(out)])

@@ -18,7 +18,7 @@ def test_bundled_robots_parse_with_their_joints():
     leg = load_robot_spec("posture_leg")
     assert leg.joint_names == ("LeftLeg_AnklePitch", "LeftLeg_AnkleRoll")
     assert leg.mcus[0].differential[0].roll_ratio == pytest.approx(0.64)
-    assert leg.traffic_ms["LeftFoot_Corners"] == 1.0
+    assert leg.traffic_profile == "posture_leg" and leg.traffic_ms["LeftFoot_Corners"] == 1.0
     assert not leg.actuators["ankle"].is_self_locking      # two-start screw: back-drivable
     biped = load_robot_spec("biped15")
     assert len(biped.joint_names) == 15 and [m.node for m in biped.mcus] == [
@@ -46,13 +46,25 @@ def _with(**changes):
     ({"mcu.0.channel": []}, "needs 1..16 channels"),
     ({"mcu.0.foot": "middle"}, "expected 'left' or 'right'"),
     ({"mcu.0.differential": [{"pitch": "LeftLeg_AnklePitch", "roll": "LeftLeg_Knee"}]}, "not a channel"),
-    ({"traffic": {"Sync": -1}}, "positive cycle time"),
+    ({"traffic": {"Sync": 1}}, "traffic.Sync: cycle times live in the DBC's traffic profiles"),
+    ({"traffic": {"profile": "hexapod"}}, "traffic.profile: unknown profile 'hexapod'"),
+    ({"traffic": {"profile": 3}}, "traffic.profile must be a profile name"),
     ({"mcu": []}, "no [[mcu]] entries"),
 ])
 def test_bad_robot_files_name_the_problem(changes, message):
     with pytest.raises(ValueError, match=message.replace("[", r"\[").replace("]", r"\]")) as info:
         parse_robot(_with(**changes), "bad.toml")
     assert "\n" not in str(info.value) and str(info.value).startswith("bad.toml")
+
+
+def test_robot_files_name_a_dbc_traffic_profile():
+    import dbc
+    leg, biped = load_robot_spec("posture_leg"), load_robot_spec("biped15")
+    assert leg.traffic_ms == dbc.profile("posture_leg") and len(leg.traffic_ms) == 7
+    db = dbc.load()
+    periodic = {m.name: m.cycle_time for m in db.messages if m.cycle_time}
+    assert biped.traffic_profile == "biped15" and biped.traffic_ms == periodic   # = GenMsgCycleTime
+    assert parse_robot(MINIMAL, "t.toml").traffic_ms == {}      # no profile: the DBC's own times
 
 
 def test_unknown_robot_name_lists_the_bundled_ones(tmp_path):
@@ -96,17 +108,16 @@ def test_compiled_adc_matches_pdu_model_sensors():
 
 def test_brain_unpacks_joint_state_fields_as_cantools_does():
     import dbc
-    from hil.brain.runtime import _LittleEndianField
+    from dbc.codec import Codec
     db = dbc.load()
     msg = db.get_message_by_name("LeftLeg_JointState0")
-    fields = {s.name: _LittleEndianField(s) for s in msg.signals}
+    names = ("AnkleRoll_Position", "AnklePitch_Position")     # what the Brain reads, in its order
+    unpack = Codec.of(db)[msg.name].unpacker(names)
     rng = np.random.default_rng(0)
     for _ in range(200):
         data = bytes(rng.integers(0, 256, msg.length, dtype=np.uint8))
-        bits = int.from_bytes(data, "little")
         ref = msg.decode(data, decode_choices=False, scaling=True)
-        for name, f in fields.items():
-            assert f.value(bits) == pytest.approx(ref[name], abs=1e-9), name
+        assert unpack(data) == tuple(ref[n] for n in names)
 
 
 def test_out_of_range_firmware_tunables_in_a_robot_file_are_refused():
@@ -115,3 +126,33 @@ def test_out_of_range_firmware_tunables_in_a_robot_file_are_refused():
     doc = _with(**{"mcu.0.channel.0.tunables": {"position_kp": -3.0}})
     with pytest.raises(ValueError, match="position_kp = -3.0 is outside"):
         build_robot(get_world("badtun", 1_000_000, 0), parse_robot(doc, "t.toml"))
+
+
+def test_the_mcus_send_only_what_the_traffic_profile_names():
+    import dataclasses
+
+    from hil.robot import build_robot
+    from hil.world import drop_world, get_world
+    leg = load_robot_spec("posture_leg")
+
+    def sent_ids(spec, channel):
+        world = get_world(channel, 1_000_000, 0)
+        try:
+            build_robot(world, spec)
+            spy = world.bus.attach("spy", queue_size=256)
+            ids = set()
+            spy.listeners.append(lambda frame, t_ns: ids.add(frame.can_id))
+            world.scheduler.run_for(120_000_000)
+            return ids
+        finally:
+            drop_world(channel)
+
+    assert 0x049 in sent_ids(leg, "profile-all")                     # LeftFoot_Wrench, every 10 ms
+    no_wrench = dataclasses.replace(leg, traffic_ms={k: v for k, v in leg.traffic_ms.items()
+                                                     if k != "LeftFoot_Wrench"})
+    ids = sent_ids(no_wrench, "profile-no-wrench")
+    assert 0x049 not in ids and {0x041, 0x501} <= ids                # Corners and Status still go
+    no_status = dataclasses.replace(leg, traffic_ms={k: v for k, v in leg.traffic_ms.items()
+                                                     if k != "LeftLeg_Status"})
+    with pytest.raises(ValueError, match="LeftLeg_Status' is the heartbeat and cannot be left out"):
+        sent_ids(no_status, "profile-no-status")
