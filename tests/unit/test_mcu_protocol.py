@@ -87,7 +87,7 @@ def test_status_matches_cantools(state, hb, flags, temp, tec, rec, mask):
 
 
 def test_counters_and_config_response_match_cantools():
-    c = msg("LeftLeg_Counters").decode(p.pack_counters(70000, 3, 2, 300, 3), decode_choices=False)
+    c = msg("LeftLeg_Counters").decode(p.pack_counters(70000, 3, 2, 300, 3, 0), decode_choices=False)
     assert c == {"MalformedFrames": 65535, "ClampedSetpoints": 3, "RejectedConfig": 2,
                  "WatchdogTrips": 255, "LastConfigResult": 3, "BusOffEvents": 0}
     c = msg("LeftLeg_Counters").decode(p.pack_counters(0, 0, 0, 0, 9, 4), decode_choices=False)
