@@ -12,7 +12,8 @@ Real-time factor = simulated seconds per second of this process's CPU time (``ti
 best of ``--repeat``): on a shared 2-core machine CPU time is the figure other processes disturb
 least; on an idle machine it equals the wall-clock factor (one thread). ``--profile`` adds
 where the time goes, by package (cProfile, own time). Every case also reports the CPU time inside
-a few parts (``time.process_time`` around them): the plant step, the compiled drive kernels, and
+a few parts (``time.process_time`` around them): the plant step, the compiled kernels of a period
+(the drive's sub-steps with the firmware's current ISRs; the firmware's control ISRs), and
 the Brain's own handlers (``PostureBrain._step``/``_handle``: CTRNN, cantools, python-can send).
 
 Each case is followed by its floor: the bus and the scheduler alone carrying the very frames the
@@ -125,9 +126,11 @@ class Parts:
 
     def wrap_robot(self, robot) -> None:
         import hil.robot._fast as fast
+        import mcu_emulator.core as core
         self.wrap("plant step", robot.plant, "step")
-        for kernel in ("drive_substep", "drive_substeps_passive"):   # looked up at each tick
-            self.wrap("compiled drive", fast, kernel)
+        # looked up at each tick: the period's sub-steps (bank + current ISRs), the control ISRs
+        self.wrap("compiled drive and current ISRs", fast, "drive_period")
+        self.wrap("compiled control ISRs", core, "control_isr_rows")
 
     def start(self) -> None:
         for timer in self.timers.values():

@@ -8,9 +8,10 @@ works in pitch-equivalent degrees q1 = theta_p + k*theta_r, q2 = theta_p - k*the
 """
 from __future__ import annotations
 
-import bisect
 import math
 from dataclasses import dataclass, field, fields
+
+import numpy as np
 
 ADC_CHANNEL_BITS = 12
 PWM_MAX_COUNTS = 1023  # 10-bit PWM (PIC18-class CCP at 19.53 kHz = 20 MHz / 1024; REFERENCE.md)
@@ -105,14 +106,10 @@ class TorquePerAmp:
             raise ValueError("TorquePerAmp: nm_per_a must be finite and > 0")
 
     def at(self, q_deg: float) -> float:
-        xs, ys = self.q_deg, self.nm_per_a
-        if q_deg <= xs[0]:
-            return ys[0]
-        if q_deg >= xs[-1]:
-            return ys[-1]
-        i = bisect.bisect_right(xs, q_deg)
-        x0, x1 = xs[i - 1], xs[i]
-        return ys[i - 1] + (ys[i] - ys[i - 1]) * (q_deg - x0) / (x1 - x0)
+        """The table at ``q_deg`` (the firmware's compiled interpolation, mcu_emulator.core)."""
+        from mcu_emulator.core import interp_clamped
+        return interp_clamped(np.array(self.q_deg, float), np.array(self.nm_per_a, float),
+                              len(self.q_deg), float(q_deg))
 
 
 @dataclass(frozen=True)

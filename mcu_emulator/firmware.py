@@ -21,10 +21,17 @@ A control period as the wiring should run it (t = k * control_period_ns)::
         inputs.current_counts = sensed current codes          -> fw.current_isr(t + (j+1)*sub, inputs)
     queue fw.poll_tx(t) on the bus                           (and set_can_error_counters)
 
-Keep the ``Inputs`` fields plain Python lists of ints/bools (assign ``array.tolist()``):
-indexing numpy arrays element by element is several times slower in these loops.
+The per-tick numerics are not here: the firmware's state is its row of a ``FirmwareArrays``
+(``mcu_emulator.core``: arrays with a leading row axis, one row per MCU) and the ISRs are the
+core's compiled kernels over it. ``Firmware`` is the face on the bus: frame handlers, the
+state-machine table, EEPROM, configuration, the frames it sends; it writes into its row and
+turns the kernels' reports (a fault that changes the state) into table transitions.
+``Inputs`` is a convenience for driving one firmware by hand (tests, benches): ``control_isr``
+and ``current_isr`` copy it into the row's ADC registers. A robot's wiring writes the registers
+of all its MCUs' rows itself and runs the kernels over them (``Firmware(..., arrays=, row=)``,
+``begin_control_tick`` / ``end_control_tick``).
 
-``out`` is the same ``Outputs`` object every call (the PWM registers): per channel
+``out`` is the same ``Outputs`` object every call (a view of the PWM registers): per channel
 ``pwm_counts`` 0..1023, ``direction`` (True = forward, LMD18200 DIR high), ``brake``.
 Sign-magnitude drive: |duty| on PWM, sign on DIR, BRAKE low. Safe state "braked" is
 ``brake=True, pwm_counts=1023`` (LMD18200 truth table: BRAKE high with PWM high shorts the motor
@@ -62,28 +69,33 @@ from mcu_emulator import eeprom
 from mcu_emulator.config import (
     CHANNEL_FIELDS, PARAMETERS, PWM_MAX_COUNTS, FirmwareConfig, validate_value,
 )
-from mcu_emulator.pid import pid_step
+from mcu_emulator.core import (  # noqa: F401  (the Status bits and modes are the firmware's API)
+    AMPS_PER_COUNT, APPLIED, BOARD_TEMP_COUNTS, BRAKE, CURRENT_A, CURRENT_COUNTS, CURRENT_INTEGRAL,
+    CURRENT_TARGET, DIR, DT_CURRENT_S, DT_S, DUTY, EVENT_CLAMPED, EVENT_CONFIG_REJECTED,
+    EVENT_EEPROM_ERROR, EVENT_MALFORMED, EVENT_TX_OVERFLOW, FAULT_ESTOP, FAULT_OVERCURRENT,
+    FAULT_POT_RAIL, FAULT_POT_STUCK, FAULT_THERMAL, FAULT_WATCHDOG, FAULTED_CHANNELS, FAULTS,
+    HAVE_SAMPLE, INTEGRAL, KT_POINTS, LAST_FEED_NS, LAST_POT, LIVE, MAX_PAIRS, MIX_A, MIX_B, MIX_WA,
+    MIX_WB, MODE0, MODE_DUTY, MODE_OFF, MODE_POSITION, MODE_TORQUE, N_CHANNELS, OC_COUNT,
+    OC_DERATE, OC_HOLD, OC_RECOVERY_PERIODS, OC_SCALE, OC_SEEN, OC_TICKS, POT_COUNTS, PWM, RAIL_COUNT,
+    RAIL_LO, RAIL_TICKS, REPORT, REPORT_FAULT_DETECTED, SETPOINT, SNAP_CHANNELS, SNAP_FAULTS,
+    SNAP_LIVE, SNAP_TEMPERATURE, SPLIT_A, SPLIT_B, SPLIT_KA, SPLIT_KB, STATE, STUCK_COUNT,
+    STUCK_DUTY_PCT, STUCK_TICKS, TEMP_V_AT_0C, TEMP_V_PER_C, TEMPERATURE_C, THERMAL_COUNT,
+    THERMAL_DERATE, THERMAL_FLAG, THERMAL_TICKS, THETA, TUNABLE_ROW, VEL_ALPHA, VELOCITY,
+    WARN_CAN_ERROR_PASSIVE, WARN_DERATING, WARN_SOFT_LIMIT, WARN_THERMAL_FLAG, WATCHDOG_NS,
+    WATCHDOG_TRIPS, WRITTEN, ADC_REFERENCE_V, FirmwareArrays, brake_rows, control_isr_rows,
+    current_isr_rows, raise_fault,
+)
 from mcu_emulator.protocol import (
     CONFIG_REQUEST, SETPOINT_RANGE, SETPOINT_SCALE, NodeProtocol, pack_config_response,
     pack_corners, pack_counters, pack_joint_state, pack_status, pack_wrench,
 )
 from mcu_emulator.state_machine import Event, State, next_state
 
-# Status flag bits (bit i = Status signal at bit 8 + i; order as dbc/build_robot_dbc.STATUS_BITS).
-FAULT_WATCHDOG, FAULT_ESTOP, FAULT_OVERCURRENT, FAULT_THERMAL, FAULT_POT_RAIL, FAULT_POT_STUCK = (
-    1 << i for i in range(6))
-WARN_DERATING, WARN_THERMAL_FLAG, WARN_SOFT_LIMIT, WARN_CAN_ERROR_PASSIVE = (1 << i for i in range(6, 10))
-EVENT_CLAMPED, EVENT_MALFORMED, EVENT_CONFIG_REJECTED, EVENT_EEPROM_ERROR, EVENT_TX_OVERFLOW = (
-    1 << i for i in range(10, 15))
-
-MODE_OFF, MODE_DUTY, MODE_POSITION, MODE_TORQUE = 0, 1, 2, 3
-OC_RECOVERY_PERIODS = 2   # control periods without overcurrent before the derating is lifted
 NMT_EVENTS = {1: Event.START, 2: Event.STOP, 128: Event.ENTER_PRE_OPERATIONAL,
               129: Event.RESET_NODE, 130: Event.CLEAR_FAULT}
 CMD_READ, CMD_WRITE, CMD_SAVE, CMD_RESTORE = 0, 1, 2, 3
 RESULT_OK, RESULT_UNKNOWN, RESULT_BAD_CHANNEL, RESULT_BAD_COMMAND, RESULT_WRONG_STATE, RESULT_EEPROM = (
     0, 1, 2, 6, 7, 8)
-_PWM_PER_PCT = PWM_MAX_COUNTS / 100.0
 _F32 = struct.Struct("<f")
 
 
@@ -105,45 +117,119 @@ class Inputs:
 
 
 class Outputs:
-    """The PWM/DIR/BRAKE registers the firmware writes (one object, updated in place).
+    """The PWM/DIR/BRAKE registers of one firmware's row, read as lists (one object per firmware).
 
-    ``written`` counts the register writes, so hardware models can skip re-reading unchanged
-    registers between ISRs."""
-    __slots__ = ("pwm_counts", "direction", "brake", "written")
+    ``written`` counts the register writes."""
+    __slots__ = ("_I", "_RI", "_row", "_n")
 
-    def __init__(self, n_channels: int):
-        self.pwm_counts = [PWM_MAX_COUNTS] * n_channels
-        self.direction = [True] * n_channels
-        self.brake = [True] * n_channels
-        self.written = 0
+    def __init__(self, arrays: FirmwareArrays, row: int, n_channels: int):
+        self._I, self._RI, self._row, self._n = arrays.I, arrays.RI, row, n_channels
+
+    @property
+    def pwm_counts(self) -> list[int]:
+        return self._I[PWM, self._row, :self._n].tolist()
+
+    @property
+    def direction(self) -> list[bool]:
+        return (self._I[DIR, self._row, :self._n] != 0).tolist()
+
+    @property
+    def brake(self) -> list[bool]:
+        return (self._I[BRAKE, self._row, :self._n] != 0).tolist()
+
+    @property
+    def written(self) -> int:
+        return int(self._RI[WRITTEN, self._row])
+
+
+def _row_value(table: str, index: int, kind=int):
+    """A per-row scalar of the firmware's arrays as an attribute of the face."""
+    def get(self):
+        return kind(getattr(self, table)[index, self._row])
+
+    def set(self, value):
+        getattr(self, table)[index, self._row] = value
+    return property(get, set)
 
 
 class Firmware:
-    def __init__(self, config: FirmwareConfig, db, eeprom_path: str | Path | None = None):
+    """One MCU's firmware face; its state is row ``row`` of ``arrays`` (a one-row
+    ``FirmwareArrays`` of its own when none is given)."""
+
+    state = _row_value("_RI", STATE, State)
+    _faults = _row_value("_RI", FAULTS)
+    _faulted_channels = _row_value("_RI", FAULTED_CHANNELS)
+    _last_feed_ns = _row_value("_RI", LAST_FEED_NS)
+    _watchdog_ns = _row_value("_RI", WATCHDOG_NS)
+    watchdog_trips = _row_value("_RI", WATCHDOG_TRIPS)
+    temperature_c = _row_value("_RF", TEMPERATURE_C, float)
+
+    def __init__(self, config: FirmwareConfig, db, eeprom_path: str | Path | None = None, *,
+                 arrays: FirmwareArrays | None = None, row: int = 0):
         self.config = config
         self.protocol = NodeProtocol.from_db(db, config.node_name, config.tx_cycle_ms)
         self.eeprom_path = Path(eeprom_path) if eeprom_path is not None else None
         n = self.n = config.n_channels
-        self.outputs = Outputs(n)
+        kt = [config.torque_per_amp_for(c) for c in range(n)]
+        points = max(len(t.q_deg) for t in kt)
+        if arrays is None:
+            arrays, row = FirmwareArrays(1, n, points), 0
+        if not 0 <= row < arrays.rows or arrays.channels < n or arrays.KX.shape[2] < points:
+            raise ValueError(f"arrays: row {row} of {arrays.rows}, {arrays.channels} channels, "
+                             f"{arrays.KX.shape[2]} table points cannot hold this firmware")
+        self.arrays, self._row = arrays, row
+        self._F, self._I, self._RF, self._RI = arrays.F, arrays.I, arrays.RF, arrays.RI
+        self._args = arrays.kernel_args()
+        F, I, RF, RI, r = arrays.F, arrays.I, arrays.RF, arrays.RI, row
+        self.outputs = Outputs(arrays, row, n)
         self._channels = tuple(range(n))
         # Static maps: q_c = wa*theta[ca] + wb*theta[cb]; generalised torque T_c = sa*tau[ca] + sb*tau[cb].
-        self._mix = [(c, 1.0, c, 0.0) for c in range(n)]
-        self._split = [(c, 1.0, c, 0.0) for c in range(n)]
+        mix = [(c, 1.0, c, 0.0) for c in range(n)]
+        split = [(c, 1.0, c, 0.0) for c in range(n)]
         for pair in config.differential_pairs:
-            p, r, k = pair.pitch_channel, pair.roll_channel, pair.roll_ratio
-            self._mix[p], self._mix[r] = (p, 1.0, r, k), (p, 1.0, r, -k)
-            self._split[p], self._split[r] = (p, 0.5, r, 0.5 / k), (p, 0.5, r, -0.5 / k)
-        self._kt = [config.torque_per_amp_for(c) for c in range(n)]
+            p, q, k = pair.pitch_channel, pair.roll_channel, pair.roll_ratio
+            mix[p], mix[q] = (p, 1.0, q, k), (p, 1.0, q, -k)
+            split[p], split[q] = (p, 0.5, q, 0.5 / k), (p, 0.5, q, -0.5 / k)
+        for c in range(n):
+            I[MIX_A, r, c], F[MIX_WA, r, c], I[MIX_B, r, c], F[MIX_WB, r, c] = mix[c]
+            I[SPLIT_A, r, c], F[SPLIT_KA, r, c], I[SPLIT_B, r, c], F[SPLIT_KB, r, c] = split[c]
+            I[KT_POINTS, r, c] = len(kt[c].q_deg)
+            arrays.KX[r, c, :len(kt[c].q_deg)] = kt[c].q_deg
+            arrays.KY[r, c, :len(kt[c].q_deg)] = kt[c].nm_per_a
         period = config.control_period_ns
-        self._dt = config.control_period_s
-        self._dt_current = config.current_period_ns * 1e-9
-        self._vel_alpha = 1.0 - math.exp(-2.0 * math.pi * config.velocity_filter_hz * self._dt)
+        dt = config.control_period_s
         ticks = lambda ms: max(1, math.ceil(ms * 1_000_000 / period))  # noqa: E731
-        self._rail_ticks = ticks(config.pot_rail_ms)
-        self._stuck_ticks = ticks(config.pot_stuck_ms) if config.pot_stuck_ms > 0 else 1 << 62
-        self._oc_ticks_limit = ticks(config.overcurrent_fault_ms)
-        self._thermal_ticks_limit = ticks(config.thermal_fault_ms)
-        self._amps_per_count = config.amps_per_current_count
+        RI[N_CHANNELS, r] = n
+        RI[RAIL_TICKS, r] = ticks(config.pot_rail_ms)
+        RI[STUCK_TICKS, r] = ticks(config.pot_stuck_ms) if config.pot_stuck_ms > 0 else 1 << 62
+        RI[OC_TICKS, r] = ticks(config.overcurrent_fault_ms)
+        RI[THERMAL_TICKS, r] = ticks(config.thermal_fault_ms)
+        RI[RAIL_LO, r] = config.pot_rail_margin_counts
+        RI[BOARD_TEMP_COUNTS, r] = -1
+        RF[DT_S, r] = dt
+        RF[DT_CURRENT_S, r] = config.current_period_ns * 1e-9
+        RF[VEL_ALPHA, r] = 1.0 - math.exp(-2.0 * math.pi * config.velocity_filter_hz * dt)
+        RF[AMPS_PER_COUNT, r] = self._amps_per_count = config.amps_per_current_count
+        RF[STUCK_DUTY_PCT, r] = config.pot_stuck_duty_pct
+        RF[THERMAL_DERATE, r] = config.thermal_derate
+        RF[OC_DERATE, r] = config.overcurrent_derate
+        RF[ADC_REFERENCE_V, r] = config.adc_reference_v
+        RF[TEMP_V_AT_0C, r] = config.temperature_v_at_0c
+        RF[TEMP_V_PER_C, r] = config.temperature_v_per_c
+        # per-channel views of the row (the frame handlers index them as lists)
+        for f in CHANNEL_FIELDS:
+            setattr(self, "_" + f, F[TUNABLE_ROW[f], r, :n])
+        for name, index in (("_theta", THETA), ("_velocity", VELOCITY), ("_current_a", CURRENT_A),
+                            ("_integral", INTEGRAL), ("_current_integral", CURRENT_INTEGRAL),
+                            ("_current_target", CURRENT_TARGET), ("_duty", DUTY),
+                            ("_applied_duty", APPLIED), ("_oc_scale", OC_SCALE), ("_setpoint", SETPOINT)):
+            setattr(self, name, F[index, r, :n])
+        for name, index in (("_oc_seen", OC_SEEN), ("_oc_count", OC_COUNT), ("_oc_hold", OC_HOLD),
+                            ("_thermal_count", THERMAL_COUNT), ("_rail_count", RAIL_COUNT),
+                            ("_stuck_count", STUCK_COUNT), ("_last_pot", LAST_POT)):
+            setattr(self, name, I[index, r, :n])
+        self._pair_mode = RI[MODE0:MODE0 + MAX_PAIRS, r]
+        self._foot_counts = arrays.foot_counts[r]
         self._rx = {
             self.protocol.estop_id: self._rx_estop, self.protocol.nmt_id: self._rx_nmt,
             self.protocol.sync_id: self._rx_sync,
@@ -172,38 +258,27 @@ class Firmware:
         self.malformed_frames = 0
         self.clamped_setpoints = 0
         self.rejected_config = 0
-        self.watchdog_trips = 0
         self.last_config_result = RESULT_OK
         self._tx_queue: list[tuple[int, bytes]] = []
         self._tx_due: list[int] | None = None
         self._next_tx_ns = 0                      # min(self._tx_due): poll_tx's early exit
         self._heartbeat = 0
-        self._last_feed_ns = 0
-        self._pair_mode = [MODE_OFF] * 8
         self._torque_channels: tuple[int, ...] = ()
-        self._setpoint = [0.0] * n
-        self._integral = [0.0] * n
-        self._current_integral = [0.0] * n
-        self._current_target = [0.0] * n
-        self._duty = [0.0] * n           # commanded by the control ISR, % (signed)
-        self._applied_duty = [0.0] * n   # what reached the bridge after derating
-        self._oc_scale = [1.0] * n
-        self._oc_seen = [False] * n
-        self._oc_count = [0] * n
-        self._oc_hold = [0] * n
-        self._thermal_count = [0] * n
-        self._rail_count = [0] * n
-        self._stuck_count = [0] * n
-        self._theta = [0.0] * n
-        self._velocity = [0.0] * n
-        self._current_a = [0.0] * n
-        self._last_pot = [-1] * n
-        self._have_sample = False
-        self._foot_counts = [0, 0, 0, 0]
+        # RAM of the row: duty (commanded by the control ISR, % signed), applied (what reached
+        # the bridge after derating), integrals, filters, protection counters
+        F, I, RI, r = self._F, self._I, self._RI, self._row
+        for index in (THETA, VELOCITY, CURRENT_A, INTEGRAL, CURRENT_INTEGRAL, CURRENT_TARGET, DUTY,
+                      APPLIED, SETPOINT):
+            F[index, r, :n] = 0.0
+        F[OC_SCALE, r, :n] = 1.0
+        for index in (OC_SEEN, OC_COUNT, OC_HOLD, THERMAL_COUNT, RAIL_COUNT, STUCK_COUNT):
+            I[index, r, :n] = 0
+        I[LAST_POT, r, :n] = -1
+        for index in (LAST_FEED_NS, HAVE_SAMPLE, LIVE, REPORT, WATCHDOG_TRIPS):
+            RI[index, r] = 0
+        self._pair_mode[:] = MODE_OFF
+        self._foot_counts[:] = 0
         self.temperature_c = 25.0
-        self._derating = False
-        self._soft_limit = False
-        self._thermal_any = False
         self._brake_all()
         self._load_tunables()
 
@@ -234,7 +309,7 @@ class Firmware:
     def _set_tunables(self, channels: list[dict[str, float]], watchdog_ms: float) -> None:
         self._tun = [dict(v) for v in channels]
         for f in CHANNEL_FIELDS:
-            setattr(self, "_" + f, [v[f] for v in self._tun])
+            getattr(self, "_" + f)[:] = [v[f] for v in self._tun]
         self.watchdog_ms = watchdog_ms
         self._watchdog_ns = int(round(watchdog_ms * 1_000_000))
 
@@ -244,15 +319,9 @@ class Firmware:
 
     # ------------------------------------------------------------------ helpers
     def _brake_all(self) -> None:
-        out = self.outputs
-        out.written += 1
-        for c in range(self.n):
-            out.pwm_counts[c] = PWM_MAX_COUNTS
-            out.direction[c] = True
-            out.brake[c] = True
-            self._applied_duty[c] = 0.0
+        brake_rows(self._row, self._row + 1, self._F, self._I, self._RI)
 
-    def _transition(self, event: Event, t_ns: int) -> None:
+    def _transition(self, event: Event, t_ns: int, snapshot: bool = False) -> None:
         new = next_state(self.state, event)
         if new == self.state:
             return
@@ -264,30 +333,32 @@ class Firmware:
             self._brake_all()
         if new == State.OPERATIONAL:
             self._last_feed_ns = t_ns
-            self._pair_mode = [MODE_OFF] * 8
+            self._pair_mode[:] = MODE_OFF
             self._torque_channels = ()
-            self._integral = [0.0] * self.n
-            self._current_integral = [0.0] * self.n
+            self._integral[:] = 0.0
+            self._current_integral[:] = 0.0
         if old == State.FAULT:
             self._faults = 0
             self._faulted_channels = 0
-            self._oc_count = [0] * self.n
-            self._oc_hold = [0] * self.n
-            self._oc_scale = [1.0] * self.n
-            self._oc_seen = [False] * self.n
-            self._thermal_count = [0] * self.n
-            self._rail_count = [0] * self.n
-            self._stuck_count = [0] * self.n
-        self._queue(self._status_id, self._build_status())
+            for counter in (self._oc_count, self._oc_hold, self._oc_seen, self._thermal_count,
+                            self._rail_count, self._stuck_count):
+                counter[:] = 0
+            self._oc_scale[:] = 1.0
+        self._queue(self._status_id, self._build_status(snapshot))
 
     def _fault(self, bit: int, t_ns: int, channel: int = -1) -> None:
-        if bit == FAULT_WATCHDOG and not self._faults & FAULT_WATCHDOG:
-            self.watchdog_trips += 1
-        self._faults |= bit
-        if channel >= 0:
-            self._faulted_channels |= 1 << channel
-        if self.state in (State.PRE_OPERATIONAL, State.OPERATIONAL):
-            self._transition(Event.FAULT_DETECTED, t_ns)
+        """Latch a fault from a frame handler (the kernels' own ``core.raise_fault``)."""
+        raise_fault(self._row, bit, channel, *self._args)
+        self.end_control_tick(t_ns)
+
+    def end_control_tick(self, t_ns: int) -> None:
+        """Turn the kernels' report for this row (a fault the table makes a state change) into
+        the transition, its Status frame carrying the values of the moment of the fault."""
+        report = int(self._RI[REPORT, self._row])
+        if report:
+            self._RI[REPORT, self._row] = 0
+            if report & REPORT_FAULT_DETECTED:
+                self._transition(Event.FAULT_DETECTED, t_ns, snapshot=True)
 
     def _queue(self, can_id: int, data: bytes) -> None:
         if len(self._tx_queue) >= self.config.tx_queue_len:
@@ -323,16 +394,13 @@ class Firmware:
 
     def status_flags(self) -> int:
         """All 15 Status flag bits as the next Status frame would carry them."""
-        live = 0
-        if self._derating:
-            live |= WARN_DERATING
-        if self._thermal_any:
-            live |= WARN_THERMAL_FLAG
-        if self._soft_limit:
-            live |= WARN_SOFT_LIMIT
+        return self._flags(self._faults, int(self._RI[LIVE, self._row]))
+
+    def _flags(self, faults: int, live: int) -> int:
+        """``live``: the ISR's derating / thermal flag / soft limit warning bits."""
         if self.tec >= 128 or self.rec >= 128:
             live |= WARN_CAN_ERROR_PASSIVE
-        return self._faults | live | self._events
+        return faults | live | self._events
 
     def set_can_error_counters(self, tec: int, rec: int) -> None:
         self.tec = int(tec)
@@ -476,246 +544,44 @@ class Firmware:
 
     # ------------------------------------------------------------------ control ISR (1 kHz)
     def control_isr(self, t_ns: int, inputs: Inputs) -> Outputs:
-        if self.state == State.BOOT:
-            self._transition(Event.BOOT_COMPLETE, t_ns)
-            self._tx_due = [t_ns] * len(self._periodic)
-            status = self._periodic[self._status_index]   # boot-up Status already queued
-            self._tx_due[self._status_index] = t_ns + int(round(status.cycle_ms * 1_000_000))
-            self._next_tx_ns = min(self._tx_due)
-            if self._faults:
-                self._transition(Event.FAULT_DETECTED, t_ns)
-            # and on to the sampling below: the frames sent at the boot tick carry readings
-        dt = self._dt
-        pots, flags = inputs.pot_counts, inputs.thermal_flag
-        theta, vel = self._theta, self._velocity
-        zero, dpc = self._pot_zero_counts, self._pot_deg_per_count
-        lo_deg, hi_deg = self._position_min_deg, self._position_max_deg
-        rail_count, stuck_count, last_pot = self._rail_count, self._stuck_count, self._last_pot
-        stuck_ticks = self._stuck_ticks
-        thermal_count, oc_seen, oc_count = self._thermal_count, self._oc_seen, self._oc_count
-        oc_hold = self._oc_hold
-        applied = self._applied_duty
-        alpha = self._vel_alpha
-        rail_lo = self.config.pot_rail_margin_counts
-        rail_hi = (1 << 12) - 1 - rail_lo
-        first = not self._have_sample
-        soft_limit = thermal_any = derating = False
-        stuck_duty = self.config.pot_stuck_duty_pct
-        for c in self._channels:
-            counts = pots[c]
-            angle = (counts - zero[c]) * dpc[c]
-            vel[c] = 0.0 if first else vel[c] + alpha * ((angle - theta[c]) / dt - vel[c])
-            theta[c] = angle
-            if angle < lo_deg[c] or angle > hi_deg[c]:
-                soft_limit = True
-            # sensor faults: a rail reading, or a frozen reading while the drive pushes hard
-            if counts <= rail_lo or counts >= rail_hi:
-                rail_count[c] += 1
-                if rail_count[c] >= self._rail_ticks:
-                    self._fault(FAULT_POT_RAIL, t_ns, c)
-            elif rail_count[c]:
-                rail_count[c] = 0
-            if counts == last_pot[c] and (applied[c] >= stuck_duty or applied[c] <= -stuck_duty):
-                stuck_count[c] += 1
-                if stuck_count[c] >= stuck_ticks:
-                    self._fault(FAULT_POT_STUCK, t_ns, c)
-            elif stuck_count[c]:
-                stuck_count[c] = 0
-            last_pot[c] = counts
-            # thermal flag: derate at once, fault if it persists
-            if flags[c]:
-                thermal_any = derating = True
-                thermal_count[c] += 1
-                if thermal_count[c] >= self._thermal_ticks_limit:
-                    self._fault(FAULT_THERMAL, t_ns, c)
-            elif thermal_count[c]:
-                thermal_count[c] = 0
-            # overcurrent seen by the current ISR during the last period: derate, then fault.
-            # A leaky bucket of overcurrent demand: +2 for a period with overcurrent, +1 for a
-            # period spent derated (the drive wanted more than it got), -1 for a clean period
-            # at full duty. The duty stays derated for OC_RECOVERY_PERIODS clean periods. So a
-            # stalled motor that the derating alone keeps below the limit (trip, derate, retry,
-            # trip, ...) still ends in a fault, and a short spike drains away.
-            if oc_seen[c]:
-                oc_seen[c] = False
-                derating = True
-                oc_count[c] += 2
-                oc_hold[c] = OC_RECOVERY_PERIODS
-            elif oc_hold[c]:
-                oc_hold[c] -= 1
-                oc_count[c] += 1
-                if oc_hold[c]:
-                    derating = True
-                else:
-                    self._oc_scale[c] = 1.0
-            elif oc_count[c]:
-                oc_count[c] -= 1
-            if oc_count[c] >= 2 * self._oc_ticks_limit:
-                self._fault(FAULT_OVERCURRENT, t_ns, c)
-        self._have_sample = True
-        self._soft_limit, self._thermal_any, self._derating = soft_limit, thermal_any, derating
+        """The 1 kHz control ISR on ``inputs`` (copied into the row's ADC registers)."""
+        r, n = self._row, self.n
+        self._I[POT_COUNTS, r, :n] = inputs.pot_counts
+        self._I[THERMAL_FLAG, r, :n] = inputs.thermal_flag
         if self.config.foot is not None:
-            self._foot_counts = list(inputs.foot_counts)
-        if inputs.board_temperature_counts is not None:
-            volts = inputs.board_temperature_counts * self.config.adc_reference_v / 4096.0
-            self.temperature_c = (volts - self.config.temperature_v_at_0c) / self.config.temperature_v_per_c
-        if self.state == State.OPERATIONAL and t_ns - self._last_feed_ns >= self._watchdog_ns:
-            self._fault(FAULT_WATCHDOG, t_ns)
-        if self.state != State.OPERATIONAL:
-            return self.outputs
-        self._control_law()
-        return self._write_outputs()
+            self._foot_counts[:] = inputs.foot_counts
+        board = inputs.board_temperature_counts
+        self._RI[BOARD_TEMP_COUNTS, r] = -1 if board is None else board
+        self.begin_control_tick(t_ns)
+        control_isr_rows(r, r + 1, t_ns, *self._args)
+        self.end_control_tick(t_ns)
+        return self.outputs
 
-    def _control_law(self) -> None:
-        dt = self._dt
-        theta, vel, sp = self._theta, self._velocity, self._setpoint
-        modes, duties, integrals = self._pair_mode, self._duty, self._integral
-        duty_limit, thermal_count = self._duty_limit_pct, self._thermal_count
-        thermal_derate = self.config.thermal_derate
-        for c, (ca, wa, cb, wb) in zip(self._channels, self._mix):
-            mode = modes[c >> 1]
-            limit = duty_limit[c]
-            if thermal_count[c]:
-                limit *= thermal_derate
-            if mode == MODE_POSITION:
-                duty, integrals[c] = pid_step(
-                    wa * (sp[ca] - theta[ca]) + wb * (sp[cb] - theta[cb]),
-                    wa * vel[ca] + wb * vel[cb], integrals[c], self._position_kp[c],
-                    self._position_ki[c], self._position_kd[c], dt, self._integral_limit_pct[c], limit)
-            elif mode == MODE_DUTY:
-                duty = sp[c]
-                duty = limit if duty > limit else -limit if duty < -limit else duty
-                if self._pushes_past_limit(c, duty):
-                    duty = 0.0
-            elif mode == MODE_TORQUE:
-                sa, ka, sb, kb = self._split[c]
-                torque = ka * self._limited_torque(sa) + kb * self._limited_torque(sb)
-                amps = torque / self._kt[c].at(wa * theta[ca] + wb * theta[cb])
-                ratio = self._back_drive_torque_ratio[c]
-                if ratio != 1.0:   # back-driven: the screw's friction helps, ask the motor for less
-                    v = wa * vel[ca] + wb * vel[cb]
-                    s = (-v if torque > 0.0 else v) / self._friction_velocity_deg_s[c]
-                    if s > 0.0:
-                        amps *= 1.0 - (1.0 if s > 1.0 else s) * (1.0 - ratio)
-                cl = self._current_limit_a[c]
-                self._current_target[c] = cl if amps > cl else -cl if amps < -cl else amps
-                duty = duties[c]  # the current ISR owns the duty in torque mode
-                duty = limit if duty > limit else -limit if duty < -limit else duty
-            else:
-                duty = 0.0
-            duties[c] = duty
-
-    def _limited_torque(self, c: int) -> float:
-        """Joint torque setpoint of slot c with the soft limits applied (no push outward)."""
-        tau = self._setpoint[c]
-        if (tau > 0 and self._theta[c] >= self._position_max_deg[c]) or (
-                tau < 0 and self._theta[c] <= self._position_min_deg[c]):
-            return 0.0
-        return tau
-
-    def _pushes_past_limit(self, c: int, duty: float) -> bool:
-        ca, wa, cb, wb = self._mix[c]
-        for j in {ca, cb}:
-            if (duty > 0 and self._theta[j] >= self._position_max_deg[j]) or (
-                    duty < 0 and self._theta[j] <= self._position_min_deg[j]):
-                return True
-        return False
-
-    def _write_outputs(self) -> Outputs:
-        out, duty, scale, modes = self.outputs, self._duty, self._oc_scale, self._pair_mode
-        pwm, direction, brake, applied = out.pwm_counts, out.direction, out.brake, self._applied_duty
-        out.written += 1
-        for c in self._channels:
-            if modes[c >> 1] == MODE_OFF:      # OFF: the braked safe state, as outside OPERATIONAL
-                pwm[c], direction[c], brake[c], applied[c] = PWM_MAX_COUNTS, True, True, 0.0
-                continue
-            d = duty[c] * scale[c]
-            applied[c] = d
-            if d >= 0.0:
-                pwm[c] = int(d * _PWM_PER_PCT + 0.5)
-                direction[c] = True
-            else:
-                pwm[c] = int(-d * _PWM_PER_PCT + 0.5)
-                direction[c] = False
-            brake[c] = False
-        return out
+    def begin_control_tick(self, t_ns: int) -> None:
+        """The face's part of a control ISR before the kernel: completing the boot (BOOT ->
+        PRE_OPERATIONAL, the boot-up Status, the periodic schedule; FAULT if a fault is latched)."""
+        if self.state != State.BOOT:
+            return
+        self._transition(Event.BOOT_COMPLETE, t_ns)
+        self._tx_due = [t_ns] * len(self._periodic)
+        status = self._periodic[self._status_index]   # boot-up Status already queued
+        self._tx_due[self._status_index] = t_ns + int(round(status.cycle_ms * 1_000_000))
+        self._next_tx_ns = min(self._tx_due)
+        if self._faults:
+            self._transition(Event.FAULT_DETECTED, t_ns)
+        # and on to the sampling: the frames sent at the boot tick carry readings
 
     # ------------------------------------------------------------------ current ISR (10 kHz)
     @property
     def amps_per_current_count(self) -> float:
         return self._amps_per_count
 
-    def passive_current_limits_a(self) -> list[float] | None:
-        """The channels' current limits (A) while the current ISR is passive, else None.
-
-        Passive: no torque loop runs (no channel in TORQUE mode, or not OPERATIONAL), so a reading
-        only replaces the last one unless its amps (counts x ``amps_per_current_count``) exceed its
-        channel's limit. Sampling several times and calling the ISR once, with the last reading or
-        at the first reading over a limit, then leaves the firmware exactly as calling it every
-        time would (tests/integration/test_robot_wiring_batched.py)."""
-        if self._torque_channels and self.state == State.OPERATIONAL:
-            return None
-        return self._current_limit_a
-
     def current_isr(self, t_ns: int, inputs: Inputs) -> Outputs:
         """Current-sense sampling, cycle-by-cycle overcurrent derating, torque-mode PI loop."""
-        apc, derate = self._amps_per_count, self.config.overcurrent_derate
-        cur, scale = self._current_a, self._oc_scale
-        changed = False
-        for c, counts, forward, limit in zip(self._channels, inputs.current_counts,
-                                             self.outputs.direction, self._current_limit_a):
-            amps = counts * apc
-            cur[c] = amps if forward else -amps
-            if amps > limit:
-                self._oc_seen[c] = True
-                if scale[c] != derate:
-                    scale[c] = derate
-                    changed = True
-        if self.state != State.OPERATIONAL:
-            return self.outputs
-        if self._torque_channels:
-            self._current_loop(cur, scale)
-        if changed:
-            self._write_outputs()
+        r = self._row
+        self._I[CURRENT_COUNTS, r, :self.n] = inputs.current_counts
+        current_isr_rows(r, r + 1, self._F, self._I, self._RF, self._RI)
         return self.outputs
-
-    def _current_loop(self, cur: list[float], scale: list[float]) -> None:
-        """Torque-mode PI on the sensed current; the same law as ``pid.pi_step``, inlined for the
-        10 kHz path (tests/unit/test_mcu_firmware.py checks them against each other)."""
-        dt, out = self._dt_current, self.outputs
-        pwm, direction, brake, applied = out.pwm_counts, out.direction, out.brake, self._applied_duty
-        out.written += 1
-        for c in self._torque_channels:
-            limit = self._duty_limit_pct[c]
-            if self._thermal_count[c] > 0:
-                limit *= self.config.thermal_derate
-            error = self._current_target[c] - cur[c]
-            proportional = self._current_kp[c] * error
-            integral = self._current_integral[c]
-            candidate = integral + self._current_ki[c] * error * dt
-            if candidate > limit:
-                candidate = limit
-            elif candidate < -limit:
-                candidate = -limit
-            u = proportional + candidate
-            if (u > limit and error > 0.0) or (u < -limit and error < 0.0):
-                candidate = integral if -limit <= integral <= limit else (limit if integral > 0 else -limit)
-                u = proportional + candidate
-            if u > limit:
-                u = limit
-            elif u < -limit:
-                u = -limit
-            self._current_integral[c] = candidate
-            self._duty[c] = u
-            d = u * scale[c]
-            applied[c] = d
-            if d >= 0.0:
-                pwm[c] = int(d * _PWM_PER_PCT + 0.5)
-                direction[c] = True
-            else:
-                pwm[c] = int(-d * _PWM_PER_PCT + 0.5)
-                direction[c] = False
-            brake[c] = False
 
     # ------------------------------------------------------------------ transmit
     def next_tx_due_ns(self) -> int | None:
@@ -741,10 +607,11 @@ class Firmware:
         kind = tx.kind
         if kind == "JointState":
             chans = [2 * tx.pair + j for j in range(self.protocol.joints_per_pair[tx.pair])]
+            theta, vel, cur = self._theta.tolist(), self._velocity.tolist(), self._current_a.tolist()
             return pack_joint_state(
-                [self._theta[c] if c < self.n else 0.0 for c in chans],
-                [self._velocity[c] if c < self.n else 0.0 for c in chans],
-                [self._current_a[c] if c < self.n else 0.0 for c in chans])
+                [theta[c] if c < self.n else 0.0 for c in chans],
+                [vel[c] if c < self.n else 0.0 for c in chans],
+                [cur[c] if c < self.n else 0.0 for c in chans])
         if kind == "Corners":
             return pack_corners(self.foot_forces_n())
         if kind == "Wrench":
@@ -754,9 +621,16 @@ class Firmware:
         return pack_counters(self.malformed_frames, self.clamped_setpoints, self.rejected_config,
                              self.watchdog_trips, self.last_config_result)
 
-    def _build_status(self) -> bytes:
-        data = pack_status(int(self.state), self._heartbeat, self.status_flags(), self.temperature_c,
-                           self.tec, self.rec, self._faulted_channels)
+    def _build_status(self, snapshot: bool = False) -> bytes:
+        """The Status frame now; ``snapshot``: with the values a kernel kept at its fault."""
+        RI, r = self._RI, self._row
+        if snapshot:
+            flags = self._flags(int(RI[SNAP_FAULTS, r]), int(RI[SNAP_LIVE, r]))
+            temperature, channels = float(self._RF[SNAP_TEMPERATURE, r]), int(RI[SNAP_CHANNELS, r])
+        else:
+            flags, temperature, channels = self.status_flags(), self.temperature_c, self._faulted_channels
+        data = pack_status(int(self.state), self._heartbeat, flags, temperature,
+                           self.tec, self.rec, channels)
         self._heartbeat = (self._heartbeat + 1) & 0x0F
         self._events = 0
         return data
@@ -766,7 +640,7 @@ class Firmware:
         foot = self.config.foot
         if foot is None:
             return [0.0, 0.0, 0.0, 0.0]
-        counts = self._foot_counts
+        counts = self._foot_counts.tolist()
         return [sum(m * x for m, x in zip(row, counts)) + off
                 for row, off in zip(foot.calibration_n_per_count, foot.offset_n)]
 
@@ -781,14 +655,14 @@ class Firmware:
 
     # ------------------------------------------------------------------ inspection
     def joint_angles_deg(self) -> list[float]:
-        return list(self._theta)
+        return self._theta.tolist()
 
     def joint_velocities_deg_s(self) -> list[float]:
-        return list(self._velocity)
+        return self._velocity.tolist()
 
     def motor_currents_a(self) -> list[float]:
-        return list(self._current_a)
+        return self._current_a.tolist()
 
     def duty_pct(self) -> list[float]:
         """Signed duty that reached the bridge (after derating); 0 when braked."""
-        return list(self._applied_duty)
+        return self._applied_duty.tolist()

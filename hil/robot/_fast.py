@@ -1,5 +1,8 @@
-"""Compiled helpers for the robot's hardware tick (numba): ADC conversions of many channels and
-the fused electrical sub-step (actuator bank + current-sense ADC) of the 10 kHz loop.
+"""Compiled helpers for the robot's hardware tick (numba): ADC conversions of many channels, the
+pots and thermal flags into the firmware's registers, and the electrical sub-steps of a control
+period (actuator bank + current-sense ADC + the firmware's current ISR, mcu_emulator.core).
+
+Bank slot k is channel ``slot_ch[k]`` of firmware row ``slot_row[k]`` (mcu_emulator.core arrays).
 
 Same equation as ``pdu_model.sensors.adc_codes`` (clip to [0, V_ref], INL bow, Gaussian noise in
 LSB, floor, clip to the code range), with the noise samples passed in so the caller controls the
@@ -11,8 +14,12 @@ import math
 
 import numba
 
+import mcu_emulator.config
+import mcu_emulator.core
 import pdu_model._bank_numba
 from hil.numba_cache import compiled_in, flush_if_sources_changed
+from mcu_emulator.config import PWM_MAX_COUNTS
+from mcu_emulator.core import BRAKE, CURRENT_COUNTS, DIR, POT_COUNTS, PWM, THERMAL_FLAG, current_isr_rows
 from pdu_model._bank_numba import SENSE, TORQUE   # rows of the bank's work array
 from pdu_model._bank_numba import step_inplace as _bank_step_inplace   # the bank's compiled step
 
@@ -70,23 +77,55 @@ def drive_substep(duty, dir_b, brake, vs, q, qd, dt, i0, tj, tc, tsd, uvlo, ocof
 
 
 @numba.njit(cache=True)
-def drive_substeps_passive(n_sub, duty, dir_b, brake, vs, q, qd, dt, i0, tj, tc, tsd, uvlo, ocoff,
-                           anchor, P, buf, bbuf, tau_acc, r_sense_ohm, noise_lsb, lsb_v, reference_v,
-                           inl_lsb, full_scale, codes, amps_per_count, limit_a):
-    """Up to ``n_sub`` sub-steps of ``drive_substep`` (noise row j for sub-step j) while the
-    firmware's current ISR is passive (``Firmware.passive_current_limits_a``): its only effect would
-    be to record each reading, so it need not run between them. Stops after the first sub-step
-    whose reading is over a channel's limit (that ISR acts), or before a sub-step that needs the
-    scalar path. Returns (sub-steps done, stopped at a reading over a limit)."""
-    for j in range(n_sub):
+def sample_registers(angles_rad, angle_at_mid_rad, travel_rad, linearity, reference_v, volts,
+                     noise_lsb, lsb_v, adc_reference_v, inl_lsb, full_scale, pot_codes, thermal_on,
+                     junction_c, thermal_flag_c, slot_row, slot_ch, I):
+    """The pots through the 12-bit ADC (``pot_volts_into``, ``adc_codes_into``) into the
+    firmware's ``POT_COUNTS`` registers and, when ``thermal_on``, the LMD18200 thermal flags
+    (junction at or above its ``thermal_flag_c``) into ``THERMAL_FLAG``."""
+    pot_volts_into(angles_rad, angle_at_mid_rad, travel_rad, linearity, reference_v, volts)
+    adc_codes_into(volts, noise_lsb, lsb_v, adc_reference_v, inl_lsb, full_scale, pot_codes)
+    for k in range(slot_row.shape[0]):
+        I[POT_COUNTS, slot_row[k], slot_ch[k]] = pot_codes[k]
+        if thermal_on:
+            I[THERMAL_FLAG, slot_row[k], slot_ch[k]] = 1 if junction_c[k] >= thermal_flag_c[k] else 0
+
+
+@numba.njit(cache=True)
+def read_registers(slot_row, slot_ch, I, duty, dir_b, brake):
+    """The firmware's PWM/DIR/BRAKE registers as the bank's inputs (duty 0..1)."""
+    inv = 1.0 / PWM_MAX_COUNTS    # 10-bit PWM register -> duty
+    for k in range(slot_row.shape[0]):
+        r, c = slot_row[k], slot_ch[k]
+        duty[k] = I[PWM, r, c] * inv
+        dir_b[k] = I[DIR, r, c] != 0
+        brake[k] = I[BRAKE, r, c] != 0
+
+
+@numba.njit(cache=True)
+def current_isrs(codes, slot_row, slot_ch, F, I, RF, RI):
+    """The current-sense codes into the firmware's registers, then every row's current ISR."""
+    for k in range(slot_row.shape[0]):
+        I[CURRENT_COUNTS, slot_row[k], slot_ch[k]] = codes[k]
+    current_isr_rows(0, RI.shape[1], F, I, RF, RI)
+
+
+@numba.njit(cache=True)
+def drive_period(j0, n_sub, duty, dir_b, brake, vs, q, qd, dt, i0, tj, tc, tsd, uvlo, ocoff, anchor,
+                 P, buf, bbuf, tau_acc, r_sense_ohm, noise_lsb, lsb_v, reference_v, inl_lsb,
+                 full_scale, codes, slot_row, slot_ch, F, I, RF, RI):
+    """Sub-steps ``j0 .. n_sub - 1`` of a control period: the firmware's registers into the bank,
+    ``drive_substep`` (noise row j), the current-sense codes into the firmware and its current
+    ISR. Returns the first sub-step that needs the bank's scalar path (``n_sub`` when none did);
+    that one is left for the caller."""
+    for j in range(j0, n_sub):
+        read_registers(slot_row, slot_ch, I, duty, dir_b, brake)
         if not drive_substep(duty, dir_b, brake, vs, q, qd, dt, i0, tj, tc, tsd, uvlo, ocoff, anchor,
                              P, buf, bbuf, tau_acc, r_sense_ohm, noise_lsb[j], lsb_v, reference_v,
                              inl_lsb, full_scale, codes):
-            return j, False
-        for k in range(codes.shape[0]):
-            if codes[k] * amps_per_count[k] > limit_a[k]:   # the ISR's overcurrent test
-                return j + 1, True
-    return n_sub, False
+            return j
+        current_isrs(codes, slot_row, slot_ch, F, I, RF, RI)
+    return n_sub
 
 
 @numba.njit(cache=True, inline="always")
@@ -148,6 +187,9 @@ def ankle_torques_through_drive_inertia(a, b, da, db, f0, f1, f2, f3, p, t_s, kp
     return (m22 * v1 - m12 * v2) / det, (m11 * v2 - m21 * v1) / det
 
 
-# compiled in from another file: the actuator bank's step (hil.numba_cache)
-CACHE_SOURCES = (pdu_model._bank_numba,)
+# compiled in from other files: the actuator bank's step, the firmware's ISRs (hil.numba_cache)
+CACHE_SOURCES = (pdu_model._bank_numba, mcu_emulator.core, mcu_emulator.config)
 flush_if_sources_changed(compiled_in(globals()), CACHE_SOURCES, "hil_robot_fast.sources-sha256")
+# the firmware core's own cache takes a constant from config.py (PWM_MAX_COUNTS)
+flush_if_sources_changed(compiled_in(vars(mcu_emulator.core)), (mcu_emulator.config,),
+                         "mcu_emulator_core.sources-sha256")

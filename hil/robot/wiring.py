@@ -6,13 +6,14 @@ hardware event at ``PRIORITY_HARDWARE`` does, at t = k * period:
 
 1. sample the sensors at t: joint pots (12-bit ADC, pdu_model.sensors: INL, noise), the foot load
    cells (sim.foot_sensor.LoadCellArray), the board temperature;
-2. each MCU's ``control_isr(t)``;
+2. every MCU's control ISR: the robot's MCUs are the rows of one ``mcu_emulator.core``
+   ``FirmwareArrays``; the sensors write their registers, one compiled call runs the control ISR
+   of every row, and each ``Firmware`` face turns its row's report (a fault) into a transition;
 3. ``current_loop_divider`` electrical sub-steps over [t, t + period): the actuator bank (LMD18200,
    motor, gearbox, lead screw, lever; all channels of the robot in one ``ActuatorBank``) with the
-   PWM/DIR/BRAKE registers, then the current-sense ADC and each MCU's ``current_isr``. While no
-   torque loop runs the ISR is passive (``Firmware.passive_current_limits_a``): the sub-steps run
-   in one compiled call up to the first reading over a current limit, and the ISR sees that
-   reading or the period's last — the firmware ends in the same state as with ten calls;
+   PWM/DIR/BRAKE registers, then the current-sense ADC and every MCU's current ISR, in one
+   compiled call for the period (``hil.robot._fast.drive_period``) unless a sub-step needs the
+   bank's scalar path (that one is done here, and the call resumes after it);
 4. the plant advances one step over [t, t + period) with the sub-step mean of the joint torques;
 5. each MCU's due frames (``poll_tx(t)``) go into its bus node's transmit queue.
 
@@ -41,21 +42,22 @@ import numpy as np
 
 from hil.bus import Frame
 from hil.clock import PRIORITY_HARDWARE
-from mcu_emulator.config import PWM_MAX_COUNTS
+from mcu_emulator.core import BOARD_TEMP_COUNTS, STATE
 from hil.robot.plants import make_plant
 from hil.robot.spec import McuSpec, RobotSpec, load_robot_spec
 
 BOARD_TEMPERATURE_C = 25.0     # MCP9700-class sensor on the MCU board (firmware's default scaling)
+TORQUE_TABLE_POINTS = 25       # the firmware's torque-per-amp table: -60 .. 60 deg in 5 deg steps
 NOISE_BLOCK = 8192             # Gaussian samples drawn per refill (one seeded Generator)
 
 
 @dataclass
 class McuUnit:
-    """One MCU: its firmware, bus node, ADC registers and where its channels sit in the bank."""
+    """One MCU: its firmware (a row of the robot's firmware arrays), bus node and where its
+    channels sit in the bank."""
     spec: McuSpec
     firmware: object
     node: object
-    inputs: object
     bank_slots: list[int]                    # bank index of each channel
     foot_cells: object | None = None
     tx_dropped: int = 0
@@ -127,7 +129,7 @@ def _firmware_config(mcu: McuSpec, actuators: list, pair_ratio: dict, foot_param
                                  "or inconsistent")
         tunables.append(tun)
     pairs = tuple(DifferentialPair(names.index(p), names.index(r), k) for (p, r), k in pair_ratio.items())
-    grid = np.linspace(-60.0, 60.0, 25)
+    grid = np.linspace(-60.0, 60.0, TORQUE_TABLE_POINTS)
     tpa = tuple(TorquePerAmp(tuple(grid.tolist()),
                              tuple(abs(a.joint_torque_from_current_nm(1.0, math.radians(q))) for q in grid))
                 for a in actuators)
@@ -153,7 +155,8 @@ def build_robot(world, robot: str | Path | RobotSpec, seed: int = 0,
     each MCU's EEPROM in ``DIR/<node>.eeprom`` so a rebuilt robot keeps its configuration.
     """
     import dbc
-    from mcu_emulator.firmware import Firmware, Inputs
+    from mcu_emulator.core import FirmwareArrays
+    from mcu_emulator.firmware import Firmware
     from pdu_model import ActuatorBank
     from sim.foot_sensor import LoadCellArray, LoadCellParams
 
@@ -175,6 +178,7 @@ def build_robot(world, robot: str | Path | RobotSpec, seed: int = 0,
             raise ValueError(f"robot {spec.name}: traffic names {msg!r}, which is not in the DBC")
 
     foot_params = LoadCellParams()
+    arrays = FirmwareArrays(len(spec.mcus), max(len(m.channels) for m in spec.mcus), TORQUE_TABLE_POINTS)
     all_params, joint_of_slot = [], []
     mcus = []
     mixes = []    # (slot_a, slot_b, plant joint a, plant joint b, k); slot_b = -1 for a single joint
@@ -201,16 +205,15 @@ def build_robot(world, robot: str | Path | RobotSpec, seed: int = 0,
         own = {msg: ms for msg, ms in spec.traffic_ms.items() if _sent_by(db, msg) == mspec.node}
         config = _firmware_config(mspec, acts, pair_ratio, foot_params, own)
         eeprom = None if eeprom_dir is None else Path(eeprom_dir) / f"{mspec.node}.eeprom"
-        fw = Firmware(config, db, eeprom_path=eeprom)
+        fw = Firmware(config, db, eeprom_path=eeprom, arrays=arrays, row=len(mcus))
         node = world.bus.attach(mspec.node, queue_size=64)
-        inputs = Inputs(config.n_channels)
-        inputs.board_temperature_counts = int(round(
+        arrays.RI[BOARD_TEMP_COUNTS, len(mcus)] = int(round(
             (config.temperature_v_at_0c + config.temperature_v_per_c * BOARD_TEMPERATURE_C)
             / config.adc_reference_v * 4096))
         cells = None
         if mspec.foot is not None:
             cells = LoadCellArray(foot_params, np.random.default_rng([seed, 2, len(mcus)]))
-        unit = McuUnit(spec=mspec, firmware=fw, node=node, inputs=inputs, bank_slots=slots, foot_cells=cells)
+        unit = McuUnit(spec=mspec, firmware=fw, node=node, bank_slots=slots, foot_cells=cells)
         node.listeners.append(_receiver(fw))
         mcus.append(unit)
 
@@ -269,12 +272,13 @@ class _Stepper:
         self.codes = np.zeros(n, np.int64)          # current-sense ADC register (10 kHz)
         self.pot_codes = np.zeros(n, np.int64)      # pot ADC register (1 kHz)
         self.buf, self.bbuf = robot.bank.new_buffers()
-        self.seen_writes = [-1] * len(robot.mcus)
-        self.outputs = [u.firmware.outputs for u in robot.mcus]    # the register objects, updated in place
-        self.isrs = [(u.firmware.current_isr, u.inputs, s0, s1) for u, (s0, s1) in zip(robot.mcus, self.slices)]
-        self.passive_limits = [u.firmware.passive_current_limits_a for u in robot.mcus]
-        self.amps_per_count = np.array([u.firmware.amps_per_current_count for u in robot.mcus for _ in u.bank_slots])
-        self.limit_a = np.zeros(n)
+        self.firmwares = [u.firmware for u in robot.mcus]
+        self.arrays = self.firmwares[0].arrays       # every MCU of the robot: one row each
+        self.rows = self.arrays.rows
+        self.slot_row = np.array([i for i, u in enumerate(robot.mcus) for _ in u.bank_slots], np.int64)
+        self.slot_ch = np.array([c for u in robot.mcus for c in range(len(u.bank_slots))], np.int64)
+        self.feet = [(u.firmware._foot_counts, u.foot_cells, u.spec.foot) for u in robot.mcus
+                     if u.foot_cells is not None]
         self.joint_of_slot = joint_of_slot
         self.slot_angles = np.zeros(n)
         self._noise = np.empty((0, n))
@@ -297,28 +301,32 @@ class _Stepper:
     def warm_up(self) -> None:
         """Compile (or load from numba's cache) every kernel of the tick on scratch copies, so the
         first real tick is not late by the compile time (matters in realtime serving)."""
-        from hil.robot._fast import adc_codes_into, drive_substep, drive_substeps_passive, pot_volts_into
-        scratch = np.zeros(self.n)
-        pot_volts_into(scratch, 0.0, 1.0, 0.0, 5.0, scratch.copy())
-        adc_codes_into(scratch, scratch, 1.0, 5.0, 0.0, 4095.0, np.zeros(self.n, np.int64))
+        from hil.robot._fast import adc_codes_into, current_isrs, drive_period, read_registers, sample_registers
+        from mcu_emulator.core import DT_CURRENT_S, DT_S, N_CHANNELS, TEMP_V_PER_C, FirmwareArrays, control_isr_rows
+        n = self.n
+        scratch, ints = np.zeros(n), np.zeros(n, np.int64)
+        rows, chans = np.zeros(n, np.int64), np.arange(n, dtype=np.int64)
+        fa = FirmwareArrays(1, n, 2)          # scratch firmware: one row, not operational
+        fa.RI[N_CHANNELS] = n
+        fa.RF[DT_S] = fa.RF[DT_CURRENT_S] = self.sub_s
+        fa.RF[TEMP_V_PER_C] = 0.01
+        F, I, RF, RI = fa.F, fa.I, fa.RF, fa.RI
+        adc_codes_into(scratch, scratch, 1.0, 5.0, 0.0, 4095.0, ints.copy())
+        sample_registers(scratch, 0.0, 1.0, 0.0, 5.0, scratch.copy(), scratch, 1.0, 5.0, 0.0, 4095.0,
+                         ints.copy(), True, scratch, np.full(n, 150.0), rows, chans, I)
+        control_isr_rows(0, 1, 0, *fa.kernel_args())
+        read_registers(rows, chans, I, scratch.copy(), np.zeros(n, bool), np.ones(n, bool))
+        current_isrs(ints, rows, chans, F, I, RF, RI)
         state = self.robot.bank.initial_state()
         buf, bbuf = self.robot.bank.new_buffers()
-        self.robot.bank.step_inplace(state, scratch, np.zeros(self.n, bool), np.ones(self.n, bool),
+        self.robot.bank.step_inplace(state, scratch, np.zeros(n, bool), np.ones(n, bool),
                                      self.supply_v, scratch, scratch, self.sub_s, buf, bbuf)
-        drive_substep(scratch, np.zeros(self.n, bool), np.ones(self.n, bool), self.supply_v, scratch,
-                      scratch, self.sub_s, state.motor_current_a, state.junction_temperature_c,
-                      state.case_temperature_c, state.thermal_shutdown, state.undervoltage_lockout,
-                      state.overcurrent_off_remaining_s, state.stick_anchor_m,
-                      self.robot.bank.packed_params, buf, bbuf, np.zeros(self.n), 2000.0, scratch,
-                      1.0, 5.0, 0.0, 4095.0, np.zeros(self.n, np.int64))
-        drive_substeps_passive(1, scratch, np.zeros(self.n, bool), np.ones(self.n, bool), self.supply_v,
-                               scratch, scratch, self.sub_s, state.motor_current_a,
-                               state.junction_temperature_c, state.case_temperature_c,
-                               state.thermal_shutdown, state.undervoltage_lockout,
-                               state.overcurrent_off_remaining_s, state.stick_anchor_m,
-                               self.robot.bank.packed_params, buf, bbuf, np.zeros(self.n), 2000.0,
-                               np.zeros((1, self.n)), 1.0, 5.0, 0.0, 4095.0, np.zeros(self.n, np.int64),
-                               scratch, scratch)
+        drive_period(0, 1, scratch.copy(), np.zeros(n, bool), np.ones(n, bool), self.supply_v, scratch,
+                     scratch, self.sub_s, state.motor_current_a, state.junction_temperature_c,
+                     state.case_temperature_c, state.thermal_shutdown, state.undervoltage_lockout,
+                     state.overcurrent_off_remaining_s, state.stick_anchor_m,
+                     self.robot.bank.packed_params, buf, bbuf, np.zeros(n), 2000.0, np.zeros((1, n)),
+                     1.0, 5.0, 0.0, 4095.0, ints.copy(), rows, chans, F, I, RF, RI)
         warm = getattr(self.robot.plant, "warm_up", None)
         if warm is not None:
             warm()
@@ -352,96 +360,70 @@ class _Stepper:
         self.robot.plant.reflected_inertia_kgm2 = self._joint_inertia(self._m_eq * jac * jac)
 
     def _sample(self) -> None:
-        """Joint pots (each channel's pot reads its own joint), foot load cells, thermal flags."""
-        from hil.robot._fast import adc_codes_into, pot_volts_into
+        """Joint pots (each channel's pot reads its own joint), thermal flags and foot load cells,
+        into the firmware's registers."""
+        from hil.robot._fast import sample_registers
         robot = self.robot
         p, adc = self.pot, self.pot_adc
         np.take(robot.plant.joint_angles_rad, self.joint_of_slot, out=self.slot_angles)
-        pot_volts_into(self.slot_angles, p.angle_at_mid_rad, p.electrical_travel_rad,
-                       p.linearity_error_fraction, p.reference_v, self.volts)
-        adc_codes_into(self.volts, self._noise_rows(1)[0] * adc.noise_lsb_rms, adc.lsb_v,
-                       adc.reference_v, adc.inl_lsb, float(adc.full_scale_code), self.pot_codes)
-        flags = None
-        if robot.steps:
-            flags = (self.buf[9] >= robot.bank.thermal_flag_c).tolist()
-        for unit, (s0, s1) in zip(robot.mcus, self.slices):
-            unit.inputs.pot_counts = self.pot_codes[s0:s1].tolist()
-            if flags is not None:
-                unit.inputs.thermal_flag = flags[s0:s1]
-            if unit.foot_cells is not None:
-                unit.inputs.foot_counts = unit.foot_cells.sample(robot.plant.corner_forces_n(unit.spec.foot))
-
-    def _read_registers(self, outputs) -> None:
-        """Re-read the MCUs' PWM/DIR/BRAKE registers, those written since the last read only."""
-        seen, duty = self.seen_writes, self.duty
-        for i, o in enumerate(outputs):
-            if o.written != seen[i]:
-                seen[i] = o.written
-                s0, s1 = self.slices[i]
-                duty[s0:s1] = o.pwm_counts
-                duty[s0:s1] *= 1.0 / PWM_MAX_COUNTS   # 10-bit PWM register -> duty
-                self.dir[s0:s1] = o.direction
-                self.brake[s0:s1] = o.brake
+        sample_registers(self.slot_angles, p.angle_at_mid_rad, p.electrical_travel_rad,
+                         p.linearity_error_fraction, p.reference_v, self.volts,
+                         self._noise_rows(1)[0] * adc.noise_lsb_rms, adc.lsb_v, adc.reference_v,
+                         adc.inl_lsb, float(adc.full_scale_code), self.pot_codes, robot.steps > 0,
+                         self.buf[9], robot.bank.thermal_flag_c, self.slot_row, self.slot_ch,
+                         self.arrays.I)
+        for registers, cells, foot in self.feet:
+            registers[:] = cells.sample(robot.plant.corner_forces_n(foot))
 
     def tick(self, t_ns: int) -> None:
-        from hil.robot._fast import adc_codes_into, drive_substep, drive_substeps_passive
+        from hil.robot._fast import adc_codes_into, current_isrs, drive_period, read_registers
+        from mcu_emulator.core import control_isr_rows
         robot = self.robot
+        arrays = self.arrays
+        F, I, RF, RI = arrays.F, arrays.I, arrays.RF, arrays.RI
         self._sample()
         self._coordinates()
         if self._has_inertia_hook:
             self._drive_inertia()
-        units = robot.mcus
-        for unit in units:
-            unit.firmware.control_isr(t_ns, unit.inputs)
-        bank, state, buf, bbuf = robot.bank, robot.bank_state, self.buf, self.bbuf
+        firmwares = self.firmwares
+        state = RI[STATE]
+        for i, fw in enumerate(firmwares):
+            if state[i] == 0:               # State.BOOT: the face completes the boot
+                fw.begin_control_tick(t_ns)
+        if control_isr_rows(0, self.rows, t_ns, *arrays.kernel_args()):
+            for fw in firmwares:
+                fw.end_control_tick(t_ns)
+        bank, bstate, buf, bbuf = robot.bank, robot.bank_state, self.buf, self.bbuf
         duty, dirs, brake, tau = self.duty, self.dir, self.brake, self.tau_q
-        supply_v, q, qd, sub_s, volts, codes = self.supply_v, self.q, self.qd, self.sub_s, self.volts, self.codes
         tau[:] = 0.0
         adc = self.sense.adc
         lsb, ref, inl, fs = adc.lsb_v, adc.reference_v, adc.inl_lsb, float(adc.full_scale_code)
         r_sense = self.sense.sense_resistor_ohm
         noise = self._noise_rows(self.divider) * adc.noise_lsb_rms
-        sense, torque = buf[7], buf[11]
-        i0, tj, tc = state.motor_current_a, state.junction_temperature_c, state.case_temperature_c
-        tsd, uvlo = state.thermal_shutdown, state.undervoltage_lockout
-        ocoff, anchor, kernel_p = state.overcurrent_off_remaining_s, state.stick_anchor_m, bank.packed_params
-        outputs, isrs = self.outputs, self.isrs
-        start = 0
-        limits = [limits_of() for limits_of in self.passive_limits]
-        if None not in limits:   # no torque loop: the sub-steps up to a reading over a limit in one call
-            self._read_registers(outputs)
-            limit_a = self.limit_a
-            for lim, (s0, s1) in zip(limits, self.slices):
-                limit_a[s0:s1] = lim
-            start, _over_limit = drive_substeps_passive(
-                self.divider, duty, dirs, brake, supply_v, q, qd, sub_s, i0, tj, tc, tsd, uvlo, ocoff,
-                anchor, kernel_p, buf, bbuf, tau, r_sense, noise, lsb, ref, inl, fs, codes,
-                self.amps_per_count, limit_a)
-            if start:
-                t_sub = t_ns + start * self.sub_ns
-                counts = codes.tolist()
-                for isr, inputs, s0, s1 in isrs:
-                    inputs.current_counts = counts[s0:s1]
-                    isr(t_sub, inputs)
-        for j in range(start, self.divider):
-            self._read_registers(outputs)
-            if not drive_substep(duty, dirs, brake, supply_v, q, qd, sub_s, i0, tj, tc, tsd, uvlo,
-                                 ocoff, anchor, kernel_p, buf, bbuf, tau, r_sense, noise[j], lsb,
-                                 ref, inl, fs, codes):
-                bank.step_inplace(state, duty, dirs, brake, supply_v, q, qd, sub_s, buf, bbuf)
-                tau += torque
-                np.multiply(sense, r_sense, out=volts)
-                adc_codes_into(volts, noise[j], lsb, ref, inl, fs, codes)
-            t_sub = t_ns + (j + 1) * self.sub_ns
-            counts = codes.tolist()   # the firmware's ADC registers are plain lists (fast in its loops)
-            for isr, inputs, s0, s1 in isrs:
-                inputs.current_counts = counts[s0:s1]
-                isr(t_sub, inputs)
+        slot_row, slot_ch = self.slot_row, self.slot_ch
+        j = 0
+        while True:
+            j = drive_period(j, self.divider, duty, dirs, brake, self.supply_v, self.q, self.qd,
+                             self.sub_s, bstate.motor_current_a, bstate.junction_temperature_c,
+                             bstate.case_temperature_c, bstate.thermal_shutdown,
+                             bstate.undervoltage_lockout, bstate.overcurrent_off_remaining_s,
+                             bstate.stick_anchor_m, bank.packed_params, buf, bbuf, tau, r_sense,
+                             noise, lsb, ref, inl, fs, self.codes, slot_row, slot_ch, F, I, RF, RI)
+            if j == self.divider:
+                break
+            # sub-step j needs the bank's scalar path (bridge trip, lockout, shutdown)
+            read_registers(slot_row, slot_ch, I, duty, dirs, brake)
+            bank.step_inplace(bstate, duty, dirs, brake, self.supply_v, self.q, self.qd, self.sub_s, buf, bbuf)
+            tau += buf[11]
+            np.multiply(buf[7], r_sense, out=self.volts)
+            adc_codes_into(self.volts, noise[j], lsb, ref, inl, fs, self.codes)
+            current_isrs(self.codes, slot_row, slot_ch, F, I, RF, RI)
+            j += 1
         tau *= 1.0 / self.divider
         np.dot(self.q_map_t, tau, out=robot.plant.torques_nm)
         robot.plant.step()
         robot.steps += 1
-        for unit in units:
+        for unit in robot.mcus:
             fw = unit.firmware
             node = unit.node
             fw.set_can_error_counters(node.counters.tec, node.counters.rec)

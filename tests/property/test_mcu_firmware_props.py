@@ -44,12 +44,18 @@ def expected_bad_length(can_id, data):
     return can_id in lengths and len(data) != lengths[can_id]
 
 
-def check_outputs(fw):
+def isr_duty_limits(fw):
+    """The duty limits an ISR run now works with (a configuration write takes effect at the next
+    ISR: the PWM registers keep what the last one wrote)."""
+    return [fw.tunables(c)["duty_limit_pct"] for c in range(fw.n)]
+
+
+def check_outputs(fw, limits):
     out = fw.outputs
     for c in range(fw.n):
         assert 0 <= out.pwm_counts[c] <= 1023
         if not out.brake[c]:
-            limit = fw.tunables(c)["duty_limit_pct"]
+            limit = limits[c]
             assert out.pwm_counts[c] <= math.floor(limit * 10.23 + 0.5), (c, out.pwm_counts[c], limit)
         if fw.state != State.OPERATIONAL:
             assert out.brake[c] and out.pwm_counts[c] == 1023
@@ -65,6 +71,7 @@ def leaves_fault_explicitly(action):
 @given(st.sampled_from([2, 6]), actions)
 def test_firmware_survives_any_frame_sequence(n_channels, sequence):
     fw, inputs = make_firmware(n_channels)
+    limits = isr_duty_limits(fw)
     t = 0
     for action in sequence:
         before_state = fw.state
@@ -113,14 +120,15 @@ def test_firmware_survives_any_frame_sequence(n_channels, sequence):
             _, n, pots, currents, flags = action
             k = fw.n
             inputs.pot_counts, inputs.current_counts, inputs.thermal_flag = pots[:k], currents[:k], flags[:k]
+            limits = isr_duty_limits(fw)
             for _ in range(n):
                 t += MS
                 fw.control_isr(t, inputs)
                 for j in range(10):
                     fw.current_isr(t + j * 100_000, inputs)
-                    check_outputs(fw)
+                    check_outputs(fw, limits)
                 fw.poll_tx(t)
-        check_outputs(fw)
+        check_outputs(fw, limits)
         if before_state == State.FAULT and fw.state != State.FAULT:
             assert leaves_fault_explicitly(action), action
         if fw.state != State.BOOT:     # RESET_NODE reboots: RAM counters start again at 0

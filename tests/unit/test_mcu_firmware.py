@@ -536,7 +536,7 @@ def test_a_single_overcurrent_spike_derates_briefly_and_drains_away():
     rig.tick(3)   # two derated periods (OC_RECOVERY_PERIODS), then full duty again
     assert rig.fw.outputs.pwm_counts[0] == round(60 * 10.23)
     rig.tick(100)
-    assert rig.fw.state == State.OPERATIONAL and rig.fw._oc_count == [0, 0]
+    assert rig.fw.state == State.OPERATIONAL and list(rig.fw._oc_count) == [0, 0]
 
 
 def test_stuck_check_can_be_disabled():
