@@ -5,7 +5,8 @@
 
 Each case of ``benchmarks/robot_rtf.py`` runs in its own process with the checkout first on
 ``sys.path``, alternating before / after for ``--rounds`` rounds (so load drifts hit both); prints
-the best of each and the ratio after / before.
+the best of each and the ratio after / before. The cases run without ``robot_rtf``'s per-part
+timers (their cost differs between checkouts); ``robot_rtf.py`` itself reports the parts.
 """
 from __future__ import annotations
 
@@ -22,7 +23,11 @@ CASES = {"posture_leg, MCU side alone": "robot_rtf.posture_leg(S, False)",
 
 
 def run_case(checkout: Path, expr: str, seconds: float) -> float:
-    code = (f"import robot_rtf; S = {seconds!r}; {expr}; print({expr})")   # first run warms numba
+    # first run warms numba; the per-part timers are switched off (``Parts.wrap`` a no-op): each
+    # costs two ``time.process_time`` calls (~1.3 us each here) per wrapped call, and the two
+    # checkouts wrap different numbers of calls per tick
+    code = (f"import robot_rtf; robot_rtf.Parts.wrap = lambda *args: None; S = {seconds!r}; "
+            f"{expr}; print({expr})")
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(checkout), str(checkout / "benchmarks")]))
     out = subprocess.run([sys.executable, "-c", code], cwd=checkout, env=env, check=True,
                          capture_output=True, text=True).stdout

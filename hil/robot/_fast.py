@@ -19,8 +19,9 @@ import mcu_emulator.core
 import pdu_model._bank_numba
 from hil.numba_cache import compiled_in, flush_if_sources_changed
 from mcu_emulator.config import PWM_MAX_COUNTS
-from mcu_emulator.core import BRAKE, CURRENT_COUNTS, DIR, POT_COUNTS, PWM, THERMAL_FLAG, current_isr_rows
-from pdu_model._bank_numba import SENSE, TORQUE   # rows of the bank's work array
+from mcu_emulator.core import (BRAKE, CURRENT_COUNTS, DIR, POT_COUNTS, PWM, THERMAL_FLAG, control_isr_rows,
+                               current_isr_rows)
+from pdu_model._bank_numba import SENSE, TJ, TORQUE   # rows of the bank's work array
 from pdu_model._bank_numba import step_inplace as _bank_step_inplace   # the bank's compiled step
 
 
@@ -126,6 +127,27 @@ def drive_period(j0, n_sub, duty, dir_b, brake, vs, q, qd, dt, i0, tj, tc, tsd, 
             return j
         current_isrs(codes, slot_row, slot_ch, F, I, RF, RI)
     return n_sub
+
+
+@numba.njit(cache=True)
+def hardware_period(t_ns, angles_rad, angle_at_mid_rad, travel_rad, linearity, pot_reference_v,
+                    pot_noise_lsb, pot_lsb_v, pot_adc_reference_v, pot_inl_lsb, pot_full_scale,
+                    pot_codes, thermal_on, thermal_flag_c, n_sub, duty, dir_b, brake, vs, q, qd, dt,
+                    i0, tj, tc, tsd, uvlo, ocoff, anchor, P, buf, bbuf, tau_acc, r_sense_ohm,
+                    noise_lsb, lsb_v, reference_v, inl_lsb, full_scale, codes, volts, slot_row,
+                    slot_ch, F, I, RF, RI, KX, KY, FSM):
+    """A control period in one call: ``sample_registers``, the control ISR of every firmware
+    row, then ``drive_period`` from sub-step 0. Returns -1 right after the control ISRs when a
+    row reported a fault (the firmware faces make their transitions, then the caller runs
+    ``drive_period`` from 0), else what ``drive_period`` returns."""
+    sample_registers(angles_rad, angle_at_mid_rad, travel_rad, linearity, pot_reference_v, volts,
+                     pot_noise_lsb, pot_lsb_v, pot_adc_reference_v, pot_inl_lsb, pot_full_scale,
+                     pot_codes, thermal_on, buf[TJ], thermal_flag_c, slot_row, slot_ch, I)
+    if control_isr_rows(0, RI.shape[1], t_ns, F, I, RF, RI, KX, KY, FSM):
+        return -1
+    return drive_period(0, n_sub, duty, dir_b, brake, vs, q, qd, dt, i0, tj, tc, tsd, uvlo, ocoff,
+                        anchor, P, buf, bbuf, tau_acc, r_sense_ohm, noise_lsb, lsb_v, reference_v,
+                        inl_lsb, full_scale, codes, slot_row, slot_ch, F, I, RF, RI)
 
 
 @numba.njit(cache=True, inline="always")

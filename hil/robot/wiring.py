@@ -279,6 +279,7 @@ class _Stepper:
         self.slot_ch = np.array([c for u in robot.mcus for c in range(len(u.bank_slots))], np.int64)
         self.feet = [(u.firmware._foot_counts, u.foot_cells, u.spec.foot) for u in robot.mcus
                      if u.foot_cells is not None]
+        self.thermal_flag_c = np.ascontiguousarray(robot.bank.thermal_flag_c, dtype=float)
         self.joint_of_slot = joint_of_slot
         self.slot_angles = np.zeros(n)
         self._noise = np.empty((0, n))
@@ -301,8 +302,8 @@ class _Stepper:
     def warm_up(self) -> None:
         """Compile (or load from numba's cache) every kernel of the tick on scratch copies, so the
         first real tick is not late by the compile time (matters in realtime serving)."""
-        from hil.robot._fast import adc_codes_into, current_isrs, drive_period, read_registers, sample_registers
-        from mcu_emulator.core import DT_CURRENT_S, DT_S, N_CHANNELS, TEMP_V_PER_C, FirmwareArrays, control_isr_rows
+        from hil.robot._fast import adc_codes_into, current_isrs, drive_period, hardware_period, read_registers
+        from mcu_emulator.core import DT_CURRENT_S, DT_S, N_CHANNELS, TEMP_V_PER_C, FirmwareArrays
         n = self.n
         scratch, ints = np.zeros(n), np.zeros(n, np.int64)
         rows, chans = np.zeros(n, np.int64), np.arange(n, dtype=np.int64)
@@ -312,21 +313,21 @@ class _Stepper:
         fa.RF[TEMP_V_PER_C] = 0.01
         F, I, RF, RI = fa.F, fa.I, fa.RF, fa.RI
         adc_codes_into(scratch, scratch, 1.0, 5.0, 0.0, 4095.0, ints.copy())
-        sample_registers(scratch, 0.0, 1.0, 0.0, 5.0, scratch.copy(), scratch, 1.0, 5.0, 0.0, 4095.0,
-                         ints.copy(), True, scratch, np.full(n, 150.0), rows, chans, I)
-        control_isr_rows(0, 1, 0, *fa.kernel_args())
         read_registers(rows, chans, I, scratch.copy(), np.zeros(n, bool), np.ones(n, bool))
         current_isrs(ints, rows, chans, F, I, RF, RI)
         state = self.robot.bank.initial_state()
         buf, bbuf = self.robot.bank.new_buffers()
         self.robot.bank.step_inplace(state, scratch, np.zeros(n, bool), np.ones(n, bool),
                                      self.supply_v, scratch, scratch, self.sub_s, buf, bbuf)
-        drive_period(0, 1, scratch.copy(), np.zeros(n, bool), np.ones(n, bool), self.supply_v, scratch,
-                     scratch, self.sub_s, state.motor_current_a, state.junction_temperature_c,
-                     state.case_temperature_c, state.thermal_shutdown, state.undervoltage_lockout,
-                     state.overcurrent_off_remaining_s, state.stick_anchor_m,
-                     self.robot.bank.packed_params, buf, bbuf, np.zeros(n), 2000.0, np.zeros((1, n)),
-                     1.0, 5.0, 0.0, 4095.0, ints.copy(), rows, chans, F, I, RF, RI)
+        drive = (np.zeros(n, bool), np.ones(n, bool), self.supply_v, scratch, scratch, self.sub_s,
+                 state.motor_current_a, state.junction_temperature_c, state.case_temperature_c,
+                 state.thermal_shutdown, state.undervoltage_lockout, state.overcurrent_off_remaining_s,
+                 state.stick_anchor_m, self.robot.bank.packed_params, buf, bbuf, np.zeros(n), 2000.0,
+                 np.zeros((1, n)), 1.0, 5.0, 0.0, 4095.0, ints.copy())
+        drive_period(0, 1, scratch.copy(), *drive, rows, chans, F, I, RF, RI)
+        hardware_period(0, scratch, 0.0, 1.0, 0.0, 5.0, scratch, 1.0, 5.0, 0.0, 4095.0, ints.copy(),
+                        True, np.full(n, 150.0), 1, scratch.copy(), *drive, scratch.copy(), rows, chans,
+                        F, I, RF, RI, fa.KX, fa.KY, fa.FSM)
         warm = getattr(self.robot.plant, "warm_up", None)
         if warm is not None:
             warm()
@@ -359,29 +360,22 @@ class _Stepper:
         jac = self.buf[1] if self.robot.steps else self._jac_rest
         self.robot.plant.reflected_inertia_kgm2 = self._joint_inertia(self._m_eq * jac * jac)
 
-    def _sample(self) -> None:
-        """Joint pots (each channel's pot reads its own joint), thermal flags and foot load cells,
-        into the firmware's registers."""
-        from hil.robot._fast import sample_registers
-        robot = self.robot
-        p, adc = self.pot, self.pot_adc
-        np.take(robot.plant.joint_angles_rad, self.joint_of_slot, out=self.slot_angles)
-        sample_registers(self.slot_angles, p.angle_at_mid_rad, p.electrical_travel_rad,
-                         p.linearity_error_fraction, p.reference_v, self.volts,
-                         self._noise_rows(1)[0] * adc.noise_lsb_rms, adc.lsb_v, adc.reference_v,
-                         adc.inl_lsb, float(adc.full_scale_code), self.pot_codes, robot.steps > 0,
-                         self.buf[9], robot.bank.thermal_flag_c, self.slot_row, self.slot_ch,
-                         self.arrays.I)
+    def _sample_feet(self) -> None:
+        """The foot load cells into the firmware's registers (the pots and thermal flags are
+        sampled in the compiled period, ``hil.robot._fast.sample_registers``)."""
+        plant = self.robot.plant
         for registers, cells, foot in self.feet:
-            registers[:] = cells.sample(robot.plant.corner_forces_n(foot))
+            registers[:] = cells.sample(plant.corner_forces_n(foot))
 
     def tick(self, t_ns: int) -> None:
-        from hil.robot._fast import adc_codes_into, current_isrs, drive_period, read_registers
-        from mcu_emulator.core import control_isr_rows
+        from hil.robot._fast import adc_codes_into, current_isrs, drive_period, hardware_period, read_registers
         robot = self.robot
         arrays = self.arrays
         F, I, RF, RI = arrays.F, arrays.I, arrays.RF, arrays.RI
-        self._sample()
+        p, adc = self.pot, self.pot_adc
+        pot_noise = self._noise_rows(1)[0] * adc.noise_lsb_rms
+        np.take(robot.plant.joint_angles_rad, self.joint_of_slot, out=self.slot_angles)
+        self._sample_feet()
         self._coordinates()
         if self._has_inertia_hook:
             self._drive_inertia()
@@ -390,35 +384,44 @@ class _Stepper:
         for i, fw in enumerate(firmwares):
             if state[i] == 0:               # State.BOOT: the face completes the boot
                 fw.begin_control_tick(t_ns)
-        if control_isr_rows(0, self.rows, t_ns, *arrays.kernel_args()):
-            for fw in firmwares:
-                fw.end_control_tick(t_ns)
         bank, bstate, buf, bbuf = robot.bank, robot.bank_state, self.buf, self.bbuf
         duty, dirs, brake, tau = self.duty, self.dir, self.brake, self.tau_q
         tau[:] = 0.0
-        adc = self.sense.adc
-        lsb, ref, inl, fs = adc.lsb_v, adc.reference_v, adc.inl_lsb, float(adc.full_scale_code)
+        sense_adc = self.sense.adc
+        lsb, ref, inl, fs = sense_adc.lsb_v, sense_adc.reference_v, sense_adc.inl_lsb, float(sense_adc.full_scale_code)
         r_sense = self.sense.sense_resistor_ohm
-        noise = self._noise_rows(self.divider) * adc.noise_lsb_rms
+        noise = self._noise_rows(self.divider) * sense_adc.noise_lsb_rms
         slot_row, slot_ch = self.slot_row, self.slot_ch
-        j = 0
-        while True:
-            j = drive_period(j, self.divider, duty, dirs, brake, self.supply_v, self.q, self.qd,
-                             self.sub_s, bstate.motor_current_a, bstate.junction_temperature_c,
-                             bstate.case_temperature_c, bstate.thermal_shutdown,
-                             bstate.undervoltage_lockout, bstate.overcurrent_off_remaining_s,
-                             bstate.stick_anchor_m, bank.packed_params, buf, bbuf, tau, r_sense,
-                             noise, lsb, ref, inl, fs, self.codes, slot_row, slot_ch, F, I, RF, RI)
-            if j == self.divider:
-                break
-            # sub-step j needs the bank's scalar path (bridge trip, lockout, shutdown)
+        j = hardware_period(t_ns, self.slot_angles, p.angle_at_mid_rad, p.electrical_travel_rad,
+                            p.linearity_error_fraction, p.reference_v, pot_noise, adc.lsb_v,
+                            adc.reference_v, adc.inl_lsb, float(adc.full_scale_code), self.pot_codes,
+                            robot.steps > 0, self.thermal_flag_c, self.divider, duty, dirs, brake,
+                            self.supply_v, self.q, self.qd, self.sub_s, bstate.motor_current_a,
+                            bstate.junction_temperature_c, bstate.case_temperature_c,
+                            bstate.thermal_shutdown, bstate.undervoltage_lockout,
+                            bstate.overcurrent_off_remaining_s, bstate.stick_anchor_m,
+                            bank.packed_params, buf, bbuf, tau, r_sense, noise, lsb, ref, inl, fs,
+                            self.codes, self.volts, slot_row, slot_ch, F, I, RF, RI, arrays.KX,
+                            arrays.KY, arrays.FSM)
+        def sub_steps_from(j0: int) -> int:
+            return drive_period(j0, self.divider, duty, dirs, brake, self.supply_v, self.q, self.qd,
+                                self.sub_s, bstate.motor_current_a, bstate.junction_temperature_c,
+                                bstate.case_temperature_c, bstate.thermal_shutdown,
+                                bstate.undervoltage_lockout, bstate.overcurrent_off_remaining_s,
+                                bstate.stick_anchor_m, bank.packed_params, buf, bbuf, tau, r_sense,
+                                noise, lsb, ref, inl, fs, self.codes, slot_row, slot_ch, F, I, RF, RI)
+        if j < 0:                           # a fault reported: the faces make the transitions
+            for fw in firmwares:
+                fw.end_control_tick(t_ns)
+            j = sub_steps_from(0)
+        while j < self.divider:             # sub-step j needs the bank's scalar path (trip, lockout, shutdown)
             read_registers(slot_row, slot_ch, I, duty, dirs, brake)
             bank.step_inplace(bstate, duty, dirs, brake, self.supply_v, self.q, self.qd, self.sub_s, buf, bbuf)
             tau += buf[11]
             np.multiply(buf[7], r_sense, out=self.volts)
             adc_codes_into(self.volts, noise[j], lsb, ref, inl, fs, self.codes)
             current_isrs(self.codes, slot_row, slot_ch, F, I, RF, RI)
-            j += 1
+            j = sub_steps_from(j + 1)
         tau *= 1.0 / self.divider
         np.dot(self.q_map_t, tau, out=robot.plant.torques_nm)
         robot.plant.step()
