@@ -111,43 +111,63 @@ def current_isrs(codes, slot_row, slot_ch, F, I, RF, RI):
     current_isr_rows(0, RI.shape[1], F, I, RF, RI)
 
 
+# The period's arrays, packed so that a call unboxes a few arrays instead of ~50 arguments
+# (numba's dispatch checks and unboxes each one; 49 arguments cost ~7x a 3-argument call here).
+# K: constants of the sensors and the sub-step
+(K_POT_MID_RAD, K_POT_TRAVEL_RAD, K_POT_LINEARITY, K_POT_REFERENCE_V, K_POT_LSB_V, K_POT_ADC_REF_V,
+ K_POT_INL_LSB, K_POT_FULL_SCALE, K_POT_NOISE_LSB, K_SENSE_LSB_V, K_SENSE_REF_V, K_SENSE_INL_LSB,
+ K_SENSE_FULL_SCALE, K_SENSE_NOISE_LSB, K_R_SENSE_OHM, K_SUB_S) = range(16)
+K_ROWS = 16
+# W: per bank slot reals; WI: integers; WB: booleans
+W_ANGLE, W_VOLTS, W_SUPPLY_V, W_Q, W_QD, W_DUTY, W_TAU, W_THERMAL_FLAG_C = range(8)
+W_ROWS = 8
+WI_POT_CODES, WI_CODES, WI_SLOT_ROW, WI_SLOT_CH = range(4)
+WI_ROWS = 4
+WB_DIR, WB_BRAKE = range(2)
+WB_ROWS = 2
+# the actuator bank's state (pdu_model.bank.BankState's float and bool fields as views of these)
+BF_CURRENT, BF_JUNCTION, BF_CASE, BF_OC_OFF, BF_ANCHOR = range(5)
+BF_ROWS = 5
+BB_SHUTDOWN, BB_UVLO = range(2)
+BB_ROWS = 2
+
+
 @numba.njit(cache=True)
-def drive_period(j0, n_sub, duty, dir_b, brake, vs, q, qd, dt, i0, tj, tc, tsd, uvlo, ocoff, anchor,
-                 P, buf, bbuf, tau_acc, r_sense_ohm, noise_lsb, lsb_v, reference_v, inl_lsb,
-                 full_scale, codes, slot_row, slot_ch, F, I, RF, RI):
+def drive_period(j0, n_sub, K, W, WI, WB, BF, BB, P, buf, bbuf, sense_noise_lsb, F, I, RF, RI):
     """Sub-steps ``j0 .. n_sub - 1`` of a control period: the firmware's registers into the bank,
-    ``drive_substep`` (noise row j), the current-sense codes into the firmware and its current
-    ISR. Returns the first sub-step that needs the bank's scalar path (``n_sub`` when none did);
-    that one is left for the caller."""
+    ``drive_substep`` (noise row j, in LSB), the current-sense codes into the firmware and its
+    current ISR. Returns the first sub-step that needs the bank's scalar path (``n_sub`` when
+    none did); that one is left for the caller."""
+    slot_row, slot_ch = WI[WI_SLOT_ROW], WI[WI_SLOT_CH]
+    duty, dir_b, brake, codes = W[W_DUTY], WB[WB_DIR], WB[WB_BRAKE], WI[WI_CODES]
     for j in range(j0, n_sub):
         read_registers(slot_row, slot_ch, I, duty, dir_b, brake)
-        if not drive_substep(duty, dir_b, brake, vs, q, qd, dt, i0, tj, tc, tsd, uvlo, ocoff, anchor,
-                             P, buf, bbuf, tau_acc, r_sense_ohm, noise_lsb[j], lsb_v, reference_v,
-                             inl_lsb, full_scale, codes):
+        if not drive_substep(duty, dir_b, brake, W[W_SUPPLY_V], W[W_Q], W[W_QD], K[K_SUB_S],
+                             BF[BF_CURRENT], BF[BF_JUNCTION], BF[BF_CASE], BB[BB_SHUTDOWN],
+                             BB[BB_UVLO], BF[BF_OC_OFF], BF[BF_ANCHOR], P, buf, bbuf, W[W_TAU],
+                             K[K_R_SENSE_OHM], sense_noise_lsb[j], K[K_SENSE_LSB_V], K[K_SENSE_REF_V],
+                             K[K_SENSE_INL_LSB], K[K_SENSE_FULL_SCALE], codes):
             return j
         current_isrs(codes, slot_row, slot_ch, F, I, RF, RI)
     return n_sub
 
 
 @numba.njit(cache=True)
-def hardware_period(t_ns, angles_rad, angle_at_mid_rad, travel_rad, linearity, pot_reference_v,
-                    pot_noise_lsb, pot_lsb_v, pot_adc_reference_v, pot_inl_lsb, pot_full_scale,
-                    pot_codes, thermal_on, thermal_flag_c, n_sub, duty, dir_b, brake, vs, q, qd, dt,
-                    i0, tj, tc, tsd, uvlo, ocoff, anchor, P, buf, bbuf, tau_acc, r_sense_ohm,
-                    noise_lsb, lsb_v, reference_v, inl_lsb, full_scale, codes, volts, slot_row,
-                    slot_ch, F, I, RF, RI, KX, KY, FSM):
-    """A control period in one call: ``sample_registers``, the control ISR of every firmware
-    row, then ``drive_period`` from sub-step 0. Returns -1 right after the control ISRs when a
-    row reported a fault (the firmware faces make their transitions, then the caller runs
-    ``drive_period`` from 0), else what ``drive_period`` returns."""
-    sample_registers(angles_rad, angle_at_mid_rad, travel_rad, linearity, pot_reference_v, volts,
-                     pot_noise_lsb, pot_lsb_v, pot_adc_reference_v, pot_inl_lsb, pot_full_scale,
-                     pot_codes, thermal_on, buf[TJ], thermal_flag_c, slot_row, slot_ch, I)
+def hardware_period(t_ns, thermal_on, n_sub, K, W, WI, WB, BF, BB, P, buf, bbuf, pot_noise,
+                    sense_noise, F, I, RF, RI, KX, KY, FSM):
+    """A control period in one call: ``sample_registers`` (``pot_noise`` standard normal, one per
+    slot), the control ISR of every firmware row, then ``drive_period`` from sub-step 0
+    (``sense_noise`` standard normal, one row per sub-step). Returns -1 right after the control
+    ISRs when a row reported a fault (the firmware faces make their transitions, then the caller
+    runs ``drive_period`` from 0), else what ``drive_period`` returns."""
+    sample_registers(W[W_ANGLE], K[K_POT_MID_RAD], K[K_POT_TRAVEL_RAD], K[K_POT_LINEARITY],
+                     K[K_POT_REFERENCE_V], W[W_VOLTS], pot_noise * K[K_POT_NOISE_LSB], K[K_POT_LSB_V],
+                     K[K_POT_ADC_REF_V], K[K_POT_INL_LSB], K[K_POT_FULL_SCALE], WI[WI_POT_CODES],
+                     thermal_on, buf[TJ], W[W_THERMAL_FLAG_C], WI[WI_SLOT_ROW], WI[WI_SLOT_CH], I)
     if control_isr_rows(0, RI.shape[1], t_ns, F, I, RF, RI, KX, KY, FSM):
         return -1
-    return drive_period(0, n_sub, duty, dir_b, brake, vs, q, qd, dt, i0, tj, tc, tsd, uvlo, ocoff,
-                        anchor, P, buf, bbuf, tau_acc, r_sense_ohm, noise_lsb, lsb_v, reference_v,
-                        inl_lsb, full_scale, codes, slot_row, slot_ch, F, I, RF, RI)
+    return drive_period(0, n_sub, K, W, WI, WB, BF, BB, P, buf, bbuf,
+                        sense_noise * K[K_SENSE_NOISE_LSB], F, I, RF, RI)
 
 
 @numba.njit(cache=True, inline="always")

@@ -248,7 +248,9 @@ class _Stepper:
     """The hardware event of one control period (see the module docstring)."""
 
     def __init__(self, robot: Robot, mixes, joint_of_slot: np.ndarray, rng: np.random.Generator) -> None:
+        from hil.robot import _fast as fast
         from pdu_model import AdcParams, CurrentSenseParams, PotentiometerParams
+        from pdu_model.bank import BankState
         self.robot = robot
         n = self.n = robot.bank.n
         self.rng = rng
@@ -261,27 +263,47 @@ class _Stepper:
         self.sub_ns = self.period_ns // self.divider
         self.sub_s = self.sub_ns * 1e-9
         self.slices = [(u.bank_slots[0], u.bank_slots[-1] + 1) for u in robot.mcus]
-        self.supply_v = np.array([m.spec.supply_v for m in robot.mcus for _ in m.bank_slots])
-        self.q = np.zeros(n)
-        self.qd = np.zeros(n)
-        self.duty = np.zeros(n)
-        self.dir = np.zeros(n, bool)
-        self.brake = np.ones(n, bool)
-        self.tau_q = np.zeros(n)
-        self.volts = np.zeros(n)
-        self.codes = np.zeros(n, np.int64)          # current-sense ADC register (10 kHz)
-        self.pot_codes = np.zeros(n, np.int64)      # pot ADC register (1 kHz)
+        # the period's arrays, packed for the compiled call (hil.robot._fast: K, W, WI, WB, BF, BB)
+        p, adc, sense = self.pot, self.pot_adc, self.sense.adc
+        self.K = np.array([p.angle_at_mid_rad, p.electrical_travel_rad, p.linearity_error_fraction,
+                           p.reference_v, adc.lsb_v, adc.reference_v, adc.inl_lsb,
+                           float(adc.full_scale_code), adc.noise_lsb_rms, sense.lsb_v, sense.reference_v,
+                           sense.inl_lsb, float(sense.full_scale_code), sense.noise_lsb_rms,
+                           self.sense.sense_resistor_ohm, self.sub_s])
+        assert self.K.shape == (fast.K_ROWS,)
+        self.W = np.zeros((fast.W_ROWS, n))
+        self.WI = np.zeros((fast.WI_ROWS, n), np.int64)
+        self.WB = np.zeros((fast.WB_ROWS, n), bool)
+        self.supply_v = self.W[fast.W_SUPPLY_V]
+        self.supply_v[:] = [m.spec.supply_v for m in robot.mcus for _ in m.bank_slots]
+        self.W[fast.W_THERMAL_FLAG_C] = robot.bank.thermal_flag_c
+        self.slot_angles, self.volts = self.W[fast.W_ANGLE], self.W[fast.W_VOLTS]
+        self.q, self.qd, self.duty, self.tau_q = (self.W[fast.W_Q], self.W[fast.W_QD],
+                                                  self.W[fast.W_DUTY], self.W[fast.W_TAU])
+        self.dir, self.brake = self.WB[fast.WB_DIR], self.WB[fast.WB_BRAKE]
+        self.brake[:] = True
+        self.codes = self.WI[fast.WI_CODES]              # current-sense ADC register (10 kHz)
+        self.pot_codes = self.WI[fast.WI_POT_CODES]      # pot ADC register (1 kHz)
+        self.slot_row, self.slot_ch = self.WI[fast.WI_SLOT_ROW], self.WI[fast.WI_SLOT_CH]
+        self.slot_row[:] = [i for i, u in enumerate(robot.mcus) for _ in u.bank_slots]
+        self.slot_ch[:] = [c for u in robot.mcus for c in range(len(u.bank_slots))]
+        bs = robot.bank_state
+        self.BF = np.array([bs.motor_current_a, bs.junction_temperature_c, bs.case_temperature_c,
+                            bs.overcurrent_off_remaining_s, bs.stick_anchor_m], float)
+        self.BB = np.array([bs.thermal_shutdown, bs.undervoltage_lockout], bool)
+        robot.bank_state = BankState(   # the same state, its fields now views of BF and BB
+            motor_current_a=self.BF[fast.BF_CURRENT], junction_temperature_c=self.BF[fast.BF_JUNCTION],
+            case_temperature_c=self.BF[fast.BF_CASE], thermal_shutdown=self.BB[fast.BB_SHUTDOWN],
+            undervoltage_lockout=self.BB[fast.BB_UVLO],
+            overcurrent_off_remaining_s=self.BF[fast.BF_OC_OFF],
+            overcurrent_trip_count=bs.overcurrent_trip_count, stick_anchor_m=self.BF[fast.BF_ANCHOR])
         self.buf, self.bbuf = robot.bank.new_buffers()
         self.firmwares = [u.firmware for u in robot.mcus]
         self.arrays = self.firmwares[0].arrays       # every MCU of the robot: one row each
         self.rows = self.arrays.rows
-        self.slot_row = np.array([i for i, u in enumerate(robot.mcus) for _ in u.bank_slots], np.int64)
-        self.slot_ch = np.array([c for u in robot.mcus for c in range(len(u.bank_slots))], np.int64)
         self.feet = [(u.firmware._foot_counts, u.foot_cells, u.spec.foot) for u in robot.mcus
                      if u.foot_cells is not None]
-        self.thermal_flag_c = np.ascontiguousarray(robot.bank.thermal_flag_c, dtype=float)
         self.joint_of_slot = joint_of_slot
-        self.slot_angles = np.zeros(n)
         self._noise = np.empty((0, n))
         self._noise_row = 0
         n_joints = len(robot.plant.torques_nm)
@@ -305,29 +327,23 @@ class _Stepper:
         from hil.robot._fast import adc_codes_into, current_isrs, drive_period, hardware_period, read_registers
         from mcu_emulator.core import DT_CURRENT_S, DT_S, N_CHANNELS, TEMP_V_PER_C, FirmwareArrays
         n = self.n
-        scratch, ints = np.zeros(n), np.zeros(n, np.int64)
-        rows, chans = np.zeros(n, np.int64), np.arange(n, dtype=np.int64)
         fa = FirmwareArrays(1, n, 2)          # scratch firmware: one row, not operational
         fa.RI[N_CHANNELS] = n
         fa.RF[DT_S] = fa.RF[DT_CURRENT_S] = self.sub_s
         fa.RF[TEMP_V_PER_C] = 0.01
         F, I, RF, RI = fa.F, fa.I, fa.RF, fa.RI
-        adc_codes_into(scratch, scratch, 1.0, 5.0, 0.0, 4095.0, ints.copy())
-        read_registers(rows, chans, I, scratch.copy(), np.zeros(n, bool), np.ones(n, bool))
-        current_isrs(ints, rows, chans, F, I, RF, RI)
-        state = self.robot.bank.initial_state()
+        K, W, WI, WB, BF, BB = (a.copy() for a in (self.K, self.W, self.WI, self.WB, self.BF, self.BB))
+        WI[2] = 0                             # every slot in the scratch row 0
         buf, bbuf = self.robot.bank.new_buffers()
-        self.robot.bank.step_inplace(state, scratch, np.zeros(n, bool), np.ones(n, bool),
-                                     self.supply_v, scratch, scratch, self.sub_s, buf, bbuf)
-        drive = (np.zeros(n, bool), np.ones(n, bool), self.supply_v, scratch, scratch, self.sub_s,
-                 state.motor_current_a, state.junction_temperature_c, state.case_temperature_c,
-                 state.thermal_shutdown, state.undervoltage_lockout, state.overcurrent_off_remaining_s,
-                 state.stick_anchor_m, self.robot.bank.packed_params, buf, bbuf, np.zeros(n), 2000.0,
-                 np.zeros((1, n)), 1.0, 5.0, 0.0, 4095.0, ints.copy())
-        drive_period(0, 1, scratch.copy(), *drive, rows, chans, F, I, RF, RI)
-        hardware_period(0, scratch, 0.0, 1.0, 0.0, 5.0, scratch, 1.0, 5.0, 0.0, 4095.0, ints.copy(),
-                        True, np.full(n, 150.0), 1, scratch.copy(), *drive, scratch.copy(), rows, chans,
-                        F, I, RF, RI, fa.KX, fa.KY, fa.FSM)
+        adc_codes_into(W[0], W[0], 1.0, 5.0, 0.0, 4095.0, WI[0])
+        read_registers(WI[2], WI[3], I, W[0], WB[0], WB[1])
+        current_isrs(WI[0], WI[2], WI[3], F, I, RF, RI)
+        state = self.robot.bank.initial_state()
+        self.robot.bank.step_inplace(state, W[5], WB[0], WB[1], W[2], W[3], W[4], self.sub_s, buf, bbuf)
+        noise = np.zeros((1, n))
+        drive_period(0, 1, K, W, WI, WB, BF, BB, self.robot.bank.packed_params, buf, bbuf, noise, F, I, RF, RI)
+        hardware_period(0, True, 1, K, W, WI, WB, BF, BB, self.robot.bank.packed_params, buf, bbuf,
+                        noise[0], noise, F, I, RF, RI, fa.KX, fa.KY, fa.FSM)
         warm = getattr(self.robot.plant, "warm_up", None)
         if warm is not None:
             warm()
@@ -372,8 +388,7 @@ class _Stepper:
         robot = self.robot
         arrays = self.arrays
         F, I, RF, RI = arrays.F, arrays.I, arrays.RF, arrays.RI
-        p, adc = self.pot, self.pot_adc
-        pot_noise = self._noise_rows(1)[0] * adc.noise_lsb_rms
+        pot_noise = self._noise_rows(1)[0]
         np.take(robot.plant.joint_angles_rad, self.joint_of_slot, out=self.slot_angles)
         self._sample_feet()
         self._coordinates()
@@ -384,44 +399,33 @@ class _Stepper:
         for i, fw in enumerate(firmwares):
             if state[i] == 0:               # State.BOOT: the face completes the boot
                 fw.begin_control_tick(t_ns)
-        bank, bstate, buf, bbuf = robot.bank, robot.bank_state, self.buf, self.bbuf
-        duty, dirs, brake, tau = self.duty, self.dir, self.brake, self.tau_q
+        bank, buf, bbuf, tau = robot.bank, self.buf, self.bbuf, self.tau_q
+        K, W, WI, WB, BF, BB = self.K, self.W, self.WI, self.WB, self.BF, self.BB
         tau[:] = 0.0
-        sense_adc = self.sense.adc
-        lsb, ref, inl, fs = sense_adc.lsb_v, sense_adc.reference_v, sense_adc.inl_lsb, float(sense_adc.full_scale_code)
-        r_sense = self.sense.sense_resistor_ohm
-        noise = self._noise_rows(self.divider) * sense_adc.noise_lsb_rms
-        slot_row, slot_ch = self.slot_row, self.slot_ch
-        j = hardware_period(t_ns, self.slot_angles, p.angle_at_mid_rad, p.electrical_travel_rad,
-                            p.linearity_error_fraction, p.reference_v, pot_noise, adc.lsb_v,
-                            adc.reference_v, adc.inl_lsb, float(adc.full_scale_code), self.pot_codes,
-                            robot.steps > 0, self.thermal_flag_c, self.divider, duty, dirs, brake,
-                            self.supply_v, self.q, self.qd, self.sub_s, bstate.motor_current_a,
-                            bstate.junction_temperature_c, bstate.case_temperature_c,
-                            bstate.thermal_shutdown, bstate.undervoltage_lockout,
-                            bstate.overcurrent_off_remaining_s, bstate.stick_anchor_m,
-                            bank.packed_params, buf, bbuf, tau, r_sense, noise, lsb, ref, inl, fs,
-                            self.codes, self.volts, slot_row, slot_ch, F, I, RF, RI, arrays.KX,
+        noise = self._noise_rows(self.divider)
+        j = hardware_period(t_ns, robot.steps > 0, self.divider, K, W, WI, WB, BF, BB,
+                            bank.packed_params, buf, bbuf, pot_noise, noise, F, I, RF, RI, arrays.KX,
                             arrays.KY, arrays.FSM)
-        def sub_steps_from(j0: int) -> int:
-            return drive_period(j0, self.divider, duty, dirs, brake, self.supply_v, self.q, self.qd,
-                                self.sub_s, bstate.motor_current_a, bstate.junction_temperature_c,
-                                bstate.case_temperature_c, bstate.thermal_shutdown,
-                                bstate.undervoltage_lockout, bstate.overcurrent_off_remaining_s,
-                                bstate.stick_anchor_m, bank.packed_params, buf, bbuf, tau, r_sense,
-                                noise, lsb, ref, inl, fs, self.codes, slot_row, slot_ch, F, I, RF, RI)
+        if j < self.divider:
+            noise_lsb = noise * self.sense.adc.noise_lsb_rms
         if j < 0:                           # a fault reported: the faces make the transitions
             for fw in firmwares:
                 fw.end_control_tick(t_ns)
-            j = sub_steps_from(0)
+            j = drive_period(0, self.divider, K, W, WI, WB, BF, BB, bank.packed_params, buf, bbuf,
+                             noise_lsb, F, I, RF, RI)
         while j < self.divider:             # sub-step j needs the bank's scalar path (trip, lockout, shutdown)
-            read_registers(slot_row, slot_ch, I, duty, dirs, brake)
-            bank.step_inplace(bstate, duty, dirs, brake, self.supply_v, self.q, self.qd, self.sub_s, buf, bbuf)
+            slot_row, slot_ch = self.slot_row, self.slot_ch
+            read_registers(slot_row, slot_ch, I, self.duty, self.dir, self.brake)
+            bank.step_inplace(robot.bank_state, self.duty, self.dir, self.brake, self.supply_v, self.q,
+                              self.qd, self.sub_s, buf, bbuf)
             tau += buf[11]
-            np.multiply(buf[7], r_sense, out=self.volts)
-            adc_codes_into(self.volts, noise[j], lsb, ref, inl, fs, self.codes)
+            np.multiply(buf[7], self.sense.sense_resistor_ohm, out=self.volts)
+            adc = self.sense.adc
+            adc_codes_into(self.volts, noise_lsb[j], adc.lsb_v, adc.reference_v, adc.inl_lsb,
+                           float(adc.full_scale_code), self.codes)
             current_isrs(self.codes, slot_row, slot_ch, F, I, RF, RI)
-            j = sub_steps_from(j + 1)
+            j = drive_period(j + 1, self.divider, K, W, WI, WB, BF, BB, bank.packed_params, buf, bbuf,
+                             noise_lsb, F, I, RF, RI)
         tau *= 1.0 / self.divider
         np.dot(self.q_map_t, tau, out=robot.plant.torques_nm)
         robot.plant.step()
