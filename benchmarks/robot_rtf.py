@@ -12,9 +12,8 @@ Real-time factor = simulated seconds per second of this process's CPU time (``ti
 best of ``--repeat``): on a shared 2-core machine CPU time is the figure other processes disturb
 least; on an idle machine it equals the wall-clock factor (one thread). ``--profile`` adds
 where the time goes, by package (cProfile, own time). Every case also reports the CPU time inside
-a few parts (``time.process_time`` around them): the plant step, the compiled kernels of a period
-(the drive's sub-steps with the firmware's current ISRs; the firmware's control ISRs), and
-the Brain's own handlers (``PostureBrain._step``/``_handle``: CTRNN, cantools, python-can send).
+a few parts (``time.process_time`` around them): the plant step, the compiled period (pots, the
+firmware's control ISRs, the drive's sub-steps with the current ISRs), and the Brain's own handlers (``PostureBrain._step``/``_handle``: CTRNN, cantools, python-can send).
 
 Each case is followed by its floor: the bus and the scheduler alone carrying the very frames the
 case put on the wire (recorded per simulated ms, from the same nodes, every node listening), with
@@ -126,11 +125,11 @@ class Parts:
 
     def wrap_robot(self, robot) -> None:
         import hil.robot._fast as fast
-        import mcu_emulator.core as core
         self.wrap("plant step", robot.plant, "step")
-        # looked up at each tick: the period's sub-steps (bank + current ISRs), the control ISRs
-        self.wrap("compiled drive and current ISRs", fast, "drive_period")
-        self.wrap("compiled control ISRs", core, "control_isr_rows")
+        # looked up at each tick: the compiled period (pots, every MCU's control ISR, the bank's
+        # sub-steps with the current ISRs), and its sub-steps resumed after a fault or a scalar step
+        self.wrap("compiled period", fast, "hardware_period")
+        self.wrap("compiled period", fast, "drive_period")
 
     def start(self) -> None:
         for timer in self.timers.values():
