@@ -3,7 +3,7 @@
 ``DrivenPosturePlant`` has the interface of ``sim.posture.PosturePlant`` (``step(torques_nm (n, 2))``,
 ``corner_forces_n``, ``leg_angles_rad``, ``fallen``, ``t_s``, ``state``, ``perturbation``) but each
 1 ms step reproduces what ``hil run`` does to a controller's torque command (hil/robot/wiring.py,
-mcu_emulator/firmware.py, robot file hil/robots/posture_leg.toml), for n robots at once:
+mcu_emulator/core.py, robot file hil/robots/posture_leg.toml), for n robots at once:
 
 1. the CAN round trip: the command computed from the forces of tick k acts from tick k + 1 (the
    Corners frame leaves after the tick's plant step, the Setpoint arrives before the next ISR);
@@ -11,7 +11,7 @@ mcu_emulator/firmware.py, robot file hil/robots/posture_leg.toml), for n robots 
    setpoint has arrived (``step(None)``: no setpoint this tick). Commands are packed as the
    DBC's 0.002 Nm raw values (clamped to +/- 60 Nm) and clamped by the firmware to its
    ``torque_limit_nm``;
-2. the firmware's TORQUE mode (``Firmware._control_law``): soft joint limits, the differential
+2. the firmware's TORQUE mode (``mcu_emulator.core._control_law``): soft joint limits, the differential
    split (T_q1,2 = tau_pitch / 2 +- tau_roll / (2 k)), motor amps from the torque-per-amp table at
    the present q (read from the 12-bit pots: linearity bow, INL, 0.5 LSB noise), the current limit;
    overcurrent derating and its leaky-bucket fault, the thermal flag, the stuck-pot check;
@@ -158,7 +158,7 @@ def _kt_at(grid, values, slot, q):
 
 @numba.njit(cache=True, inline="always")
 def _write_pwm(fw, fi, a, d, ppp):
-    """Firmware._write_outputs for one actuator: sign-magnitude, 10-bit counts."""
+    """mcu_emulator.core._write_channel: sign-magnitude, 10-bit counts."""
     fw[FW_APPLIED, a] = d
     if d >= 0.0:
         fi[FI_PWM, a] = int(d * ppp + 0.5)
@@ -241,7 +241,7 @@ def _control_robot(i, state, pending, mode, fw, fi, tj, q, qd, keys, step, C, T,
             _brake(fw, fi, 2 * i + s)
         return
     theta_p, theta_r = fw[FW_THETA, 2 * i], fw[FW_THETA, 2 * i + 1]
-    # soft limits (Firmware._limited_torque): no torque pushing further out
+    # soft limits (mcu_emulator.core._limited_torque): no torque pushing further out
     tp = pending[i, 0]
     if (tp > 0.0 and theta_p >= T[T_POS_MAX, 0]) or (tp < 0.0 and theta_p <= T[T_POS_MIN, 0]):
         tp = 0.0
@@ -304,7 +304,7 @@ def _current_actuator(i, s, sense_a, torque_mode, fw, fi, keys, step, sub, C, T)
 
 @numba.njit(cache=True, inline="always")
 def _current_pi(fw, fi, a, s, cur, T, thermal_derate, dt_i, pwm_per_pct):
-    """The firmware's torque-mode PI on the sensed current (mcu_emulator.firmware._current_loop):
+    """The firmware's torque-mode PI on the sensed current (mcu_emulator.core._current_loop_channel):
     anti-windup, duty limit (derated while the thermal flag is up), PWM registers."""
     limit = T[T_DUTY_LIMIT, s]
     if fi[FI_THERMAL, a] > 0:
