@@ -9,6 +9,7 @@ As on a real MCU the state is a set of fixed structs, here five arrays (``Firmwa
     RF float64 (RF_ROWS, rows)            per-row reals: periods, filter constant, temperature ...
     RI int64   (RI_ROWS, rows)            per-row integers: state, faults, watchdog, pair modes ...
     KX, KY float64 (rows, channels, points)  torque-per-amp tables (q in deg, Nm per A)
+    FOOT float64 (rows, FOOT_ROWS, 4)      the foot's load cells: calibration, counts, forces, wrench
 
 Kernels run rows ``r0 .. r1 - 1`` (the timed-bus firmware runs its one row, a batch all of them):
 
@@ -68,8 +69,12 @@ RF_ROWS = 12
 # RI rows; MODE0 .. MODE0 + 7: the mode of joint pair j (channels 2j, 2j + 1)
 (STATE, N_CHANNELS, FAULTS, FAULTED_CHANNELS, HAVE_SAMPLE, LIVE, LAST_FEED_NS, WATCHDOG_NS,
  RAIL_TICKS, STUCK_TICKS, OC_TICKS, THERMAL_TICKS, RAIL_LO, BOARD_TEMP_COUNTS, REPORT, SNAP_FAULTS,
- SNAP_CHANNELS, SNAP_LIVE, WATCHDOG_TRIPS, WRITTEN, MODE0) = range(21)
+ SNAP_CHANNELS, SNAP_LIVE, WATCHDOG_TRIPS, WRITTEN, HAS_FOOT, MODE0) = range(22)
 RI_ROWS = MODE0 + MAX_PAIRS
+# FOOT rows (4 corners each, counter-clockwise from front-left): F = M @ counts + offset, the
+# wrench (Fz, Mx, My) about the foot centre in the first three entries of FOOT_WRENCH
+FOOT_M0, FOOT_OFFSET, FOOT_X, FOOT_Y, FOOT_COUNTS, FOOT_FORCES, FOOT_WRENCH = 0, 4, 5, 6, 7, 8, 9
+FOOT_ROWS = 10
 
 assert tuple(TUNABLE_ROW) == CHANNEL_FIELDS and TUNABLE_ROW["friction_velocity_deg_s"] == T_FRICTION_VELOCITY
 
@@ -102,12 +107,12 @@ class FirmwareArrays:
         self.RI = np.zeros((RI_ROWS, rows), np.int64)
         self.KX = np.zeros((rows, channels, table_points))
         self.KY = np.ones((rows, channels, table_points))
+        self.FOOT = np.zeros((rows, FOOT_ROWS, 4))
         self.FSM = FSM.copy()
-        self.foot_counts = np.zeros((rows, 4), np.int64)   # the face's load-cell registers
 
     def kernel_args(self) -> tuple:
-        """(F, I, RF, RI, KX, KY, FSM): the arrays every kernel takes after its row range."""
-        return self.F, self.I, self.RF, self.RI, self.KX, self.KY, self.FSM
+        """(F, I, RF, RI, KX, KY, FOOT, FSM): the arrays the ISR kernels take after their rows."""
+        return self.F, self.I, self.RF, self.RI, self.KX, self.KY, self.FOOT, self.FSM
 
 
 # ----------------------------------------------------------------------------- the laws
@@ -211,7 +216,7 @@ def _fault(r, bit, channel, state, F, I, RF, RI, FSM):
 
 
 @numba.njit(cache=True)
-def raise_fault(r, bit, channel, F, I, RF, RI, KX, KY, FSM):
+def raise_fault(r, bit, channel, F, I, RF, RI, KX, KY, FOOT, FSM):
     """A fault from outside the ISRs (the E-stop frame) on row r; see ``_fault``."""
     _fault(r, bit, channel, RI[STATE, r], F, I, RF, RI, FSM)
 
@@ -306,7 +311,29 @@ def _control_law(r, F, I, RF, RI, KX, KY):
 
 
 @numba.njit(cache=True)
-def _control_isr_row(r, t_ns, F, I, RF, RI, KX, KY, FSM):
+def foot_rows(r0, r1, RI, FOOT):
+    """The foot's corner forces from its load-cell counts, F = M @ counts + offset, and the
+    wrench Fz = sum F, Mx = sum y F, My = -sum x F about the foot centre (rows with a foot)."""
+    for r in range(r0, r1):
+        if not RI[HAS_FOOT, r]:
+            continue
+        fz = mx = my = 0.0
+        for c in range(4):
+            f = 0.0
+            for j in range(4):
+                f += FOOT[r, FOOT_M0 + c, j] * FOOT[r, FOOT_COUNTS, j]
+            f += FOOT[r, FOOT_OFFSET, c]
+            FOOT[r, FOOT_FORCES, c] = f
+            fz += f
+            mx += FOOT[r, FOOT_Y, c] * f
+            my += FOOT[r, FOOT_X, c] * f
+        FOOT[r, FOOT_WRENCH, 0] = fz
+        FOOT[r, FOOT_WRENCH, 1] = mx
+        FOOT[r, FOOT_WRENCH, 2] = -my
+
+
+@numba.njit(cache=True)
+def _control_isr_row(r, t_ns, F, I, RF, RI, KX, KY, FOOT, FSM):
     state = RI[STATE, r]
     dt = RF[DT_S, r]
     alpha = RF[VEL_ALPHA, r]
@@ -371,6 +398,7 @@ def _control_isr_row(r, t_ns, F, I, RF, RI, KX, KY, FSM):
         if I[OC_COUNT, r, c] >= 2 * RI[OC_TICKS, r]:
             state = _fault(r, FAULT_OVERCURRENT, c, state, F, I, RF, RI, FSM)
     RI[HAVE_SAMPLE, r] = 1
+    foot_rows(r, r + 1, RI, FOOT)
     RI[LIVE, r] = ((WARN_SOFT_LIMIT if soft_limit else 0) | (WARN_THERMAL_FLAG if thermal_any else 0)
                    | (WARN_DERATING if derating else 0))
     board = RI[BOARD_TEMP_COUNTS, r]
@@ -386,13 +414,14 @@ def _control_isr_row(r, t_ns, F, I, RF, RI, KX, KY, FSM):
 
 
 @numba.njit(cache=True)
-def control_isr_rows(r0, r1, t_ns, F, I, RF, RI, KX, KY, FSM):
+def control_isr_rows(r0, r1, t_ns, F, I, RF, RI, KX, KY, FOOT, FSM):
     """The control ISR of rows r0 .. r1 - 1 (not in BOOT: the face completes the boot) on their
-    ADC registers ``I[POT_COUNTS]``, ``I[THERMAL_FLAG]``, ``RI[BOARD_TEMP_COUNTS]`` (-1: none).
+    ADC registers ``I[POT_COUNTS]``, ``I[THERMAL_FLAG]``, ``RI[BOARD_TEMP_COUNTS]`` (-1: none),
+    ``FOOT[:, FOOT_COUNTS]``.
     Returns the number of rows with a report (``RI[REPORT]``) for the face."""
     reports = 0
     for r in range(r0, r1):
-        _control_isr_row(r, t_ns, F, I, RF, RI, KX, KY, FSM)
+        _control_isr_row(r, t_ns, F, I, RF, RI, KX, KY, FOOT, FSM)
         if RI[REPORT, r]:
             reports += 1
     return reports

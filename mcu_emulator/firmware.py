@@ -82,8 +82,9 @@ from mcu_emulator.core import (  # noqa: F401  (the Status bits and modes are th
     STUCK_DUTY_PCT, STUCK_TICKS, TEMP_V_AT_0C, TEMP_V_PER_C, TEMPERATURE_C, THERMAL_COUNT,
     THERMAL_DERATE, THERMAL_FLAG, THERMAL_TICKS, THETA, TUNABLE_ROW, VEL_ALPHA, VELOCITY,
     WARN_CAN_ERROR_PASSIVE, WARN_DERATING, WARN_SOFT_LIMIT, WARN_THERMAL_FLAG, WATCHDOG_NS,
-    WATCHDOG_TRIPS, WRITTEN, ADC_REFERENCE_V, FirmwareArrays, brake_rows, control_isr_rows,
-    current_isr_rows, raise_fault,
+    WATCHDOG_TRIPS, WRITTEN, ADC_REFERENCE_V, FOOT_COUNTS, FOOT_FORCES, FOOT_M0, FOOT_OFFSET,
+    FOOT_WRENCH, FOOT_X, FOOT_Y, HAS_FOOT, FirmwareArrays, brake_rows, control_isr_rows,
+    current_isr_rows, foot_rows, raise_fault,
 )
 from mcu_emulator.protocol import (
     CONFIG_REQUEST, SETPOINT_RANGE, SETPOINT_SCALE, NodeProtocol, pack_config_response,
@@ -229,7 +230,13 @@ class Firmware:
                             ("_stuck_count", STUCK_COUNT), ("_last_pot", LAST_POT)):
             setattr(self, name, I[index, r, :n])
         self._pair_mode = RI[MODE0:MODE0 + MAX_PAIRS, r]
-        self._foot_counts = arrays.foot_counts[r]
+        foot = config.foot
+        self._foot_counts = arrays.FOOT[r, FOOT_COUNTS]    # the load cells' registers
+        RI[HAS_FOOT, r] = foot is not None
+        if foot is not None:
+            arrays.FOOT[r, FOOT_M0:FOOT_M0 + 4] = foot.calibration_n_per_count
+            arrays.FOOT[r, FOOT_OFFSET] = foot.offset_n
+            arrays.FOOT[r, FOOT_X], arrays.FOOT[r, FOOT_Y] = foot.corner_x_m, foot.corner_y_m
         self._rx = {
             self.protocol.estop_id: self._rx_estop, self.protocol.nmt_id: self._rx_nmt,
             self.protocol.sync_id: self._rx_sync,
@@ -278,6 +285,7 @@ class Firmware:
             RI[index, r] = 0
         self._pair_mode[:] = MODE_OFF
         self._foot_counts[:] = 0
+        foot_rows(r, r + 1, RI, self.arrays.FOOT)
         self.temperature_c = 25.0
         self._brake_all()
         self._load_tunables()
@@ -636,22 +644,18 @@ class Firmware:
         return data
 
     def foot_forces_n(self) -> list[float]:
-        """Calibrated corner forces (N) from the last sampled counts: F = M @ counts + offset."""
-        foot = self.config.foot
-        if foot is None:
+        """Calibrated corner forces (N) from the last sampled counts: F = M @ counts + offset
+        (computed by the control ISR, ``core.foot_rows``)."""
+        if self.config.foot is None:
             return [0.0, 0.0, 0.0, 0.0]
-        counts = self._foot_counts.tolist()
-        return [sum(m * x for m, x in zip(row, counts)) + off
-                for row, off in zip(foot.calibration_n_per_count, foot.offset_n)]
+        return self.arrays.FOOT[self._row, FOOT_FORCES].tolist()
 
     def foot_wrench(self) -> tuple[float, float, float]:
         """(Fz, Mx, My): Fz = sum F, Mx = sum y F, My = -sum x F about the foot centre."""
-        forces = self.foot_forces_n()
-        foot = self.config.foot
-        if foot is None:
+        if self.config.foot is None:
             return 0.0, 0.0, 0.0
-        return (sum(forces), sum(y * f for y, f in zip(foot.corner_y_m, forces)),
-                -sum(x * f for x, f in zip(foot.corner_x_m, forces)))
+        fz, mx, my, _ = self.arrays.FOOT[self._row, FOOT_WRENCH].tolist()
+        return fz, mx, my
 
     # ------------------------------------------------------------------ inspection
     def joint_angles_deg(self) -> list[float]:

@@ -154,7 +154,7 @@ def drive_period(j0, n_sub, K, W, WI, WB, BF, BB, P, buf, bbuf, sense_noise_lsb,
 
 @numba.njit(cache=True)
 def hardware_period(t_ns, thermal_on, n_sub, K, W, WI, WB, BF, BB, P, buf, bbuf, pot_noise,
-                    sense_noise, F, I, RF, RI, KX, KY, FSM):
+                    sense_noise, F, I, RF, RI, KX, KY, FOOT, FSM):
     """A control period in one call: ``sample_registers`` (``pot_noise`` standard normal, one per
     slot), the control ISR of every firmware row, then ``drive_period`` from sub-step 0
     (``sense_noise`` standard normal, one row per sub-step). Returns -1 right after the control
@@ -164,7 +164,7 @@ def hardware_period(t_ns, thermal_on, n_sub, K, W, WI, WB, BF, BB, P, buf, bbuf,
                      K[K_POT_REFERENCE_V], W[W_VOLTS], pot_noise * K[K_POT_NOISE_LSB], K[K_POT_LSB_V],
                      K[K_POT_ADC_REF_V], K[K_POT_INL_LSB], K[K_POT_FULL_SCALE], WI[WI_POT_CODES],
                      thermal_on, buf[TJ], W[W_THERMAL_FLAG_C], WI[WI_SLOT_ROW], WI[WI_SLOT_CH], I)
-    if control_isr_rows(0, RI.shape[1], t_ns, F, I, RF, RI, KX, KY, FSM):
+    if control_isr_rows(0, RI.shape[1], t_ns, F, I, RF, RI, KX, KY, FOOT, FSM):
         return -1
     return drive_period(0, n_sub, K, W, WI, WB, BF, BB, P, buf, bbuf,
                         sense_noise * K[K_SENSE_NOISE_LSB], F, I, RF, RI)

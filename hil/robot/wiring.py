@@ -343,7 +343,7 @@ class _Stepper:
         noise = np.zeros((1, n))
         drive_period(0, 1, K, W, WI, WB, BF, BB, self.robot.bank.packed_params, buf, bbuf, noise, F, I, RF, RI)
         hardware_period(0, True, 1, K, W, WI, WB, BF, BB, self.robot.bank.packed_params, buf, bbuf,
-                        noise[0], noise, F, I, RF, RI, fa.KX, fa.KY, fa.FSM)
+                        noise[0], noise, F, I, RF, RI, fa.KX, fa.KY, fa.FOOT, fa.FSM)
         warm = getattr(self.robot.plant, "warm_up", None)
         if warm is not None:
             warm()
@@ -405,7 +405,7 @@ class _Stepper:
         noise = self._noise_rows(self.divider)
         j = hardware_period(t_ns, robot.steps > 0, self.divider, K, W, WI, WB, BF, BB,
                             bank.packed_params, buf, bbuf, pot_noise, noise, F, I, RF, RI, arrays.KX,
-                            arrays.KY, arrays.FSM)
+                            arrays.KY, arrays.FOOT, arrays.FSM)
         if j < self.divider:
             noise_lsb = noise * self.sense.adc.noise_lsb_rms
         if j < 0:                           # a fault reported: the faces make the transitions

@@ -93,6 +93,9 @@ def random_arrays(seed: int, rows: int, channels: int) -> FirmwareArrays:
     I[DIR] = rng.integers(0, 2, I[DIR].shape)
     I[PWM] = rng.integers(0, 1024, I[PWM].shape)
     I[BRAKE] = rng.integers(0, 2, I[BRAKE].shape)
+    RI[core.HAS_FOOT] = rng.integers(0, 2, rows)
+    a.FOOT[:] = rng.normal(0.0, 1.0, a.FOOT.shape)
+    a.FOOT[:, core.FOOT_COUNTS] = rng.integers(-2000, 2000, (rows, 4))
     for r in range(rows):
         if RI[STATE, r] != State.OPERATIONAL:    # as the face leaves them: braked
             I[PWM, r], I[DIR, r], I[BRAKE, r], F[APPLIED, r] = 1023, 1, 1, 0.0
@@ -101,13 +104,13 @@ def random_arrays(seed: int, rows: int, channels: int) -> FirmwareArrays:
 
 def copy(a: FirmwareArrays) -> FirmwareArrays:
     b = FirmwareArrays(a.rows, a.channels, a.KX.shape[2])
-    for name in ("F", "I", "RF", "RI", "KX", "KY"):
+    for name in ("F", "I", "RF", "RI", "KX", "KY", "FOOT"):
         getattr(b, name)[...] = getattr(a, name)
     return b
 
 
 def assert_same(a: FirmwareArrays, b: FirmwareArrays) -> None:
-    for name in ("F", "I", "RF", "RI"):
+    for name in ("F", "I", "RF", "RI", "FOOT"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
 
 
