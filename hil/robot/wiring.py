@@ -6,13 +6,14 @@ hardware event at ``PRIORITY_HARDWARE`` does, at t = k * period:
 
 1. sample the sensors at t: joint pots (12-bit ADC, pdu_model.sensors: INL, noise), the foot load
    cells (sim.foot_sensor.LoadCellArray), the board temperature;
-2. each MCU's ``control_isr(t)``;
+2. every MCU's control ISR: the robot's MCUs are the rows of one ``mcu_emulator.core``
+   ``FirmwareArrays``; the sensors write their registers, one compiled call runs the control ISR
+   of every row, and each ``Firmware`` face turns its row's report (a fault) into a transition;
 3. ``current_loop_divider`` electrical sub-steps over [t, t + period): the actuator bank (LMD18200,
    motor, gearbox, lead screw, lever; all channels of the robot in one ``ActuatorBank``) with the
-   PWM/DIR/BRAKE registers, then the current-sense ADC and each MCU's ``current_isr``. While no
-   torque loop runs the ISR is passive (``Firmware.passive_current_limits_a``): the sub-steps run
-   in one compiled call up to the first reading over a current limit, and the ISR sees that
-   reading or the period's last — the firmware ends in the same state as with ten calls;
+   PWM/DIR/BRAKE registers, then the current-sense ADC and every MCU's current ISR, in one
+   compiled call for the period (``hil.robot._fast.drive_period``) unless a sub-step needs the
+   bank's scalar path (that one is done here, and the call resumes after it);
 4. the plant advances one step over [t, t + period) with the sub-step mean of the joint torques;
 5. each MCU's due frames (``poll_tx(t)``) go into its bus node's transmit queue.
 
@@ -41,21 +42,22 @@ import numpy as np
 
 from hil.bus import Frame
 from hil.clock import PRIORITY_HARDWARE
-from mcu_emulator.config import PWM_MAX_COUNTS
+from mcu_emulator.core import BOARD_TEMP_COUNTS, STATE
 from hil.robot.plants import make_plant
 from hil.robot.spec import McuSpec, RobotSpec, load_robot_spec
 
 BOARD_TEMPERATURE_C = 25.0     # MCP9700-class sensor on the MCU board (firmware's default scaling)
+TORQUE_TABLE_POINTS = 25       # the firmware's torque-per-amp table: -60 .. 60 deg in 5 deg steps
 NOISE_BLOCK = 8192             # Gaussian samples drawn per refill (one seeded Generator)
 
 
 @dataclass
 class McuUnit:
-    """One MCU: its firmware, bus node, ADC registers and where its channels sit in the bank."""
+    """One MCU: its firmware (a row of the robot's firmware arrays), bus node and where its
+    channels sit in the bank."""
     spec: McuSpec
     firmware: object
     node: object
-    inputs: object
     bank_slots: list[int]                    # bank index of each channel
     foot_cells: object | None = None
     tx_dropped: int = 0
@@ -138,7 +140,7 @@ def _firmware_config(mcu: McuSpec, actuators: list, pair_ratio: dict, foot_param
                                  "or inconsistent")
         tunables.append(tun)
     pairs = tuple(DifferentialPair(names.index(p), names.index(r), k) for (p, r), k in pair_ratio.items())
-    grid = np.linspace(-60.0, 60.0, 25)
+    grid = np.linspace(-60.0, 60.0, TORQUE_TABLE_POINTS)
     tpa = tuple(TorquePerAmp(tuple(grid.tolist()),
                              tuple(abs(a.joint_torque_from_current_nm(1.0, math.radians(q))) for q in grid))
                 for a in actuators)
@@ -164,7 +166,8 @@ def build_robot(world, robot: str | Path | RobotSpec, seed: int = 0,
     each MCU's EEPROM in ``DIR/<node>.eeprom`` so a rebuilt robot keeps its configuration.
     """
     import dbc
-    from mcu_emulator.firmware import Firmware, Inputs
+    from mcu_emulator.core import FirmwareArrays
+    from mcu_emulator.firmware import Firmware
     from pdu_model import ActuatorBank
     from sim.foot_sensor import LoadCellArray, LoadCellParams
 
@@ -186,6 +189,7 @@ def build_robot(world, robot: str | Path | RobotSpec, seed: int = 0,
             raise ValueError(f"robot {spec.name}: traffic names {msg!r}, which is not in the DBC")
 
     foot_params = LoadCellParams()
+    arrays = FirmwareArrays(len(spec.mcus), max(len(m.channels) for m in spec.mcus), TORQUE_TABLE_POINTS)
     all_params, joint_of_slot = [], []
     mcus = []
     mixes = []    # (slot_a, slot_b, plant joint a, plant joint b, k); slot_b = -1 for a single joint
@@ -212,16 +216,15 @@ def build_robot(world, robot: str | Path | RobotSpec, seed: int = 0,
         own = _own_traffic(db, spec, mspec.node)
         config = _firmware_config(mspec, acts, pair_ratio, foot_params, own)
         eeprom = None if eeprom_dir is None else Path(eeprom_dir) / f"{mspec.node}.eeprom"
-        fw = Firmware(config, db, eeprom_path=eeprom)
+        fw = Firmware(config, db, eeprom_path=eeprom, arrays=arrays, row=len(mcus))
         node = world.bus.attach(mspec.node, queue_size=64)
-        inputs = Inputs(config.n_channels)
-        inputs.board_temperature_counts = int(round(
+        arrays.RI[BOARD_TEMP_COUNTS, len(mcus)] = int(round(
             (config.temperature_v_at_0c + config.temperature_v_per_c * BOARD_TEMPERATURE_C)
             / config.adc_reference_v * 4096))
         cells = None
         if mspec.foot is not None:
             cells = LoadCellArray(foot_params, np.random.default_rng([seed, 2, len(mcus)]))
-        unit = McuUnit(spec=mspec, firmware=fw, node=node, inputs=inputs, bank_slots=slots, foot_cells=cells)
+        unit = McuUnit(spec=mspec, firmware=fw, node=node, bank_slots=slots, foot_cells=cells)
         node.listeners.append(_receiver(fw, node))
         mcus.append(unit)
 
@@ -271,7 +274,9 @@ class _Stepper:
     """The hardware event of one control period (see the module docstring)."""
 
     def __init__(self, robot: Robot, mixes, joint_of_slot: np.ndarray, rng: np.random.Generator) -> None:
+        from hil.robot import _fast as fast
         from pdu_model import AdcParams, CurrentSenseParams, PotentiometerParams
+        from pdu_model.bank import BankState
         self.robot = robot
         n = self.n = robot.bank.n
         self.rng = rng
@@ -284,25 +289,47 @@ class _Stepper:
         self.sub_ns = self.period_ns // self.divider
         self.sub_s = self.sub_ns * 1e-9
         self.slices = [(u.bank_slots[0], u.bank_slots[-1] + 1) for u in robot.mcus]
-        self.supply_v = np.array([m.spec.supply_v for m in robot.mcus for _ in m.bank_slots])
-        self.q = np.zeros(n)
-        self.qd = np.zeros(n)
-        self.duty = np.zeros(n)
-        self.dir = np.zeros(n, bool)
-        self.brake = np.ones(n, bool)
-        self.tau_q = np.zeros(n)
-        self.volts = np.zeros(n)
-        self.codes = np.zeros(n, np.int64)          # current-sense ADC register (10 kHz)
-        self.pot_codes = np.zeros(n, np.int64)      # pot ADC register (1 kHz)
+        # the period's arrays, packed for the compiled call (hil.robot._fast: K, W, WI, WB, BF, BB)
+        p, adc, sense = self.pot, self.pot_adc, self.sense.adc
+        self.K = np.array([p.angle_at_mid_rad, p.electrical_travel_rad, p.linearity_error_fraction,
+                           p.reference_v, adc.lsb_v, adc.reference_v, adc.inl_lsb,
+                           float(adc.full_scale_code), adc.noise_lsb_rms, sense.lsb_v, sense.reference_v,
+                           sense.inl_lsb, float(sense.full_scale_code), sense.noise_lsb_rms,
+                           self.sense.sense_resistor_ohm, self.sub_s])
+        assert self.K.shape == (fast.K_ROWS,)
+        self.W = np.zeros((fast.W_ROWS, n))
+        self.WI = np.zeros((fast.WI_ROWS, n), np.int64)
+        self.WB = np.zeros((fast.WB_ROWS, n), bool)
+        self.supply_v = self.W[fast.W_SUPPLY_V]
+        self.supply_v[:] = [m.spec.supply_v for m in robot.mcus for _ in m.bank_slots]
+        self.W[fast.W_THERMAL_FLAG_C] = robot.bank.thermal_flag_c
+        self.slot_angles, self.volts = self.W[fast.W_ANGLE], self.W[fast.W_VOLTS]
+        self.q, self.qd, self.duty, self.tau_q = (self.W[fast.W_Q], self.W[fast.W_QD],
+                                                  self.W[fast.W_DUTY], self.W[fast.W_TAU])
+        self.dir, self.brake = self.WB[fast.WB_DIR], self.WB[fast.WB_BRAKE]
+        self.brake[:] = True
+        self.codes = self.WI[fast.WI_CODES]              # current-sense ADC register (10 kHz)
+        self.pot_codes = self.WI[fast.WI_POT_CODES]      # pot ADC register (1 kHz)
+        self.slot_row, self.slot_ch = self.WI[fast.WI_SLOT_ROW], self.WI[fast.WI_SLOT_CH]
+        self.slot_row[:] = [i for i, u in enumerate(robot.mcus) for _ in u.bank_slots]
+        self.slot_ch[:] = [c for u in robot.mcus for c in range(len(u.bank_slots))]
+        bs = robot.bank_state
+        self.BF = np.array([bs.motor_current_a, bs.junction_temperature_c, bs.case_temperature_c,
+                            bs.overcurrent_off_remaining_s, bs.stick_anchor_m], float)
+        self.BB = np.array([bs.thermal_shutdown, bs.undervoltage_lockout], bool)
+        robot.bank_state = BankState(   # the same state, its fields now views of BF and BB
+            motor_current_a=self.BF[fast.BF_CURRENT], junction_temperature_c=self.BF[fast.BF_JUNCTION],
+            case_temperature_c=self.BF[fast.BF_CASE], thermal_shutdown=self.BB[fast.BB_SHUTDOWN],
+            undervoltage_lockout=self.BB[fast.BB_UVLO],
+            overcurrent_off_remaining_s=self.BF[fast.BF_OC_OFF],
+            overcurrent_trip_count=bs.overcurrent_trip_count, stick_anchor_m=self.BF[fast.BF_ANCHOR])
         self.buf, self.bbuf = robot.bank.new_buffers()
-        self.seen_writes = [-1] * len(robot.mcus)
-        self.outputs = [u.firmware.outputs for u in robot.mcus]    # the register objects, updated in place
-        self.isrs = [(u.firmware.current_isr, u.inputs, s0, s1) for u, (s0, s1) in zip(robot.mcus, self.slices)]
-        self.passive_limits = [u.firmware.passive_current_limits_a for u in robot.mcus]
-        self.amps_per_count = np.array([u.firmware.amps_per_current_count for u in robot.mcus for _ in u.bank_slots])
-        self.limit_a = np.zeros(n)
+        self.firmwares = [u.firmware for u in robot.mcus]
+        self.arrays = self.firmwares[0].arrays       # every MCU of the robot: one row each
+        self.rows = self.arrays.rows
+        self.feet = [(u.firmware._foot_counts, u.foot_cells, u.spec.foot) for u in robot.mcus
+                     if u.foot_cells is not None]
         self.joint_of_slot = joint_of_slot
-        self.slot_angles = np.zeros(n)
         self._noise = np.empty((0, n))
         self._noise_row = 0
         n_joints = len(robot.plant.torques_nm)
@@ -330,28 +357,26 @@ class _Stepper:
     def warm_up(self) -> None:
         """Compile (or load from numba's cache) every kernel of the tick on scratch copies, so the
         first real tick is not late by the compile time (matters in realtime serving)."""
-        from hil.robot._fast import adc_codes_into, drive_substep, drive_substeps_passive, pot_volts_into
-        scratch = np.zeros(self.n)
-        pot_volts_into(scratch, 0.0, 1.0, 0.0, 5.0, scratch.copy())
-        adc_codes_into(scratch, scratch, 1.0, 5.0, 0.0, 4095.0, np.zeros(self.n, np.int64))
-        state = self.robot.bank.initial_state()
+        from hil.robot._fast import adc_codes_into, current_isrs, drive_period, hardware_period, read_registers
+        from mcu_emulator.core import DT_CURRENT_S, DT_S, N_CHANNELS, TEMP_V_PER_C, FirmwareArrays
+        n = self.n
+        fa = FirmwareArrays(1, n, 2)          # scratch firmware: one row, not operational
+        fa.RI[N_CHANNELS] = n
+        fa.RF[DT_S] = fa.RF[DT_CURRENT_S] = self.sub_s
+        fa.RF[TEMP_V_PER_C] = 0.01
+        F, I, RF, RI = fa.F, fa.I, fa.RF, fa.RI
+        K, W, WI, WB, BF, BB = (a.copy() for a in (self.K, self.W, self.WI, self.WB, self.BF, self.BB))
+        WI[2] = 0                             # every slot in the scratch row 0
         buf, bbuf = self.robot.bank.new_buffers()
-        self.robot.bank.step_inplace(state, scratch, np.zeros(self.n, bool), np.ones(self.n, bool),
-                                     self.supply_v, scratch, scratch, self.sub_s, buf, bbuf)
-        drive_substep(scratch, np.zeros(self.n, bool), np.ones(self.n, bool), self.supply_v, scratch,
-                      scratch, self.sub_s, state.motor_current_a, state.junction_temperature_c,
-                      state.case_temperature_c, state.thermal_shutdown, state.undervoltage_lockout,
-                      state.overcurrent_off_remaining_s, state.stick_anchor_m,
-                      self.robot.bank.packed_params, buf, bbuf, np.zeros(self.n), 2000.0, scratch,
-                      1.0, 5.0, 0.0, 4095.0, np.zeros(self.n, np.int64))
-        drive_substeps_passive(1, scratch, np.zeros(self.n, bool), np.ones(self.n, bool), self.supply_v,
-                               scratch, scratch, self.sub_s, state.motor_current_a,
-                               state.junction_temperature_c, state.case_temperature_c,
-                               state.thermal_shutdown, state.undervoltage_lockout,
-                               state.overcurrent_off_remaining_s, state.stick_anchor_m,
-                               self.robot.bank.packed_params, buf, bbuf, np.zeros(self.n), 2000.0,
-                               np.zeros((1, self.n)), 1.0, 5.0, 0.0, 4095.0, np.zeros(self.n, np.int64),
-                               scratch, scratch)
+        adc_codes_into(W[0], W[0], 1.0, 5.0, 0.0, 4095.0, WI[0])
+        read_registers(WI[2], WI[3], I, W[0], WB[0], WB[1])
+        current_isrs(WI[0], WI[2], WI[3], F, I, RF, RI)
+        state = self.robot.bank.initial_state()
+        self.robot.bank.step_inplace(state, W[5], WB[0], WB[1], W[2], W[3], W[4], self.sub_s, buf, bbuf)
+        noise = np.zeros((1, n))
+        drive_period(0, 1, K, W, WI, WB, BF, BB, self.robot.bank.packed_params, buf, bbuf, noise, F, I, RF, RI)
+        hardware_period(0, True, 1, K, W, WI, WB, BF, BB, self.robot.bank.packed_params, buf, bbuf,
+                        noise[0], noise, F, I, RF, RI, fa.KX, fa.KY, fa.FOOT, fa.FSM)
         warm = getattr(self.robot.plant, "warm_up", None)
         if warm is not None:
             warm()
@@ -384,97 +409,61 @@ class _Stepper:
         jac = self.buf[1] if self.robot.steps else self._jac_rest
         self.robot.plant.reflected_inertia_kgm2 = self._joint_inertia(self._m_eq * jac * jac)
 
-    def _sample(self) -> None:
-        """Joint pots (each channel's pot reads its own joint), foot load cells, thermal flags."""
-        from hil.robot._fast import adc_codes_into, pot_volts_into
-        robot = self.robot
-        p, adc = self.pot, self.pot_adc
-        np.take(robot.plant.joint_angles_rad, self.joint_of_slot, out=self.slot_angles)
-        pot_volts_into(self.slot_angles, p.angle_at_mid_rad, p.electrical_travel_rad,
-                       p.linearity_error_fraction, p.reference_v, self.volts)
-        adc_codes_into(self.volts, self._noise_rows(1)[0] * adc.noise_lsb_rms, adc.lsb_v,
-                       adc.reference_v, adc.inl_lsb, float(adc.full_scale_code), self.pot_codes)
-        flags = None
-        if robot.steps:
-            flags = (self.buf[9] >= robot.bank.thermal_flag_c).tolist()
-        for unit, (s0, s1) in zip(robot.mcus, self.slices):
-            unit.inputs.pot_counts = self.pot_codes[s0:s1].tolist()
-            if flags is not None:
-                unit.inputs.thermal_flag = flags[s0:s1]
-            if unit.foot_cells is not None:
-                unit.inputs.foot_counts = unit.foot_cells.sample(robot.plant.corner_forces_n(unit.spec.foot))
-
-    def _read_registers(self, outputs) -> None:
-        """Re-read the MCUs' PWM/DIR/BRAKE registers, those written since the last read only."""
-        seen, duty = self.seen_writes, self.duty
-        for i, o in enumerate(outputs):
-            if o.written != seen[i]:
-                seen[i] = o.written
-                s0, s1 = self.slices[i]
-                duty[s0:s1] = o.pwm_counts
-                duty[s0:s1] *= 1.0 / PWM_MAX_COUNTS   # 10-bit PWM register -> duty
-                self.dir[s0:s1] = o.direction
-                self.brake[s0:s1] = o.brake
+    def _sample_feet(self) -> None:
+        """The foot load cells into the firmware's registers (the pots and thermal flags are
+        sampled in the compiled period, ``hil.robot._fast.sample_registers``)."""
+        plant = self.robot.plant
+        for registers, cells, foot in self.feet:
+            registers[:] = cells.sample(plant.corner_forces_n(foot))
 
     def tick(self, t_ns: int) -> None:
-        from hil.robot._fast import adc_codes_into, drive_substep, drive_substeps_passive
+        from hil.robot._fast import adc_codes_into, current_isrs, drive_period, hardware_period, read_registers
         robot = self.robot
-        self._sample()
+        arrays = self.arrays
+        F, I, RF, RI = arrays.F, arrays.I, arrays.RF, arrays.RI
+        pot_noise = self._noise_rows(1)[0]
+        np.take(robot.plant.joint_angles_rad, self.joint_of_slot, out=self.slot_angles)
+        self._sample_feet()
         self._coordinates()
         if self._has_inertia_hook:
             self._drive_inertia()
-        units = robot.mcus
-        for unit in units:
-            unit.firmware.control_isr(t_ns, unit.inputs)
-        bank, state, buf, bbuf = robot.bank, robot.bank_state, self.buf, self.bbuf
-        duty, dirs, brake, tau = self.duty, self.dir, self.brake, self.tau_q
-        supply_v, q, qd, sub_s, volts, codes = self.supply_v, self.q, self.qd, self.sub_s, self.volts, self.codes
+        firmwares = self.firmwares
+        state = RI[STATE]
+        for i, fw in enumerate(firmwares):
+            if state[i] == 0:               # State.BOOT: the face completes the boot
+                fw.begin_control_tick(t_ns)
+        bank, buf, bbuf, tau = robot.bank, self.buf, self.bbuf, self.tau_q
+        K, W, WI, WB, BF, BB = self.K, self.W, self.WI, self.WB, self.BF, self.BB
         tau[:] = 0.0
-        adc = self.sense.adc
-        lsb, ref, inl, fs = adc.lsb_v, adc.reference_v, adc.inl_lsb, float(adc.full_scale_code)
-        r_sense = self.sense.sense_resistor_ohm
-        noise = self._noise_rows(self.divider) * adc.noise_lsb_rms
-        sense, torque = buf[7], buf[11]
-        i0, tj, tc = state.motor_current_a, state.junction_temperature_c, state.case_temperature_c
-        tsd, uvlo = state.thermal_shutdown, state.undervoltage_lockout
-        ocoff, anchor, kernel_p = state.overcurrent_off_remaining_s, state.stick_anchor_m, bank.packed_params
-        outputs, isrs = self.outputs, self.isrs
-        start = 0
-        limits = [limits_of() for limits_of in self.passive_limits]
-        if None not in limits:   # no torque loop: the sub-steps up to a reading over a limit in one call
-            self._read_registers(outputs)
-            limit_a = self.limit_a
-            for lim, (s0, s1) in zip(limits, self.slices):
-                limit_a[s0:s1] = lim
-            start, _over_limit = drive_substeps_passive(
-                self.divider, duty, dirs, brake, supply_v, q, qd, sub_s, i0, tj, tc, tsd, uvlo, ocoff,
-                anchor, kernel_p, buf, bbuf, tau, r_sense, noise, lsb, ref, inl, fs, codes,
-                self.amps_per_count, limit_a)
-            if start:
-                t_sub = t_ns + start * self.sub_ns
-                counts = codes.tolist()
-                for isr, inputs, s0, s1 in isrs:
-                    inputs.current_counts = counts[s0:s1]
-                    isr(t_sub, inputs)
-        for j in range(start, self.divider):
-            self._read_registers(outputs)
-            if not drive_substep(duty, dirs, brake, supply_v, q, qd, sub_s, i0, tj, tc, tsd, uvlo,
-                                 ocoff, anchor, kernel_p, buf, bbuf, tau, r_sense, noise[j], lsb,
-                                 ref, inl, fs, codes):
-                bank.step_inplace(state, duty, dirs, brake, supply_v, q, qd, sub_s, buf, bbuf)
-                tau += torque
-                np.multiply(sense, r_sense, out=volts)
-                adc_codes_into(volts, noise[j], lsb, ref, inl, fs, codes)
-            t_sub = t_ns + (j + 1) * self.sub_ns
-            counts = codes.tolist()   # the firmware's ADC registers are plain lists (fast in its loops)
-            for isr, inputs, s0, s1 in isrs:
-                inputs.current_counts = counts[s0:s1]
-                isr(t_sub, inputs)
+        noise = self._noise_rows(self.divider)
+        j = hardware_period(t_ns, robot.steps > 0, self.divider, K, W, WI, WB, BF, BB,
+                            bank.packed_params, buf, bbuf, pot_noise, noise, F, I, RF, RI, arrays.KX,
+                            arrays.KY, arrays.FOOT, arrays.FSM)
+        if j < self.divider:
+            noise_lsb = noise * self.sense.adc.noise_lsb_rms
+        if j < 0:                           # a fault reported: the faces make the transitions
+            for fw in firmwares:
+                fw.end_control_tick(t_ns)
+            j = drive_period(0, self.divider, K, W, WI, WB, BF, BB, bank.packed_params, buf, bbuf,
+                             noise_lsb, F, I, RF, RI)
+        while j < self.divider:             # sub-step j needs the bank's scalar path (trip, lockout, shutdown)
+            slot_row, slot_ch = self.slot_row, self.slot_ch
+            read_registers(slot_row, slot_ch, I, self.duty, self.dir, self.brake)
+            bank.step_inplace(robot.bank_state, self.duty, self.dir, self.brake, self.supply_v, self.q,
+                              self.qd, self.sub_s, buf, bbuf)
+            tau += buf[11]
+            np.multiply(buf[7], self.sense.sense_resistor_ohm, out=self.volts)
+            adc = self.sense.adc
+            adc_codes_into(self.volts, noise_lsb[j], adc.lsb_v, adc.reference_v, adc.inl_lsb,
+                           float(adc.full_scale_code), self.codes)
+            current_isrs(self.codes, slot_row, slot_ch, F, I, RF, RI)
+            j = drive_period(j + 1, self.divider, K, W, WI, WB, BF, BB, bank.packed_params, buf, bbuf,
+                             noise_lsb, F, I, RF, RI)
         tau *= 1.0 / self.divider
         np.dot(self.q_map_t, tau, out=robot.plant.torques_nm)
         robot.plant.step()
         robot.steps += 1
-        for unit in units:
+        for unit in robot.mcus:
             fw = unit.firmware
             node = unit.node
             fw.set_can_error_counters(node.counters.tec, node.counters.rec, node.bus_off_count)

@@ -150,7 +150,7 @@ def test_firmware_constants_equal_the_dbc_tables():
         p.CONFIG_COMMANDS[k] for k in ("READ", "WRITE", "SAVE", "RESTORE_DEFAULTS"))
     results = {"OK": fw.RESULT_OK, "UNKNOWN_PARAMETER": fw.RESULT_UNKNOWN, "BAD_CHANNEL": fw.RESULT_BAD_CHANNEL,
                "BAD_COMMAND": fw.RESULT_BAD_COMMAND, "WRONG_STATE": fw.RESULT_WRONG_STATE,
-               "EEPROM_ERROR": fw.RESULT_EEPROM}
+               "EEPROM_ERROR": fw.RESULT_EEPROM, "SAFETY_PRE_OPERATIONAL_ONLY": fw.RESULT_SAFETY_PRE_OPERATIONAL_ONLY}
     assert results == {k: p.CONFIG_RESULTS[k] for k in results}
     bits = {"Fault_Watchdog": fw.FAULT_WATCHDOG, "Fault_EStop": fw.FAULT_ESTOP,
             "Fault_Overcurrent": fw.FAULT_OVERCURRENT, "Fault_Thermal": fw.FAULT_THERMAL,
@@ -158,8 +158,8 @@ def test_firmware_constants_equal_the_dbc_tables():
             "Warn_Derating": fw.WARN_DERATING, "Warn_ThermalFlag": fw.WARN_THERMAL_FLAG,
             "Warn_SoftLimit": fw.WARN_SOFT_LIMIT, "Warn_CanErrorPassive": fw.WARN_CAN_ERROR_PASSIVE,
             "Event_SetpointClamped": fw.EVENT_CLAMPED, "Event_MalformedFrame": fw.EVENT_MALFORMED,
-            "Event_ConfigRejected": fw.EVENT_CONFIG_REJECTED, "Event_EepromError": fw.EVENT_EEPROM_ERROR,
-            "Event_TxOverflow": fw.EVENT_TX_OVERFLOW}
+            "Event_ConfigRejected": fw.EVENT_CONFIG_REJECTED, "Warn_EepromError": fw.WARN_EEPROM_ERROR,
+            "Event_TxOverflow": fw.EVENT_TX_OVERFLOW, "Event_BusOff": fw.EVENT_BUS_OFF}
     assert bits == {name: 1 << i for i, name in enumerate(p.STATUS_FLAGS)}
 
 
