@@ -42,7 +42,7 @@ import numpy as np
 
 from hil.bus import Frame
 from hil.clock import PRIORITY_HARDWARE
-from mcu_emulator.core import BOARD_TEMP_COUNTS, STATE
+from mcu_emulator.core import BOARD_TEMP_COUNTS, STATE, THERMAL_FLAG
 from hil.robot.plants import make_plant
 from hil.robot.spec import McuSpec, RobotSpec, load_robot_spec
 
@@ -350,9 +350,7 @@ class _Stepper:
     def reset(self) -> None:
         """Forget the last period's drive: the next tick starts as the first one did."""
         self.robot.steps = 0
-        self.seen_writes = [-1] * len(self.robot.mcus)
-        for unit in self.robot.mcus:
-            unit.inputs.thermal_flag = [False] * len(unit.bank_slots)
+        self.arrays.I[THERMAL_FLAG] = 0     # the LMD18200 thermal flags as at power-on
 
     def warm_up(self) -> None:
         """Compile (or load from numba's cache) every kernel of the tick on scratch copies, so the
