@@ -37,6 +37,11 @@ input (hil.brain.controllers). Files are written
 as version 1 when the controller reads only the forces (exactly as before version 2 existed) and
 as version 2 otherwise; a version 1 file loads as forces-only.
 
+Arch ``ekf-lqr`` (version 2, ``inputs`` ``["corner_forces_n"]``): not a network but the
+extended Kalman filter + LQR of ``hil.brain.ekf`` on the paper's posture model; ``parameters`` are
+the ``EkfLqrParams`` fields (assumed force noise, random walks, the roll-torque dither), with no
+``weights``, ``genome`` or ``ga``; ``python -m hil.brain.ekf ... --out FILE`` writes it.
+
 Loading reads ``weights`` and ``parameters`` (not the genome), so a hand-edited file is honoured.
 The loaded controller says what it reads: ``controller.input_names``, ``controller.n_inputs``.
 """
@@ -145,9 +150,18 @@ def document_inputs(doc: dict) -> list:
     return list(doc.get("inputs", INPUT_GROUPS["forces"]))
 
 
-def controller_from_document(doc: dict) -> Ffnn | Ctrnn:
+def controller_from_document(doc: dict):
     """A one-network controller (``reset(1)`` for one robot) from a checked document."""
     arch = doc.get("arch")
+    if arch == "ekf-lqr":
+        from hil.brain import ekf   # scipy's Riccati solver: loaded only for this controller
+        parameters = doc.get("parameters")
+        if not isinstance(parameters, dict):
+            raise ValueError("controller: malformed ekf-lqr controller file: missing or bad field 'parameters'")
+        try:
+            return ekf.controller_from_parameters(parameters)
+        except ValueError as exc:
+            raise ValueError(f"controller: ekf-lqr: {exc}") from None
     try:
         w, p = doc["weights"], doc["parameters"]
         scales = {"torque_scale_nm": float(p["torque_scale_nm"]), "force_ref_n": float(p["force_ref_n"])}

@@ -1,16 +1,22 @@
-"""A nonlinear force-only reference: extended Kalman filter on the plant's own equations + LQR.
+"""A nonlinear force-only controller: extended Kalman filter on the plant's own equations + LQR.
 
 ``hil.brain.lqg`` shows that the leg roll is unobservable from the corner forces to *first*
-order. To second order it is not: the vertical reaction carries terms like a * tau'_x / L and
-m g a^2. This filter runs the exact nonlinear step of ``sim.posture.dynamics`` (semi-implicit
-Euler, the perturbation torques as two random-walk states), linearised afresh at every step by
-central differences, so it uses whatever the second-order terms give. With the model exact and
-the forces noise-free it bounds what *any* force-only estimator can do here. Measured in
-docs/reproduction.md: 7.1 s mean time up noise-free, 3.4 s with 0.02 N steps, 0 % over 20 s.
+order at the unperturbed rest posture. Under roll torque it is not: the vertical reaction carries
+a * tau'_x / L, linear in the roll a whenever tau'_x is not zero. This filter runs the exact
+nonlinear step of ``sim.posture.dynamics`` (semi-implicit Euler, the perturbation torques as two
+random-walk states), linearised afresh at every step by central differences, so it uses whatever
+that coupling gives. On its own the perturbations' roll torque is the only excitation; with a
+roll-torque dither (``EkfLqrParams.dither_nm``) the controller makes its own (active sensing).
+Measured in docs/reproduction.md.
 
-Batched over robots; numpy; ~0.3 ms per step for 20 robots.
+``EkfLqr`` is a controller (``reset``/``step`` on the corner forces, what ``hil run`` drives);
+``run_ekf`` runs it on the ideal plant for a batch of perturbation sets; ``python -m
+hil.brain.ekf`` measures it on held-out sets and writes it as a controller file.
 """
 from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
 
 import numpy as np
 
@@ -19,68 +25,223 @@ from sim.posture import PostureParams, PosturePlant, dynamics
 
 N_X = 12          # 10 plant states + 2 perturbation torques
 FD_STEP = 1e-7    # central-difference step for the Jacobians
+TORQUE_LIMIT_NM = 50.0
 
 
-def run_ekf(perturbations: np.ndarray, params: PostureParams, episode_s: float, *,
-            force_noise_n: float = 1e-6, eps_walk_nm: float = 0.05, quantum_n: float = 0.0) -> dict:
-    """The EKF + LQR on each perturbation set (one robot each): success rate, mean time up.
+@dataclass(frozen=True)
+class EkfLqrParams:
+    """The filter's assumptions and the active-sensing dither.
 
-    ``force_noise_n`` is the measurement noise the filter assumes (the forces it gets are exact
-    unless ``quantum_n`` rounds them)."""
-    kp = params.kernel_params
-    h = params.dt_s
-    x0, u0 = lqr.operating_point(params)
-    gain = lqr.lqr_gain(params)
-    n = perturbations.shape[0]
-    plant = PosturePlant(params, n=n, perturbation=perturbations, backend="numba")
-    rest = np.concatenate([x0, [0.0, 0.0]])
-    xe = np.tile(rest, (n, 1))
-    p = np.tile(np.eye(N_X) * 1e-14, (n, 1, 1))
-    q = np.diag([1e-14] * 10 + [eps_walk_nm ** 2] * 2)
-    r = np.eye(4) * force_noise_n ** 2
-    u_prev = np.tile(u0, (n, 1))
-    eye = np.eye(N_X)
-    fall = np.full(n, np.inf)
-    probe = np.zeros((2 * N_X + 1, N_X))
-    probe[1:N_X + 1] = np.eye(N_X) * FD_STEP
-    probe[N_X + 1:] = -np.eye(N_X) * FD_STEP
+    ``force_noise_n``: the measurement noise the filter assumes (std, N). ``eps_walk_nm``: the
+    random-walk step (std per ms) of the two perturbation-torque states. ``roll_walk``: the
+    process-noise variance per step on the roll and roll rate (how much the filter trusts its
+    open-loop roll prediction). ``dither_nm``/``dither_hz``: a roll-torque dither
+    ``dither_nm * sin(2 pi dither_hz t)`` added to the LQR's command. The filter knows it (it is
+    part of the torque it predicts with), so the a * tau'_x / L coupling keeps the roll
+    observable when the perturbation's own roll torque passes through zero."""
+    force_noise_n: float = 1e-6
+    eps_walk_nm: float = 0.05
+    roll_walk: float = 1e-14
+    dither_nm: float = 0.0
+    dither_hz: float = 10.0
 
-    def step_model(xs: np.ndarray, u: np.ndarray) -> np.ndarray:
-        acc = dynamics.accelerations(xs[:, :10], u + xs[:, 10:], kp)
+    def __post_init__(self) -> None:
+        for name in ("force_noise_n", "eps_walk_nm", "roll_walk"):
+            value = getattr(self, name)
+            if not (np.isfinite(value) and value > 0.0):
+                raise ValueError(f"{name} must be a positive number, got {value!r}")
+        if not (np.isfinite(self.dither_nm) and 0.0 <= self.dither_nm <= TORQUE_LIMIT_NM):
+            raise ValueError(f"dither_nm must be in [0, {TORQUE_LIMIT_NM}], got {self.dither_nm!r}")
+        if not (np.isfinite(self.dither_hz) and self.dither_hz > 0.0):
+            raise ValueError(f"dither_hz must be a positive number, got {self.dither_hz!r}")
+
+
+class EkfLqr:
+    """The EKF + LQR as a controller: ``reset(n)``, ``step(forces (n, 4) N, dt_s) -> (n, 2) Nm``.
+
+    The interface of ``hil.brain.controllers`` (what ``hil run`` and the Brain runtime drive): it
+    reads only the four corner forces, one call per plant step of ``params.dt_s``."""
+    n_inputs = 4
+    input_names = ("corner_forces_n",)
+
+    def __init__(self, params: PostureParams, filter_params: EkfLqrParams = EkfLqrParams()):
+        self.params, self.filter_params = params, filter_params
+        self._kp = params.kernel_params
+        self._x0, self._u0 = lqr.operating_point(params)
+        self._gain = lqr.lqr_gain(params)
+        self._rest = np.concatenate([self._x0, [0.0, 0.0]])
+        q = np.diag([1e-14] * 10 + [filter_params.eps_walk_nm ** 2] * 2)
+        q[dynamics.A, dynamics.A] = q[dynamics.DA, dynamics.DA] = filter_params.roll_walk
+        self._q, self._r = q, np.eye(4) * filter_params.force_noise_n ** 2
+        self._probe = np.zeros((2 * N_X + 1, N_X))
+        self._probe[1:N_X + 1] = np.eye(N_X) * FD_STEP
+        self._probe[N_X + 1:] = -np.eye(N_X) * FD_STEP
+        self.reset(1)
+
+    def reset(self, n: int) -> None:
+        self.n = n
+        self.estimate = np.tile(self._rest, (n, 1))
+        self.covariance = np.tile(np.eye(N_X) * 1e-14, (n, 1, 1))
+        self._u_prev = np.tile(self._u0, (n, 1))
+        self._steps = 0
+
+    def restart_rows(self, rows: np.ndarray) -> None:
+        """Put the filter of the given rows back at rest (keeps a fallen robot's row finite)."""
+        self.estimate[rows], self.covariance[rows] = self._rest, np.eye(N_X) * 1e-14
+
+    def _model_step(self, xs: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The plant's own semi-implicit Euler step (sim.posture.dynamics), perturbation as state."""
+        h = self.params.dt_s
+        acc = dynamics.accelerations(xs[:, :10], u + xs[:, 10:], self._kp)
         out = xs.copy()
         out[:, 5:10] = xs[:, 5:10] + h * acc
         out[:, 0:5] = xs[:, 0:5] + h * out[:, 5:10]
         return out
 
-    def jacobian(values: np.ndarray) -> np.ndarray:   # (n, 2N+1, k) -> (n, k, N)
+    @staticmethod
+    def _jacobian(values: np.ndarray) -> np.ndarray:   # (n, 2N+1, k) -> (n, k, N)
         return ((values[:, 1:N_X + 1] - values[:, N_X + 1:]) / (2 * FD_STEP)).transpose(0, 2, 1)
 
-    with np.errstate(all="ignore"):
-        for s in range(int(round(episode_s / params.dt_s))):
-            y = np.array(plant.corner_forces_n)
-            if quantum_n > 0:
-                y = quantum_n * np.floor(y / quantum_n + 0.5)
+    def step(self, forces_n, dt_s: float) -> np.ndarray:
+        if abs(dt_s - self.params.dt_s) > 1e-12:
+            raise ValueError(f"dt_s: the filter steps the plant model at {self.params.dt_s} s, got {dt_s}")
+        y = np.asarray(forces_n, dtype=float).reshape(self.n, 4)
+        n, probe, xe, p = self.n, self._probe, self.estimate, self.covariance
+        with np.errstate(all="ignore"):
             pts = (xe[:, None, :] + probe[None]).reshape(-1, N_X)
-            fx = step_model(pts, np.repeat(u_prev, 2 * N_X + 1, axis=0)).reshape(n, -1, N_X)
-            xp, f_jac = fx[:, 0], jacobian(fx)
-            p = f_jac @ p @ f_jac.transpose(0, 2, 1) + q
-            hx = dynamics.corner_forces((xp[:, None, :] + probe[None]).reshape(-1, N_X)[:, :10], kp)
+            fx = self._model_step(pts, np.repeat(self._u_prev, 2 * N_X + 1, axis=0)).reshape(n, -1, N_X)
+            xp, f_jac = fx[:, 0], self._jacobian(fx)
+            p = f_jac @ p @ f_jac.transpose(0, 2, 1) + self._q
+            hx = dynamics.corner_forces((xp[:, None, :] + probe[None]).reshape(-1, N_X)[:, :10], self._kp)
             hx = hx.reshape(n, -1, 4)
-            h_jac = jacobian(hx)
-            s_mat = h_jac @ p @ h_jac.transpose(0, 2, 1) + r
-            k_gain = np.linalg.solve(s_mat, h_jac @ p).transpose(0, 2, 1)   # P H^T S^-1 (S, P symmetric)
+            h_jac = self._jacobian(hx)
+            s_mat = h_jac @ p @ h_jac.transpose(0, 2, 1) + self._r
+            try:
+                k_gain = np.linalg.solve(s_mat, h_jac @ p).transpose(0, 2, 1)   # P H^T S^-1 (S, P symmetric)
+            except np.linalg.LinAlgError:   # a diverged row (e.g. a fallen leg, the foot unloaded)
+                bad = ~(np.isfinite(s_mat).all(axis=(1, 2)) & np.isfinite(p).all(axis=(1, 2)))
+                s_mat[bad], p[bad] = np.eye(4), np.eye(N_X) * 1e-14
+                k_gain = (np.linalg.pinv(s_mat) @ h_jac @ p).transpose(0, 2, 1)
             xe = xp + np.einsum("nij,nj->ni", k_gain, y - hx[:, 0])
-            ikh = eye - k_gain @ h_jac
-            p = ikh @ p @ ikh.transpose(0, 2, 1) + k_gain @ r @ k_gain.transpose(0, 2, 1)
-            p = 0.5 * (p + p.transpose(0, 2, 1))
-            u = np.nan_to_num(np.clip(u0 - (xe[:, :10] - x0) @ gain.T - xe[:, 10:], -50.0, 50.0))
-            plant.step(u)
-            u_prev = u
-            dead = plant.fallen
-            fall[dead & np.isinf(fall)] = (s + 1) * params.dt_s
-            xe[dead], p[dead] = rest, np.eye(N_X) * 1e-14   # keep fallen rows finite
-            if dead.all():
-                break
+            ikh = np.eye(N_X) - k_gain @ h_jac
+            p = ikh @ p @ ikh.transpose(0, 2, 1) + k_gain @ self._r @ k_gain.transpose(0, 2, 1)
+            self.covariance = 0.5 * (p + p.transpose(0, 2, 1))
+            self.estimate = xe
+            u = self._u0 - (xe[:, :10] - self._x0) @ self._gain.T - xe[:, 10:]
+            fp = self.filter_params
+            if fp.dither_nm:
+                u[:, 0] += fp.dither_nm * np.sin(2.0 * np.pi * fp.dither_hz * self._steps * self.params.dt_s)
+            u = np.nan_to_num(np.clip(u, -TORQUE_LIMIT_NM, TORQUE_LIMIT_NM))
+        self._u_prev = u
+        self._steps += 1
+        return u.copy()
+
+
+def run_ekf(perturbations: np.ndarray, params: PostureParams, episode_s: float, *,
+            quantum_n: float = 0.0, **filter_kw) -> dict:
+    """The EKF + LQR on each perturbation set (one robot each): success rate, mean time up.
+
+    The forces the filter gets are exact unless ``quantum_n`` rounds them; ``filter_kw`` are
+    ``EkfLqrParams`` fields."""
+    n = perturbations.shape[0]
+    plant = PosturePlant(params, n=n, perturbation=perturbations, backend="numba")
+    controller = EkfLqr(params, EkfLqrParams(**filter_kw))
+    controller.reset(n)
+    fall = np.full(n, np.inf)
+    for s in range(int(round(episode_s / params.dt_s))):
+        y = np.array(plant.corner_forces_n)
+        if quantum_n > 0:
+            y = quantum_n * np.floor(y / quantum_n + 0.5)
+        plant.step(controller.step(y, params.dt_s))
+        dead = plant.fallen
+        fall[dead & np.isinf(fall)] = (s + 1) * params.dt_s
+        controller.restart_rows(dead)
+        if dead.all():
+            break
     return {"success_rate": float(np.isinf(fall).mean()),
             "mean_time_up_s": float(np.where(np.isinf(fall), episode_s, fall).mean()),
             "fall_times_s": [None if np.isinf(v) else float(v) for v in fall]}
+
+
+ARCH = "ekf-lqr"
+
+
+def controller_document(filter_params: EkfLqrParams, *, heldout: dict | None, command: str | None) -> dict:
+    """The controller file of an ``EkfLqr`` (schema ``hil.controller`` version 2, arch
+    ``ekf-lqr``; see ``hil.brain.champion``): its filter parameters, no weights or genome."""
+    return {"schema": "hil.controller", "schema_version": 2, "inputs": ["corner_forces_n"],
+            "arch": ARCH, "parameters": asdict(filter_params),
+            "model": "sim.posture.PostureParams() (the paper's posture model, exact)",
+            "fitness": {"train": None, "heldout": heldout}, "command": command}
+
+
+def controller_from_parameters(parameters: dict) -> EkfLqr:
+    """An ``EkfLqr`` from a controller file's ``parameters`` (one-line ``ValueError`` if bad)."""
+    names = {f.name for f in fields(EkfLqrParams)}
+    unknown = sorted(set(parameters) - names)
+    if unknown:
+        raise ValueError(f"unknown ekf-lqr parameter {unknown[0]!r} (known: {', '.join(sorted(names))})")
+    try:
+        values = {k: float(v) for k, v in parameters.items()}
+    except (TypeError, ValueError):
+        raise ValueError("ekf-lqr parameters must be numbers") from None
+    return EkfLqr(PostureParams(), EkfLqrParams(**values))
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Measure the EKF + LQR on the held-out sets of several seeds; optionally write its file."""
+    import argparse
+    import json
+    import shlex
+    import sys
+
+    from hil.brain.evolution import HELDOUT_STREAM
+    from hil.brain.fitness import draw_perturbations
+
+    ap = argparse.ArgumentParser(prog="python -m hil.brain.ekf", description=main.__doc__)
+    ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4, 5],
+                    help="held-out sets of these GA seeds (20 each, as hil evolve draws them)")
+    ap.add_argument("--sets", type=int, default=20, help="held-out sets per seed (default 20)")
+    ap.add_argument("--episode-s", type=float, default=20.0)
+    ap.add_argument("--quantum-n", type=float, default=0.0,
+                    help="round the forces the filter reads to this step (0.02 = the bench's DBC scaling)")
+    defaults = EkfLqrParams()
+    for f in fields(EkfLqrParams):
+        ap.add_argument("--" + f.name.replace("_", "-"), type=float, default=getattr(defaults, f.name))
+    ap.add_argument("--out", metavar="FILE", help="write the controller file here")
+    ap.add_argument("--json", action="store_true")
+    args = ap.parse_args(argv)
+    try:
+        fp = EkfLqrParams(**{f.name: getattr(args, f.name) for f in fields(EkfLqrParams)})
+        if args.sets < 1 or args.episode_s <= 0 or args.quantum_n < 0:
+            raise ValueError("--sets must be >= 1, --episode-s > 0, --quantum-n >= 0")
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    params = PostureParams()
+    per_seed = []
+    for seed in args.seeds:
+        sets = draw_perturbations(np.random.default_rng([seed, HELDOUT_STREAM]), args.sets, params)
+        r = run_ekf(sets, params, args.episode_s, quantum_n=args.quantum_n, **asdict(fp))
+        per_seed.append({"seed": seed, "success_rate": r["success_rate"], "mean_time_up_s": r["mean_time_up_s"]})
+        if not args.json:
+            print(f"seed {seed}: {r['success_rate'] * 100:.0f} % held {args.episode_s:g} s, "
+                  f"mean time up {r['mean_time_up_s']:.2f} s", file=sys.stderr, flush=True)
+    heldout = {"seeds": args.seeds, "sets_per_seed": args.sets, "episode_s": args.episode_s,
+               "quantum_n": args.quantum_n, "per_seed": per_seed,
+               "success_rate": float(np.mean([r["success_rate"] for r in per_seed])),
+               "mean_time_up_s": float(np.mean([r["mean_time_up_s"] for r in per_seed]))}
+    if args.out:
+        command = "python -m hil.brain.ekf " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
+        Path(args.out).write_text(json.dumps(controller_document(fp, heldout=heldout, command=command),
+                                             indent=1, sort_keys=True) + "\n", encoding="utf-8")
+    if args.json:
+        print(json.dumps(heldout, indent=1))
+    else:
+        print(f"{heldout['success_rate'] * 100:.0f} % of {len(args.seeds) * args.sets} held-out sets held "
+              f"{args.episode_s:g} s, mean time up {heldout['mean_time_up_s']:.2f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
