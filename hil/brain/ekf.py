@@ -223,14 +223,17 @@ def main(argv: list[str] | None = None) -> int:
     for seed in args.seeds:
         sets = draw_perturbations(np.random.default_rng([seed, HELDOUT_STREAM]), args.sets, params)
         r = run_ekf(sets, params, args.episode_s, quantum_n=args.quantum_n, **asdict(fp))
-        per_seed.append({"seed": seed, "success_rate": r["success_rate"], "mean_time_up_s": r["mean_time_up_s"]})
+        up = [args.episode_s if t is None else t for t in r["fall_times_s"]]
+        per_seed.append({"seed": seed, "success_rate": r["success_rate"], "mean_time_up_s": r["mean_time_up_s"],
+                         "best_time_up_s": float(max(up))})
         if not args.json:
             print(f"seed {seed}: {r['success_rate'] * 100:.0f} % held {args.episode_s:g} s, "
                   f"mean time up {r['mean_time_up_s']:.2f} s", file=sys.stderr, flush=True)
     heldout = {"seeds": args.seeds, "sets_per_seed": args.sets, "episode_s": args.episode_s,
                "quantum_n": args.quantum_n, "per_seed": per_seed,
                "success_rate": float(np.mean([r["success_rate"] for r in per_seed])),
-               "mean_time_up_s": float(np.mean([r["mean_time_up_s"] for r in per_seed]))}
+               "mean_time_up_s": float(np.mean([r["mean_time_up_s"] for r in per_seed])),
+               "best_time_up_s": float(max(r["best_time_up_s"] for r in per_seed))}
     if args.out:
         command = "python -m hil.brain.ekf " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
         Path(args.out).write_text(json.dumps(controller_document(fp, heldout=heldout, command=command),
@@ -239,7 +242,8 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(heldout, indent=1))
     else:
         print(f"{heldout['success_rate'] * 100:.0f} % of {len(args.seeds) * args.sets} held-out sets held "
-              f"{args.episode_s:g} s, mean time up {heldout['mean_time_up_s']:.2f} s")
+              f"{args.episode_s:g} s, mean time up {heldout['mean_time_up_s']:.2f} s, "
+              f"best {heldout['best_time_up_s']:.2f} s")
     return 0
 
 
