@@ -195,6 +195,7 @@ def main(argv: list[str] | None = None) -> int:
     import shlex
     import sys
 
+    from hil.brain.champion import dumps_champion
     from hil.brain.evolution import HELDOUT_STREAM
     from hil.brain.fitness import draw_perturbations
 
@@ -236,8 +237,8 @@ def main(argv: list[str] | None = None) -> int:
                "best_time_up_s": float(max(r["best_time_up_s"] for r in per_seed))}
     if args.out:
         command = "python -m hil.brain.ekf " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
-        Path(args.out).write_text(json.dumps(controller_document(fp, heldout=heldout, command=command),
-                                             indent=1, sort_keys=True) + "\n", encoding="utf-8")
+        Path(args.out).write_text(dumps_champion(controller_document(fp, heldout=heldout, command=command)),
+                                  encoding="utf-8")
     if args.json:
         print(json.dumps(heldout, indent=1))
     else:
