@@ -56,6 +56,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hil.brain import libm
+
 # Static load of one corner: (1 kg foot + 5 kg leg) * 9.81 m/s^2 / 4 (paper §3.1 masses).
 DEFAULT_FORCE_REF_N = 6.0 * 9.81 / 4.0
 # Output scale factor (paper §3.1: "multiplied by a scale factor"): covers the 6.81 Nm static torque.
@@ -188,8 +190,8 @@ class Ffnn:
         u = scale_forces(_check_forces(corner_forces_n, m * k), p.force_ref_n,
                          p.force_offset_n).reshape(m, k, N_INPUTS)
         if p.n_hidden:
-            u = np.tanh(np.einsum("mkj,mij->mki", u, p.w_hidden) + p.b_hidden[:, None, :])
-        y = np.tanh(np.einsum("mkj,mij->mki", u, p.w_out) + p.b_out[:, None, :])
+            u = libm.tanh(np.einsum("mkj,mij->mki", u, p.w_hidden) + p.b_hidden[:, None, :])
+        y = libm.tanh(np.einsum("mkj,mij->mki", u, p.w_out) + p.b_out[:, None, :])
         return (p.torque_scale_nm * y).reshape(m * k, N_OUTPUTS)
 
 
@@ -363,7 +365,7 @@ class Ctrnn:
                 f"dt_s: {dt} s exceeds the exponential-Euler bound {DT_OVER_TAU_MAX} * tau_min "
                 f"= {DT_OVER_TAU_MAX * self._tau_min_s} s")
         if self._alpha_dt != dt:
-            self._alpha = (-np.expm1(-dt / self.params.taus_s))[:, None, :] * self._active[:, None, :]
+            self._alpha = (-libm.expm1(-dt / self.params.taus_s))[:, None, :] * self._active[:, None, :]
             self._alpha_dt = dt
         return self._alpha
 
@@ -381,7 +383,7 @@ class Ctrnn:
         if p.reads_ankle:
             v = ((raw[:, N_INPUTS:] - np.asarray(p.ankle_offset_rad)) / p.ankle_ref_rad).reshape(m, k, N_ANKLE_INPUTS)
             z += v[:, :, 0:1] * self._v[:, None, :, 0] + v[:, :, 1:2] * self._v[:, None, :, 1]
-        x += alpha * (np.tanh(p.gains[:, None, None] * z) - x)
+        x += alpha * (libm.tanh(p.gains[:, None, None] * z) - x)
         return p.torque_scale_nm * x[:, :, OUTPUT_NEURONS[0]:OUTPUT_NEURONS[-1] + 1].reshape(m * k, N_OUTPUTS)
 
 
@@ -400,11 +402,11 @@ def initial_outputs(params: CtrnnParams) -> np.ndarray:
     if steps == 0:
         return x
     active = params.active.astype(float)
-    alpha = -np.expm1(-SETTLE_DT_S / params.taus_s) * active
+    alpha = -libm.expm1(-SETTLE_DT_S / params.taus_s) * active
     w = params.masked_weights
     for _ in range(steps):
         z = np.einsum("mj,mij->mi", x, w) + params.biases
-        x = x + alpha * (np.tanh(params.gains[:, None] * z) - x)
+        x = x + alpha * (libm.tanh(params.gains[:, None] * z) - x)
     return x
 
 

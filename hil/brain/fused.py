@@ -17,6 +17,7 @@ import math
 import numba
 import numpy as np
 
+from hil.brain import libm
 from hil.brain.evaluate import initial_state
 from hil.brain.fitness import EpisodeConfig
 from hil.brain.controllers import initial_outputs
@@ -244,7 +245,7 @@ def run_episodes(arch: FfnnArch | CtrnnArch, genomes: np.ndarray, robots_per_net
         p = arch.decode(genomes)
         ankle_off = np.zeros(2) if not ankle else np.array(p.ankle_offset_rad, dtype=float)
         vw = np.zeros((1, 1, 2)) if not ankle else np.ascontiguousarray(p.masked_ankle_weights)
-        ctl_alpha = -np.expm1(-params.dt_s / p.taus_s) * p.active
+        ctl_alpha = -libm.expm1(-params.dt_s / p.taus_s) * p.active
         _check_bound(p.tau_min_s, params.dt_s)
         robot_steps = ctrnn_episodes(
             np.ascontiguousarray(p.masked_weights.transpose(0, 2, 1)), np.ascontiguousarray(p.biases),

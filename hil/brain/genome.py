@@ -29,6 +29,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hil.brain import libm
+
 from hil.brain.controllers import (
     DEFAULT_ANKLE_REF_RAD, MIN_NEURONS, N_INPUTS, N_OUTPUTS, SENSORS, Ctrnn,
     CtrnnParams, Ffnn, FfnnParams)
@@ -96,7 +98,7 @@ def _spec_scales(arch) -> dict:
 
 
 def _log_range(g: np.ndarray, low: float, high: float) -> np.ndarray:
-    return low * (high / low) ** ((np.clip(g, -1.0, 1.0) + 1.0) / 2.0)
+    return low * libm.power(high / low, (np.clip(g, -1.0, 1.0) + 1.0) / 2.0)
 
 
 def _check_population(genomes: np.ndarray, length: int) -> np.ndarray:

@@ -25,6 +25,8 @@ import math
 import numba
 import numpy as np
 
+from hil.brain import libm
+
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)
 _MIX2 = np.uint64(0x94D049BB133111EB)
@@ -90,7 +92,7 @@ def _normal_numpy(keys: np.ndarray, step: int, columns: int) -> np.ndarray:
         c = keys[:, None] + (np.uint64(step) * np.uint64(4) + corner)[None, :] * _GOLDEN
         u1 = (_splitmix_np(c) >> np.uint64(11)).astype(float) * _TWO_53
         u2 = (_splitmix_np(c ^ _SECOND) >> np.uint64(11)).astype(float) * _TWO_53
-    return np.sqrt(-2.0 * np.log(1.0 - u1)) * np.cos(2.0 * np.pi * u2)
+    return np.sqrt(-2.0 * libm.log(1.0 - u1)) * np.cos(2.0 * np.pi * u2)
 
 
 def noise_keys(perturbations: np.ndarray, seed: int = 0) -> np.ndarray:
@@ -123,7 +125,7 @@ def measure_numpy(forces: np.ndarray, keys: np.ndarray, step: int, noise_n: floa
             c = keys[:, None] + (np.uint64(step) * np.uint64(4) + corner)[None, :] * _GOLDEN
             u1 = (_splitmix_np(c) >> np.uint64(11)).astype(float) * _TWO_53
             u2 = (_splitmix_np(c ^ _SECOND) >> np.uint64(11)).astype(float) * _TWO_53
-        f = f + noise_n * (np.sqrt(-2.0 * np.log(1.0 - u1)) * np.cos(2.0 * np.pi * u2))
+        f = f + noise_n * (np.sqrt(-2.0 * libm.log(1.0 - u1)) * np.cos(2.0 * np.pi * u2))
     if quantum_n > 0.0:
         f = quantum_n * np.floor(f / quantum_n + 0.5)
     return f

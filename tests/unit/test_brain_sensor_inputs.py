@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from hil.brain import sensor
+from hil.brain import libm, sensor
 from hil.brain.champion import champion_document, dumps_champion, load_controller
 from hil.brain.controllers import initial_outputs
 from hil.brain.evaluate import InlineExecutor, evaluate_population, run_episodes_numpy
@@ -42,10 +42,10 @@ def test_settled_initial_outputs_follow_the_network_from_zero():
     genomes = arch.random(np.random.default_rng(2), 3)
     p = arch.decode(genomes)
     x = np.zeros((3, 8))
-    alpha = -np.expm1(-1e-3 / p.taus_s)
+    alpha = -libm.expm1(-1e-3 / p.taus_s)     # the C library's, as the controllers compute it
     for _ in range(50):
         z = np.einsum("mj,mij->mi", x, p.weights) + p.biases
-        x = x + alpha * (np.tanh(p.gains[:, None] * z) - x)
+        x = x + alpha * (libm.tanh(p.gains[:, None] * z) - x)
     np.testing.assert_allclose(initial_outputs(p), x, rtol=1e-12, atol=1e-15)
     ctl = arch.controller(genomes)
     ctl.reset(6)
