@@ -1,5 +1,9 @@
 """Validation of the posture model against physics (issue 4): statics, heave frequency, energy,
-fall rate, a tight-tolerance solve_ivp reference, and the step-size stability limit."""
+fall rate, a tight-tolerance solve_ivp reference, and the step-size stability limit.
+
+The plants step with the compiled kernel (``backend="numba"``, the one evolution runs; it agrees
+with the numpy reference to 1e-9, test_posture_kernel, and gives the same bits over these runs),
+about 12x faster per one-robot step than the numpy reference."""
 
 import dataclasses
 import math
@@ -12,6 +16,7 @@ from sim.posture import PostureParams, PosturePlant
 from sim.posture import dynamics as dyn
 
 UNDAMPED = PostureParams(damper_coefficient_n_s_per_m=0.0)
+BACKEND = "numba"
 TEN_DEG = math.radians(10.0)
 
 
@@ -27,7 +32,7 @@ def run(plant, steps, torque_fn):
 def test_static_compression_under_6_kg():
     # Dropped from unloaded springs (z = 0), leg upright, damping on: settles to
     # (1 + 5) kg * 9.81 / (4 * 1000 N/m) = 14.715 mm and 14.715 N per corner.
-    plant = PosturePlant(PostureParams(), n=1, perturbation=0, state=np.zeros((1, 10)))
+    plant = PosturePlant(PostureParams(), n=1, perturbation=0, state=np.zeros((1, 10)), backend=BACKEND)
     run(plant, 5000, lambda s: np.zeros((1, 2)))
     assert plant.foot_z_m[0] == pytest.approx(-0.014715, abs=1e-7)
     np.testing.assert_allclose(plant.corner_forces_n[0], 14.715, atol=1e-4)
@@ -44,13 +49,13 @@ def test_vertical_natural_frequency_is_sqrt_4k_over_m():
     params = UNDAMPED
     state = dyn.static_state(np.zeros((1, 2)), params)
     state[0, dyn.Z] += 0.005  # 5 mm above equilibrium: springs stay loaded (14.7 mm preload)
-    plant = PosturePlant(params, n=1, perturbation=0, state=state)
+    plant = PosturePlant(params, n=1, perturbation=0, state=state, backend=BACKEND)
     z = run(plant, 5000, lambda s: np.zeros((1, 2)))[:, 0, dyn.Z] + params.static_compression_m
     expected = math.sqrt(4 * 1000.0 / 6.0)
     assert zero_crossing_frequency_rad_s(z, params.dt_s) == pytest.approx(expected, rel=0.02)
     # and with the paper's damping, the damped frequency sqrt(w0^2 - (4c / 2m)^2)
     params = PostureParams()
-    plant = PosturePlant(params, n=1, perturbation=0, state=state)
+    plant = PosturePlant(params, n=1, perturbation=0, state=state, backend=BACKEND)
     z = run(plant, 1000, lambda s: np.zeros((1, 2)))[:, 0, dyn.Z] + params.static_compression_m
     damped = math.sqrt(expected**2 - (4 * 50.0 / (2 * 6.0)) ** 2)
     assert zero_crossing_frequency_rad_s(z, params.dt_s) == pytest.approx(damped, rel=0.02)
@@ -77,15 +82,28 @@ class JointSpring:
         return (-self.tau0 * r + 0.5 * self.k * r * r).sum(axis=1)
 
 
+def total_energy(states, params, spring):
+    """Plant + joint-spring energy of states (T, n, 10), (T, n): all rows in one call (row by row,
+    the same numbers)."""
+    flat = states.reshape(-1, states.shape[-1])
+    return (dyn.mechanical_energy_j(flat, params) + spring.energy_j(flat)).reshape(states.shape[:2])
+
+
+def all_corner_forces(states, params):
+    """Corner forces (T, n, 4) of states (T, n, 10)."""
+    flat = states.reshape(-1, states.shape[-1])
+    return dyn.corner_forces(flat, params.kernel_params).reshape(states.shape[:2] + (4,))
+
+
 def energy_series(params, state0, spring, steps):
     """Total energy (plant + joint spring) per step, and the same with time-centred velocities
     (mean of successive semi-implicit Euler velocities: the integrator's velocity lives at half steps)."""
-    plant = PosturePlant(params, n=state0.shape[0], perturbation=0, state=state0)
+    plant = PosturePlant(params, n=state0.shape[0], perturbation=0, state=state0, backend=BACKEND)
     states = run(plant, steps, spring)
-    energy = np.array([dyn.mechanical_energy_j(s, params) + spring.energy_j(s) for s in states])
+    energy = total_energy(states, params, spring)
     mid = states[:-1].copy()
     mid[:, :, 5:] = 0.5 * (states[:-1, :, 5:] + states[1:, :, 5:])
-    centred = np.array([dyn.mechanical_energy_j(s, params) + spring.energy_j(s) for s in mid])
+    centred = total_energy(mid, params, spring)
     return plant, states, energy, centred
 
 
@@ -106,7 +124,7 @@ def test_energy_conserved_over_10_s_without_damping():
     state0 = rest.copy()
     state0[0, [dyn.PHI, dyn.B, dyn.DZ, dyn.DTHETA]] += [0.005, 0.005, 0.01, 0.02]
     plant, states, energy, centred = energy_series(params, state0, spring, 10_000)
-    forces = np.array([dyn.corner_forces(s, params.kernel_params) for s in states])
+    forces = all_corner_forces(states, params)
     assert forces.min() > 1.0  # the springs never unload
     assert not plant.fallen.any()
     e0 = energy[0, 0]
@@ -146,7 +164,7 @@ def test_energy_conserved_in_3d_on_a_stiff_foot():
     state0 = rest.copy()
     state0[0, [dyn.A, dyn.B, dyn.DA, dyn.DB, dyn.DZ]] = [0.004, -0.004, 0.02, 0.03, 0.01]
     plant, states, energy, centred = energy_series(params, state0, spring, 10_000)
-    forces = np.array([dyn.corner_forces(s, params.kernel_params) for s in states])
+    forces = all_corner_forces(states, params)
     assert forces.min() > 1.0
     for column in (dyn.PHI, dyn.THETA, dyn.A, dyn.B):
         assert np.abs(states[:, 0, column]).max() > 1e-3  # every rotation takes part
@@ -189,7 +207,7 @@ def big_foot_energy_band(dt):
     plant, states, energy, centred = energy_series(params, state0, spring, int(round(3.0 / dt)))
     assert not plant.fallen.any()
     assert np.abs(states[:, 0, 3:5]).max(axis=0).min() > 0.4  # large angles about both axes
-    forces = np.array([dyn.corner_forces(s, params.kernel_params) for s in states])
+    forces = all_corner_forces(states, params)
     assert forces.min() == 0.0  # some corner lifted off at some time
     motion = centred[0, 0] - (dyn.mechanical_energy_j(rest, params)[0] + spring.energy_j(rest)[0])
     return np.ptp(centred[:, 0]) / motion
@@ -206,7 +224,7 @@ def test_small_angle_fall_rate_with_the_foot_held():
     state0 = np.zeros((2, 10))
     state0[0, dyn.B] = 1e-4  # falls forward about y
     state0[1, dyn.A] = -1e-4  # falls sideways about x
-    plant = PosturePlant(params, n=2, perturbation=0, state=state0)
+    plant = PosturePlant(params, n=2, perturbation=0, state=state0, backend=BACKEND)
     states = run(plant, 2000, lambda s: np.zeros((2, 2)))
     t = np.arange(states.shape[0]) * params.dt_s
     window = (t > 1.0) & (t <= 2.0)  # theta = theta0 cosh(r t): log slope -> r
@@ -232,7 +250,7 @@ def test_agrees_with_a_tight_tolerance_solve_ivp_reference():
     # hold, as step() applies it), from the reference's own state: so it measures the integrator.
     params = PostureParams(perturbation_amplitude_max_nm=0.3)
     kp = params.kernel_params
-    plant = PosturePlant(params, n=1, seed=11, leg_angle_noise_rad=0.005)
+    plant = PosturePlant(params, n=1, seed=11, leg_angle_noise_rad=0.005, backend=BACKEND)
     states, applied = [plant.state.copy()], []
     for _ in range(2000):
         torque = pd_hold(plant.state)
@@ -270,7 +288,7 @@ def test_step_size_stability_1_ms_stable_5_ms_not():
         hold = dyn.static_torques_nm(rest[:, 3:5], params)
         state0 = rest.copy()
         state0[0, [dyn.PHI, dyn.THETA]] += [1e-3, 1e-3]
-        plant = PosturePlant(params, n=1, perturbation=0, state=state0)
+        plant = PosturePlant(params, n=1, perturbation=0, state=state0, backend=BACKEND)
         states = run(plant, int(round(1.0 / dt)), lambda s: hold)
         final[dt] = np.abs(states[-20:, 0, [dyn.THETA, dyn.DTHETA]] - rest[0, [dyn.THETA, dyn.DTHETA]]).max()
     assert final[1e-3] < 1e-9 and final[3e-3] < 1e-9
