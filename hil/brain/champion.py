@@ -25,6 +25,12 @@ Schema ``hil.controller`` version 1 (every key always present)::
     fitness         {"train": f, "heldout": {...} | null}
     ga, episode     the GA and episode settings
     command         the exact command that made it (null when made through the Python API)
+    history         (optional, in either version; files made before it have none) one row per
+                    generation of the run that made it, as in its checkpoint (hil.brain.evolution):
+                    {"generation", "best", "mean", "median", "survived_all", "robot_steps",
+                    "digest"}; the loader ignores it, the regeneration check reads it
+    libm_fingerprint (optional, with history) the C library's fingerprint on the host that ran it
+                    (hil.brain.libm): hosts with the same fingerprint re-run the history to the bit
 
 Version 2 (beyond the paper) is version 1 plus ``inputs``, the sensor groups the controller reads,
 in the order of its input vector: ``["corner_forces_n"]`` or ``["corner_forces_n",
@@ -63,7 +69,7 @@ INTEGRATOR = f"exponential Euler, dt <= {DT_OVER_TAU_MAX} * min(tau_s)"
 
 
 def champion_document(arch, genome: np.ndarray, *, seed: int, fitness: dict, ga: dict,
-                      episode: dict, command: str | None) -> dict:
+                      episode: dict, command: str | None, history: list | None = None) -> dict:
     """The JSON document of one genome (see the module doc for the schema)."""
     genome = np.asarray(genome, dtype=float).reshape(1, -1)
     if isinstance(arch, FfnnArch):
@@ -94,9 +100,12 @@ def champion_document(arch, genome: np.ndarray, *, seed: int, fitness: dict, ga:
     extra = {}
     if sensors != "forces":
         extra["inputs"] = list(INPUT_GROUPS[sensors])
+    version = CONTROLLER_VERSION if extra else FORCES_ONLY_VERSION
+    if history is not None:
+        extra["history"] = [dict(row) for row in history]
     return {
         "schema": CONTROLLER_SCHEMA,
-        "schema_version": CONTROLLER_VERSION if extra else FORCES_ONLY_VERSION,
+        "schema_version": version,
         **extra,
         "arch": arch.name,
         "sizes": sizes,
@@ -193,6 +202,9 @@ BUNDLED_CTRNN = "posture_ctrnn.json"   # the paper's setup: forces only, ideal p
 # The champion ``hil run`` and ``hil brain`` use: forces + ankle pots, evolved on the driven plant
 # (the HIL's firmware, lead-screw drive, CAN delay and sensors; docs/hil_wiring.md).
 BUNDLED_HIL = "posture_ctrnn_hil.json"
+# forces + ankle pots on the ideal plant through the HIL sensor path (docs/reproduction.md)
+BUNDLED_ANKLE = "posture_ctrnn_ankle.json"
+BUNDLED_CHAMPIONS = (BUNDLED_CTRNN, BUNDLED_ANKLE, BUNDLED_HIL)
 
 
 def bundled_champion_path(name: str = BUNDLED_CTRNN) -> Path:

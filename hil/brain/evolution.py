@@ -9,10 +9,17 @@ uninterrupted one.
 
 The champion is the best individual ever evaluated (highest training fitness; the earliest one on
 ties), re-tested at the end on ``n_heldout_sets`` perturbation sets it never saw.
+
+Each generation's history row carries a ``digest`` of that generation (``generation_digest``: the
+population evaluated and the fitness it got), and the champion document keeps the whole history,
+so a re-run can be checked generation by generation: the first generations in seconds
+(tests/integration/test_champions_regenerate.py), the whole run with ``python -m
+hil.brain.regenerate``, and a run that parts says in which generation.
 """
 from __future__ import annotations
 
 from concurrent.futures import Executor
+import hashlib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
@@ -24,6 +31,7 @@ from hil.brain.checkpoint import EvolutionState, save_checkpoint
 from hil.brain.evaluate import InlineExecutor, evaluate_population
 from hil.brain.fitness import EpisodeConfig, draw_perturbations
 from hil.brain.ga import GaConfig, next_generation
+from hil.brain.libm import libm_fingerprint
 from hil.brain.genome import arch_from_spec
 from sim.posture import PostureParams
 
@@ -154,10 +162,18 @@ def run_evolution(settings: RunSettings, *, executor: Executor | None = None,
     return EvolutionResult(state, make_champion(settings, state, executor, params), True)
 
 
+def generation_digest(population: np.ndarray, fitness: np.ndarray) -> str:
+    """The first 16 hex digits of SHA-256 over the population's genes and their fitness (float64,
+    little-endian, row-major): equal digests = the same individuals scored the same, to the bit."""
+    digest = hashlib.sha256(np.ascontiguousarray(population, dtype="<f8").tobytes())
+    digest.update(np.ascontiguousarray(fitness, dtype="<f8").tobytes())
+    return digest.hexdigest()[:16]
+
+
 def _history_row(generation: int, fitness: np.ndarray, result, arch, population) -> dict:
     row = {"generation": generation, "best": float(fitness.max()), "mean": float(fitness.mean()),
            "median": float(np.median(fitness)), "survived_all": int(result.survived.all(axis=1).sum()),
-           "robot_steps": int(result.robot_steps)}
+           "robot_steps": int(result.robot_steps), "digest": generation_digest(population, fitness)}
     if arch.name == "ctrnn-var":
         sizes = arch.n_neurons_active(population)
         row["neurons_mean"] = float(sizes.mean())
@@ -185,6 +201,8 @@ def make_champion(settings: RunSettings, state: EvolutionState, executor: Execut
     heldout = heldout_test(settings, state.best_genome, executor, params)
     fitness = {"train": state.best_fitness, "train_generation": state.best_generation,
                "heldout": heldout}
-    return champion_document(arch, state.best_genome, seed=settings.seed, fitness=fitness,
-                             ga=settings.ga.to_dict(), episode=settings.episode.to_dict(),
-                             command=settings.command)
+    doc = champion_document(arch, state.best_genome, seed=settings.seed, fitness=fitness,
+                            ga=settings.ga.to_dict(), episode=settings.episode.to_dict(),
+                            command=settings.command, history=state.history)
+    doc["libm_fingerprint"] = libm_fingerprint()
+    return doc

@@ -175,6 +175,15 @@ def _settings_from_args(args) -> RunSettings:
     return settings
 
 
+def settings_from_command(command: str) -> RunSettings:
+    """The run settings of a recorded ``hil evolve ...`` command line (a champion's ``command``)."""
+    argv = shlex.split(command)
+    if argv[:2] != ["hil", "evolve"]:
+        raise ValueError(f"command: expected 'hil evolve ...', got {command!r}")
+    from hil.cli import build_parser
+    return _settings_from_args(build_parser().parse_args(argv[1:]))
+
+
 def _check_resume_flags(args) -> None:
     given = [flag for dest, flag, _default in RUN_OPTIONS if getattr(args, dest) is not None]
     if args.out is not None and args.out != args.resume:
