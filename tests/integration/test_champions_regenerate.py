@@ -1,24 +1,62 @@
-"""Every bundled champion is regenerated, byte for byte, by the ``hil evolve`` command it records."""
-import json
-import shlex
+"""Every bundled champion is what its recorded ``hil evolve`` command makes: its first generations
+re-run to the bit (their history rows and digests), and its genome scores its recorded training
+and held-out fitness. The whole regenerations (minutes each) are ``python -m hil.brain.regenerate``
+(docs/benchmarks.md).
 
+To the bit wherever the C library computes what it computed on the host that made the file (the
+same ``libm_fingerprint``: every x86-64 CPU with AVX2 and FMA, whatever its vector width, since the
+path calls no CPU-dispatched numpy loop, hil.brain.libm). Elsewhere the first generation and the
+champion's fitness are compared within hil.brain.regenerate's stated tolerances."""
+import numpy as np
 import pytest
 
-from hil.brain.champion import BUNDLED_CTRNN, BUNDLED_HIL, bundled_champion_path
-from hil.cli import main
+from hil.brain.champion import BUNDLED_CHAMPIONS, bundled_champion_path, champion_document, dumps_champion
+from hil.brain.evaluate import InlineExecutor, evaluate_population
+from hil.brain.evolution import heldout_test, run_evolution, training_perturbations
+from hil.brain.genome import arch_from_spec
+from hil.brain.libm import libm_fingerprint
+from hil.brain.regenerate import FITNESS_TOLERANCE, bundled_run, close_parting, first_parting
+from sim.posture import PostureParams
+
+# Two generations: the initial population and the first one the GA bred from it (selection,
+# crossover, mutation, elitism and the random stream between them).
+SUITE_GENERATIONS = 2
 
 
-@pytest.mark.slow
-# the --plant driven evolution takes ~430 s of one core here (2026-12-16; its robots stand longer than
-# the champion's before, 240-310 s): over the suite's 300 s default
-@pytest.mark.timeout(900)
-@pytest.mark.parametrize("name", [BUNDLED_CTRNN, "posture_ctrnn_ankle.json", BUNDLED_HIL])
-def test_recorded_command_regenerates_the_bundled_champion(name, tmp_path, monkeypatch):
-    bundled = bundled_champion_path(name)
-    doc = json.loads(bundled.read_text())
-    argv = shlex.split(doc["command"])
-    assert argv[:2] == ["hil", "evolve"] and f"--seed {doc['seed']}" in doc["command"]
-    monkeypatch.chdir(tmp_path)
-    assert main(argv[1:]) == 0
-    again = tmp_path / argv[argv.index("--out") + 1] / "champion.json"
-    assert again.read_bytes() == bundled.read_bytes()
+def _same_libm(doc) -> bool:
+    return doc["libm_fingerprint"] == libm_fingerprint()
+
+
+@pytest.mark.parametrize("name", BUNDLED_CHAMPIONS)
+def test_first_generations_rerun_as_recorded(name):
+    doc, settings = bundled_run(name)
+    assert len(doc["history"]) == settings.ga.generations
+    result = run_evolution(settings, stop_after=SUITE_GENERATIONS)
+    assert len(result.state.history) == SUITE_GENERATIONS
+    if _same_libm(doc):
+        assert first_parting(doc["history"], result.state.history) is None
+    else:
+        assert close_parting(doc["history"][0], result.state.history[0]) is None
+
+
+@pytest.mark.parametrize("name", BUNDLED_CHAMPIONS)
+def test_bundled_genome_scores_its_recorded_fitness(name):
+    doc, settings = bundled_run(name)
+    params = PostureParams()
+    arch = arch_from_spec(settings.arch_spec)
+    genome = np.array(doc["genome"], dtype=float)
+    train = evaluate_population(InlineExecutor(), arch, genome[None, :], training_perturbations(settings, params),
+                                settings.episode, params)
+    fitness = {"train": float(train.fitness[0]), "train_generation": doc["fitness"]["train_generation"],
+               "heldout": heldout_test(settings, genome, InlineExecutor(), params)}
+    assert doc["history"][doc["fitness"]["train_generation"]]["best"] == doc["fitness"]["train"]
+    if not _same_libm(doc):
+        assert abs(fitness["train"] - doc["fitness"]["train"]) <= FITNESS_TOLERANCE
+        assert abs(fitness["heldout"]["mean_score"] - doc["fitness"]["heldout"]["mean_score"]) <= FITNESS_TOLERANCE
+        return
+    assert fitness == doc["fitness"]
+    again = champion_document(arch, genome, seed=settings.seed, fitness=fitness, ga=settings.ga.to_dict(),
+                              episode=settings.episode.to_dict(), command=settings.command,
+                              history=doc["history"])
+    again["libm_fingerprint"] = doc["libm_fingerprint"]
+    assert dumps_champion(again) == bundled_champion_path(name).read_text(encoding="utf-8")
