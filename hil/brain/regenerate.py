@@ -28,6 +28,8 @@ from hil.brain.evolution import RunSettings, run_evolution
 def bundled_run(name: str) -> tuple[dict, RunSettings]:
     """The bundled champion's document and the run settings of the command it records."""
     from hil.cli.evolve import settings_from_command
+    if name not in BUNDLED_CHAMPIONS:
+        raise ValueError(f"no bundled champion {name!r}; the bundled ones are {', '.join(BUNDLED_CHAMPIONS)}")
     doc = json.loads(bundled_champion_path(name).read_text(encoding="utf-8"))
     settings = settings_from_command(doc["command"])
     if settings.command != doc["command"] or settings.seed != doc["seed"]:
@@ -129,7 +131,7 @@ def main(argv: list[str] | None = None) -> int:
                 parting, champion = regenerate(name, args.generations, executor)
                 elapsed = time.perf_counter() - t0
                 scope = "whole run" if args.generations is None else f"first {args.generations} generations"
-                print(f"{name}: {scope} {'matches' if parting is None else 'PARTS: ' + parting} "
+                print(f"{name}: {scope}: {'as recorded' if parting is None else 'PARTS: ' + parting} "
                       f"({elapsed:.0f} s)", flush=True)
                 failed += parting is not None
                 if champion is not None and args.out is not None:

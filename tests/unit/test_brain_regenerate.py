@@ -39,3 +39,12 @@ def test_close_parting_holds_within_the_tolerances_and_breaks_beyond():
     far = dict(recorded, mean=recorded["mean"] - 2 * FITNESS_TOLERANCE)
     assert "mean" in close_parting(recorded, far)
     assert "robot_steps" in close_parting(recorded, dict(recorded, robot_steps=1020))
+
+
+def test_regenerate_cli_checks_the_first_generation_and_refuses_bad_input(capsys):
+    from hil.brain.regenerate import main
+    assert main(["posture_ctrnn.json", "--generations", "1"]) == 0
+    assert capsys.readouterr().out.startswith("posture_ctrnn.json: first 1 generations: as recorded")
+    assert main(["nope.json", "--generations", "1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("regenerate: no bundled champion 'nope.json'") and "\n" not in err
