@@ -32,3 +32,102 @@ def test_hil_robot_fixture_puts_the_leg_mcu_on_the_bus(hil_robot, hil_can):
 @pytest.mark.hil_robot("biped15", seed=3)
 def test_hil_robot_marker_picks_the_robot(hil_robot):
     assert hil_robot.spec.name == "biped15" and len(hil_robot.mcus) == 3
+
+
+# ---------------------------------------------------------------------- the hil fixture's helpers
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+
+def test_hil_starts_each_test_with_a_fresh_robot_after_its_boot_up_status(hil):
+    boot = hil.last("LeftLeg_Status")
+    assert str(boot["State"]) == "PRE_OPERATIONAL" and boot["HeartbeatCounter"] == 0
+    assert hil.exact and hil.tolerance_ms == 0.0
+    assert hil.robot.plant.held, "on its stand until every MCU is OPERATIONAL"
+    hil.send("Nmt", Command="START", NodeId="ALL")
+    hil.expect("LeftLeg_Status", State="OPERATIONAL", within_ms=2)
+    hil.wait_ms(2)
+    assert not hil.robot.plant.held
+
+
+def test_wait_ms_and_a_missed_deadline_are_exact_simulated_time(hil):
+    t0 = hil.now_ms()
+    hil.wait_ms(12.5)
+    assert hil.now_ms() == t0 + 12.5
+    start = hil.now_ms()
+    with pytest.raises(AssertionError):
+        hil.expect("LeftLeg_Status", State="OPERATIONAL", within_ms=30)
+    assert hil.now_ms() == start + 30
+
+
+def test_a_failed_expect_says_which_frame_was_last_seen_and_when(hil):
+    with pytest.raises(AssertionError) as failure:
+        hil.expect("LeftLeg_Status", State="OPERATIONAL", within_ms=20)
+    text = str(failure.value)
+    assert "no LeftLeg_Status with State='OPERATIONAL' within 20 ms" in text
+    assert "exact simulated time" in text
+    assert "last LeftLeg_Status at 0.120 ms: State=PRE_OPERATIONAL" in text
+    assert "differs in: State=PRE_OPERATIONAL (wanted 'OPERATIONAL')" in text
+
+
+def test_expect_matches_value_names_numbers_and_predicates_and_reports_the_delay(hil):
+    hil.send("Nmt", Command="START", NodeId="ALL")
+    called_ms = hil.now_ms()
+    status = hil.expect("LeftLeg_Status", State=2, Fault_Watchdog="CLEAR",
+                        Temperature=lambda c: 20 <= c <= 30, within_ms=2)
+    assert status.after_ms == status.t_ms - called_ms and status.t_ms == hil.now_ms()
+    assert 0 < status.after_ms <= 1.2     # the next 1 kHz control tick, then one frame time
+    reply = hil.configure("LeftLeg", "POSITION_KP", 123.5)
+    assert str(reply["Result"]) == "OK" and reply["Value"] == 123.5
+    assert hil.robot.mcu("MCU_LEFT_LEG").firmware.tunables(0)["position_kp"] == 123.5
+
+
+def test_expect_none_fails_when_the_frame_comes(hil):
+    hil.send("Nmt", Command="START", NodeId="ALL")
+    with pytest.raises(AssertionError, match="should have had none"):
+        hil.expect_none("LeftLeg_Status", for_ms=5, State="OPERATIONAL")
+
+
+def test_signal_and_periodic_senders_run_on_simulated_time(hil):
+    hil.send("Nmt", Command="START", NodeId="ALL")
+    feed = hil.periodic("Sync", period_ms=10, Counter=0)
+    hil.wait_ms(200)                       # fed: no watchdog trip (50 ms) in 200 ms
+    assert str(hil.last("LeftLeg_Status")["State"]) == "OPERATIONAL"
+    angle = hil.signal("LeftLeg_JointState0", "AnklePitch_Position")
+    # the last JointState (sent at the last 1 ms tick, 0.05 deg steps) against the firmware now
+    assert angle == pytest.approx(hil.robot.mcu("MCU_LEFT_LEG").firmware.joint_angles_deg()[0], abs=0.2)
+    feed.stop()
+    fault = hil.expect("LeftLeg_Status", State="FAULT", within_ms=52)
+    assert fault.after_ms > 40
+
+
+def test_names_not_in_the_dbc_are_refused_with_a_suggestion(hil):
+    with pytest.raises(KeyError, match="did you mean LeftLeg_Setpoint2, LeftLeg_Setpoint1, LeftLeg_Setpoint0"):
+        hil.send("LeftLeg_Setpoint", Mode="OFF")
+    with pytest.raises(ValueError, match="LeftLeg_Setpoint0: cannot encode"):
+        hil.send("LeftLeg_Setpoint0", Mode="POSITION")          # its Position signals missing
+    with pytest.raises(KeyError, match="has no signal 'Stat'"):
+        hil.expect("LeftLeg_Status", Stat="FAULT", within_ms=1)
+
+
+def test_emulator_only_tests_skip_on_a_real_bus_with_the_reason(tmp_path):
+    (tmp_path / "test_user.py").write_text(textwrap.dedent('''
+        import pytest
+
+        @pytest.mark.hil_emulator_only
+        def test_needs_insides(hil):
+            hil.robot
+
+        def test_plain():
+            pass
+    '''))
+    proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-rs", "-p", "no:cacheprovider",
+                           "--hil-interface", "virtual", "--hil-channel", "plugin-test", str(tmp_path)],
+                          cwd=tmp_path, capture_output=True, text=True, timeout=120,
+                          env={**__import__("os").environ,
+                               "PYTHONPATH": str(Path(__file__).resolve().parents[2])})
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "1 passed, 1 skipped" in proc.stdout
+    assert "needs the emulator's insides; the target is python-can virtual plugin-test" in proc.stdout
