@@ -18,6 +18,7 @@ COMMANDS: list[str] = [
     "hil.cli.evolve",
     "hil.cli.serve",
     "hil.cli.bench",
+    "hil.cli.fuzz",
 ]
 
 

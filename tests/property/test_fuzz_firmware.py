@@ -1,0 +1,29 @@
+"""Fuzz (bounded, deterministic): the firmware's frame handler and ISRs on any id, any data, any
+time order never raise and leave the firmware in a valid state (``hil.fuzzing``; long runs:
+``hil fuzz --target firmware --seconds N``)."""
+from hypothesis import given, settings
+
+from hil import fuzzing
+
+
+@settings(max_examples=60, deadline=None, derandomize=True, database=None)
+@given(fuzzing.FIRMWARE_CASE)
+def test_firmware_takes_any_frames_at_any_time_and_stays_valid(case):
+    fuzzing.run_firmware_case(case)
+
+
+def test_the_state_check_catches_a_driven_channel_outside_operational():
+    from mcu_emulator import State
+    node, (n, pairs, foot) = "MCU_SPINE", fuzzing.MCU_BUILDS["MCU_SPINE"]
+    import dbc
+    from mcu_emulator import Firmware, FirmwareConfig
+    fw = Firmware(FirmwareConfig(node_name=node, n_channels=n), dbc.load())
+    fuzzing.check_firmware_state(fw)
+    assert fw.state == State.BOOT
+    fw.outputs.brake[0] = False                  # what a broken handler could leave behind
+    try:
+        fuzzing.check_firmware_state(fw)
+    except AssertionError as exc:
+        assert "driven in BOOT" in str(exc)
+    else:
+        raise AssertionError("check_firmware_state accepted a driven channel in BOOT")
