@@ -35,7 +35,7 @@ def test_estop_latches_fault_until_cleared(hil):
 def test_a_cut_brain_cable_trips_the_watchdog(hil):
     feed = _operational(hil, feed_period_ms=1.0)
     hil.wait_ms(20)
-    hil.fault("drop", node="pytest")              # every frame of the tester lost on the wire
+    hil.fault("drop", node=hil.node_name)         # every frame of the tester lost on the wire
     fault = hil.expect(f"{MCU}_Status", State="FAULT", Fault_Watchdog="ACTIVE", within_ms=52)
     watchdog_ms = hil.robot.mcu("MCU_LEFT_LEG").firmware.watchdog_ms
     # exact in lockstep: the last Sync got through at most one feed period before the cut

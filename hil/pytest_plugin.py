@@ -127,7 +127,14 @@ class _HilSession:
         if self.tolerance_ms < 0:
             raise pytest.UsageError(f"--hil-tolerance-ms: must be >= 0, got {self.tolerance_ms:g}")
         self.kind = SERVED if opt("--hil-serve") else BUS if self.interface is not None else EMULATOR
+        if self.robot != DEFAULT_ROBOT:
+            from hil.robot import load_robot_spec
+            try:
+                load_robot_spec(self.robot)
+            except ValueError as exc:
+                raise pytest.UsageError(f"--hil-robot: {exc}") from None
         self.served = None
+        self.served_error: str | None = None
         self.served_summaries: list[dict] = []
         self._bus = None
         self._db = None
@@ -155,12 +162,18 @@ class _HilSession:
 
     def served_robot(self, fresh: bool, tmp_factory):
         from hil.testing import ServedRobot
-        if self.served is None:
-            self.served = ServedRobot(self.robot, Path(tmp_factory.mktemp("hil-serve")))
-            self.served.start()
-        elif not self.served.running or (fresh and self.served.released):
-            self._keep_summary(self.served.stop())
-            self.served.start()
+        if self.served_error is not None:       # it did not start once: do not wait again per test
+            pytest.fail(self.served_error, pytrace=False)
+        try:
+            if self.served is None:
+                self.served = ServedRobot(self.robot, Path(tmp_factory.mktemp("hil-serve")))
+                self.served.start()
+            elif not self.served.running or (fresh and self.served.released):
+                self._keep_summary(self.served.stop())
+                self.served.start()
+        except RuntimeError as exc:
+            self.served_error = f"--hil-serve: {exc}"
+            pytest.fail(self.served_error, pytrace=False)
         return self.served
 
     def real_bus(self):

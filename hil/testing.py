@@ -400,6 +400,12 @@ class HilTester:
         return self._robot
 
     @property
+    def node_name(self) -> str:
+        """The tester's own node on the bus model (e.g. to inject faults on what it sends)."""
+        self._insides("node_name")
+        return self.bus.node.name
+
+    @property
     def sim_bus(self):
         """The timed bus model (``hil.bus.SimBus``): in-process target only."""
         self._insides("sim_bus")

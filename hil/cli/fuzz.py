@@ -42,15 +42,16 @@ def _do_fuzz(args) -> int:
     if not args.seconds > 0:
         raise CliError(f"--seconds: must be positive, got {args.seconds:g}")
     summary = fuzz(args.target, args.seconds, args.seed, Path(args.save_dir))
-    if args.json:
-        print(json.dumps(summary, indent=2))
-    else:
-        print(f"hil fuzz {args.target}: {summary['inputs']} inputs in {summary['wall_s']:.0f} s "
-              f"({summary['batches']} batches, seeds {args.seed}..{args.seed + summary['batches'] - 1}), "
-              f"{len(summary['found'])} found")
-        for found in summary["found"]:
-            print(f"  {found['error']}\n    saved as {found['saved']}")
+    print(json.dumps(summary, indent=2) if args.json else format_summary(summary, args.seed))
     return 1 if summary["found"] else 0
+
+
+def format_summary(summary: dict, seed: int) -> str:
+    lines = [f"hil fuzz {summary['target']}: {summary['inputs']} inputs in {summary['wall_s']:.0f} s "
+             f"({summary['batches']} batches, seeds {seed}..{seed + summary['batches'] - 1}), "
+             f"{len(summary['found'])} found"]
+    lines += [f"  {found['error']}\n    saved as {found['saved']}" for found in summary["found"]]
+    return "\n".join(lines)
 
 
 def fuzz(target: str, seconds: float, seed: int, save_dir: Path) -> dict:
