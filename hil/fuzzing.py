@@ -195,7 +195,13 @@ _SOCKETCAND_PIECE = st.one_of(
     st.tuples(st.just("long"), st.integers(1025, 3000)),
     st.tuples(st.just("send"), st.tuples(st.integers(0, 0x7FF), st.just(False), st.binary(min_size=9, max_size=12))),
 )
-_RAW_PIECE = st.tuples(st.just("raw"), st.binary(max_size=64))
+# Raw bytes, and protocol commands that change the client's mode or ask for statistics: both can
+# legitimately change what happens to later sends, so a case holding them has no exact oracle.
+_COMMANDS = st.sampled_from([b"< controlmode >", b"< rawmode >", b"< bcmmode >", b"< statistics 10 >",
+                             b"< statistics 0 >", b"< statistics 5 >", b"< open hil0 >", b"< open nope >",
+                             b"< isotpmode >", b"< sendrtr 123 2 >", b"< sendrtr 1FFFFFFF 8 >", b"< echo >",
+                             b"<<>>", b"< >", b"<", b">"])
+_RAW_PIECE = st.tuples(st.just("raw"), st.one_of(st.binary(max_size=64), _COMMANDS))
 SOCKETCAND_CASE = st.tuples(
     st.one_of(st.lists(_SOCKETCAND_PIECE, max_size=30), st.lists(st.one_of(_SOCKETCAND_PIECE, _RAW_PIECE), max_size=30)),
     st.lists(st.sampled_from([1, 2, 3, 7, 16, 64, 300, 1500]), min_size=1, max_size=8),   # TCP writes, cycled

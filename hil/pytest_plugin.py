@@ -19,7 +19,8 @@ PRE_OPERATIONAL: in-process a fresh robot is built for each test (on its stand u
 are OPERATIONAL, as ``hil serve`` holds it); on the served target and on a real bus the robot is
 shared by the session and every MCU is reset by NMT (RESET_NODE) before each test — the plant is
 not reset, as a real robot's is not. A test marked ``hil_fresh_robot`` gets a served robot that
-has never left its stand (the server restarts if an MCU went OPERATIONAL since it started).
+has never left its stand (the server restarts if an MCU went OPERATIONAL since it started; such
+tests run first on the served target, so the first server is spent on them).
 
 Markers:
 - ``hil_robot(name, seed=0)``: the robot of this test in-process (default ``--hil-robot``);
@@ -90,6 +91,8 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.get_closest_marker("hil_emulator_only") is not None:
             item.add_marker(skip)
+    if session.kind == SERVED:   # the first robot served is fresh: spend it on those that need it
+        items.sort(key=lambda item: item.get_closest_marker("hil_fresh_robot") is None)
 
 
 def pytest_sessionfinish(session):

@@ -131,3 +131,65 @@ def test_emulator_only_tests_skip_on_a_real_bus_with_the_reason(tmp_path):
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "1 passed, 1 skipped" in proc.stdout
     assert "needs the emulator's insides; the target is python-can virtual plugin-test" in proc.stdout
+
+
+def test_reset_is_not_fooled_by_a_status_from_before_it(hil):
+    """A Status that looks like the boot-up one (PRE_OPERATIONAL, counter 0) arriving right after
+    the reset, while the MCU is still in BOOT, must not end the wait."""
+    import can
+    from hil.testing import reset_mcus
+    fw = hil.robot.mcu("MCU_LEFT_LEG").firmware
+    impostor = can.Bus(interface="hilsim", channel=hil.sim_bus.name, node_name="old-status")
+    stale = hil.encode("LeftLeg_Status", **{**{s: 0 for s in hil.last("LeftLeg_Status").signals},
+                                            "State": "PRE_OPERATIONAL", "HeartbeatCounter": 0})
+    sent = []
+
+    def send_reset_then_stale(name, **signals):
+        data = real_send(name, **signals)
+        impostor.send(stale)                  # on the wire just behind the reset (lower priority)
+        sent.append(name)
+        return data
+    real_send, hil.send = hil.send, send_reset_then_stale
+    try:
+        reset_mcus(hil, ("LeftLeg_Status",))
+    finally:
+        hil.send = real_send
+        impostor.shutdown()
+    assert sent == ["Nmt"]
+    assert str(fw.state.name) == "PRE_OPERATIONAL", "the wait ended while the MCU was still booting"
+    assert str(hil.last("LeftLeg_Status")["HeartbeatCounter"]) == "1"
+
+
+class _FakeServed:
+    starts = 0
+
+    def __init__(self, robot, workdir):
+        self.released = False
+        self.running = False
+
+    def start(self):
+        _FakeServed.starts += 1
+        self.running, self.released = True, False
+        return self
+
+    def stop(self):
+        self.running = False
+        return None
+
+
+def test_a_served_robot_restarts_only_for_a_fresh_test_after_it_left_its_stand(monkeypatch, tmp_path_factory):
+    import hil.testing
+    from hil.pytest_plugin import _HilSession
+    monkeypatch.setattr(hil.testing, "ServedRobot", _FakeServed)
+    options = {"--hil-robot": "posture_leg", "--hil-seed": 0, "--hil-bitrate": None, "--hil-tolerance-ms": 50.0,
+               "--hil-interface": None, "--hil-channel": None, "--hil-bus-kwargs": [], "--hil-serve": True}
+    session = _HilSession(type("Config", (), {"getoption": staticmethod(options.__getitem__)})())
+    _FakeServed.starts = 0
+    served = session.served_robot(fresh=True, tmp_factory=tmp_path_factory)
+    assert _FakeServed.starts == 1
+    session.served_robot(fresh=True, tmp_factory=tmp_path_factory)       # never started: reused
+    served.released = True
+    session.served_robot(fresh=False, tmp_factory=tmp_path_factory)      # not fresh: reused
+    assert _FakeServed.starts == 1
+    session.served_robot(fresh=True, tmp_factory=tmp_path_factory)       # left its stand: restarted
+    assert _FakeServed.starts == 2 and not served.released
