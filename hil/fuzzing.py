@@ -44,7 +44,8 @@ MCU_BUILDS = {
     "MCU_RIGHT_LEG": (6, ((0, 1, 0.64), (2, 3, 0.64)), True),
     "MCU_SPINE": (3, ((0, 1, 0.64),), False),
 }
-_T_NS = st.one_of(st.integers(0, 2_000_000_000), st.integers(-(1 << 63), (1 << 63) - 1),
+_T_NS = st.one_of(st.integers(0, 100_000_000), st.integers(0, 2_000_000_000),
+                  st.integers(-(1 << 63), (1 << 63) - 1),
                   st.sampled_from([0, 1, -1, 999_999, 1_000_000, 50_000_000]))
 _ANY_ID = st.one_of(st.integers(0, 0x7FF), st.integers(0, 0x1FFFFFFF), st.integers(-(1 << 40), 1 << 40))
 _RX_IDS = st.sampled_from([0x000, 0x001, 0x010, 0x020, 0x021, 0x022, 0x028, 0x029, 0x02A, 0x030,
@@ -59,7 +60,16 @@ def _config_request():
                      st.integers(0, 255)).map(lambda t: bytes([t[0], t[1]]) + t[2] + bytes([t[3]]))
 
 
+def _setpoint():
+    # Mode (low nibble, junk in the high one) then int16 joint values: a Setpoint of 3 or 5 bytes
+    return st.tuples(st.integers(0, 255), st.lists(st.integers(-32768, 32767), min_size=1, max_size=2)).map(
+        lambda t: bytes([t[0] & 0x0F if t[0] < 200 else t[0]]) + b"".join(v.to_bytes(2, "little", signed=True)
+                                                                          for v in t[1]))
+
+
 _FIRMWARE_ACTION = st.one_of(
+    st.tuples(st.just("frame"), st.sampled_from([0x020, 0x021, 0x022, 0x028, 0x029, 0x02A, 0x030, 0x031]),
+              _setpoint(), _T_NS),
     st.tuples(st.just("frame"), _ANY_ID, _DATA, _T_NS),
     st.tuples(st.just("frame"), _RX_IDS, _DATA, _T_NS),
     st.tuples(st.just("frame"), st.sampled_from([0x601, 0x602, 0x603]), _config_request(), _T_NS),
@@ -72,10 +82,18 @@ _FIRMWARE_ACTION = st.one_of(
               st.one_of(st.none(), st.integers(0, 4095))),
     st.tuples(st.just("current"), _T_NS, st.lists(st.integers(0, 4095), min_size=6, max_size=6)),
     st.tuples(st.just("poll"), _T_NS),
+    # A well-formed Setpoint for one of the node's own pairs, and stretches of regular 1 kHz ticks
+    # (control ISR, current ISRs, transmit poll) on a clock of their own: the firmware driving.
+    st.tuples(st.just("drive"), st.integers(0, 7), st.integers(1, 3), st.integers(-32768, 32767),
+              st.integers(-32768, 32767)),
+    st.tuples(st.just("run"), st.integers(1, 40), st.integers(0, 4095), st.integers(0, 4095)),
     st.tuples(st.just("errors"), st.integers(0, 300), st.integers(0, 300)),
     st.tuples(st.just("eeprom"), st.binary(max_size=400), st.booleans()),
 )
-FIRMWARE_CASE = st.tuples(st.sampled_from(sorted(MCU_BUILDS)), st.lists(_FIRMWARE_ACTION, min_size=1, max_size=60))
+# (node, started, actions): ``started`` boots the MCU and STARTs it at t = 0 before the actions,
+# so that most cases exercise OPERATIONAL (setpoints driving the bridges), not only BOOT.
+FIRMWARE_CASE = st.tuples(st.sampled_from(sorted(MCU_BUILDS)), st.booleans(),
+                          st.lists(_FIRMWARE_ACTION, min_size=1, max_size=60))
 
 
 def _junk(kind: str):
@@ -98,7 +116,7 @@ def _eeprom_image(raw: bytes, n_channels: int) -> bytes:
 def run_firmware_case(case, workdir: Path | None = None) -> None:
     """Play one firmware case; raises AssertionError (or whatever the firmware raised) on a break."""
     from mcu_emulator import DifferentialPair, Firmware, FirmwareConfig, FootSensorConfig, Inputs
-    node, actions = case
+    node, started, actions = case
     n, pairs, foot = MCU_BUILDS[node]
     db = _db()
     config = FirmwareConfig(node_name=node, n_channels=n,
@@ -109,6 +127,12 @@ def run_firmware_case(case, workdir: Path | None = None) -> None:
         fw = Firmware(config, db, eeprom_path=eeprom_path)
         inputs = Inputs(n)
         tx = _tx_messages(db, node)
+        clock_ns = [0]          # the "run" ticks' own clock
+        setpoints = sorted(fw.protocol.setpoint_ids.items())
+        if started:
+            fw.control_isr(0, inputs)
+            fw.on_frame(fw.protocol.nmt_id, bytes([1, 0]), 0)     # NMT START, all nodes
+            check_firmware_state(fw)
         for action in actions:
             kind = action[0]
             if kind == "frame":
@@ -126,11 +150,35 @@ def run_firmware_case(case, workdir: Path | None = None) -> None:
             elif kind == "poll":
                 for can_id, data in fw.poll_tx(action[1]):
                     _check_tx(tx, node, can_id, data)
+            elif kind == "drive":
+                can_id, (_, joints) = setpoints[action[1] % len(setpoints)]
+                values = (action[3], action[4])[:joints]
+                fw.on_frame(can_id, bytes([action[2]]) + b"".join(v.to_bytes(2, "little", signed=True)
+                                                                  for v in values), clock_ns[0])
+            elif kind == "run":
+                _run_ticks(fw, inputs, clock_ns, action[1], action[2], action[3], tx, node)
             elif kind == "errors":
                 fw.set_can_error_counters(action[1], action[2])
             elif kind == "eeprom":     # what the next RESET_NODE boots from
                 eeprom_path.write_bytes(_eeprom_image(action[1], n) if action[2] else action[1])
             check_firmware_state(fw)
+
+
+def _run_ticks(fw, inputs, clock_ns: list, ticks: int, pot_counts: int, current_counts: int, tx, node) -> None:
+    """``ticks`` control periods as the wiring runs them, ADC readings held at the given counts."""
+    period = fw.config.control_period_ns
+    sub = fw.config.current_period_ns
+    n = fw.n
+    inputs.pot_counts, inputs.current_counts = [pot_counts] * n, [current_counts] * n
+    for _ in range(ticks):
+        t = clock_ns[0]
+        fw.control_isr(t, inputs)
+        for j in range(fw.config.current_loop_divider):
+            fw.current_isr(t + (j + 1) * sub, inputs)
+        for can_id, data in fw.poll_tx(t):
+            _check_tx(tx, node, can_id, data)
+        check_firmware_state(fw)
+        clock_ns[0] = t + period
 
 
 _DB = None
@@ -407,7 +455,7 @@ def decode_case(text: str) -> tuple[str, object]:
     doc = json.loads(text)
     case = _from_json(doc["case"])
     if doc["target"] == "firmware":     # the action list is a list in the strategy
-        case = (case[0], list(case[1]))
+        case = (case[0], case[1], list(case[2]))
     return doc["target"], case
 
 

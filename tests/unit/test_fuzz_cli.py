@@ -16,7 +16,7 @@ def test_a_planted_bug_is_found_shrunk_and_saved(tmp_path, monkeypatch):
     real = fuzzing.run_firmware_case
 
     def broken(case):
-        if any(a[0] == "poll" for a in case[1]):
+        if any(a[0] == "poll" for a in case[2]):
             raise RuntimeError("planted: poll_tx broke")
         real(case)
     monkeypatch.setattr(fuzzing, "run_firmware_case", broken)
@@ -26,7 +26,7 @@ def test_a_planted_bug_is_found_shrunk_and_saved(tmp_path, monkeypatch):
     saved = Path(summary["found"][0]["saved"])
     target, case = fuzzing.decode_case(saved.read_text())
     assert target == "firmware"
-    assert len(case[1]) <= 2 and ("poll", 0) in case[1], case     # shrunk to (nearly) the one that matters
+    assert len(case[2]) <= 2 and ("poll", 0) in case[2], case     # shrunk to (nearly) the one that matters
     with pytest.raises(RuntimeError, match="planted"):
         fuzzing.run_case(target, case)
 
