@@ -113,8 +113,9 @@ def _eeprom_image(raw: bytes, n_channels: int) -> bytes:
     return encode_image(channels, floats[-1])
 
 
-def run_firmware_case(case, workdir: Path | None = None) -> None:
-    """Play one firmware case; raises AssertionError (or whatever the firmware raised) on a break."""
+def run_firmware_case(case, workdir: Path | None = None, observe=None) -> None:
+    """Play one firmware case; raises AssertionError (or whatever the firmware raised) on a break.
+    ``observe(fw)`` is called after every action (coverage measurements)."""
     from mcu_emulator import DifferentialPair, Firmware, FirmwareConfig, FootSensorConfig, Inputs
     node, started, actions = case
     n, pairs, foot = MCU_BUILDS[node]
@@ -162,6 +163,8 @@ def run_firmware_case(case, workdir: Path | None = None) -> None:
             elif kind == "eeprom":     # what the next RESET_NODE boots from
                 eeprom_path.write_bytes(_eeprom_image(action[1], n) if action[2] else action[1])
             check_firmware_state(fw)
+            if observe is not None:
+                observe(fw)
 
 
 def _run_ticks(fw, inputs, clock_ns: list, ticks: int, pot_counts: int, current_counts: int, tx, node) -> None:

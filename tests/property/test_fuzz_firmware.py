@@ -27,3 +27,32 @@ def test_the_state_check_catches_a_driven_channel_outside_operational():
         assert "driven in BOOT" in str(exc)
     else:
         raise AssertionError("check_firmware_state accepted a driven channel in BOOT")
+
+
+def test_the_cases_reach_operational_driving_and_fault():
+    """A fuzzer that never gets past BOOT proves nothing: the strategy's reach, measured on the
+    same derandomized cases each run."""
+    from mcu_emulator import State
+    reached = {"cases": 0, "operational": 0, "driven": 0, "fault": 0}
+    seen: set = set()
+
+    def observe(fw):
+        if fw.state == State.OPERATIONAL:
+            seen.add("operational")
+        if fw.state == State.FAULT:
+            seen.add("fault")
+        if not all(fw.outputs.brake):
+            seen.add("driven")
+
+    @settings(max_examples=200, deadline=None, derandomize=True, database=None)
+    @given(fuzzing.FIRMWARE_CASE)
+    def run(case):
+        seen.clear()
+        fuzzing.run_firmware_case(case, observe=observe)
+        reached["cases"] += 1
+        for key in seen:
+            reached[key] += 1
+    run()
+    # measured on these 200 cases: 88 OPERATIONAL, 21 driving a bridge, 4 in FAULT
+    assert reached["operational"] >= 0.3 * reached["cases"], reached
+    assert reached["driven"] >= 0.05 * reached["cases"] and reached["fault"] >= 0.01 * reached["cases"], reached
