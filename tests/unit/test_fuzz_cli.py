@@ -44,7 +44,11 @@ def test_the_cli_runs_and_reports(tmp_path, capsys):
     assert summary["target"] == "socketcand" and summary["inputs"] >= 1 and summary["found"] == []
 
 
-@pytest.mark.parametrize("path", sorted(CASES.glob("*/*.json")), ids=lambda p: f"{p.parent.name}/{p.name}")
+KEPT = sorted(CASES.glob("*/*.json")) or [
+    pytest.param(None, marks=pytest.mark.skip(reason="no fuzz regression case kept yet (tests/fuzz_cases)"))]
+
+
+@pytest.mark.parametrize("path", KEPT, ids=lambda p: f"{p.parent.name}/{p.name}" if p else "none")
 def test_kept_regression_cases_replay(path):
     target, case = fuzzing.decode_case(path.read_text())
     fuzzing.run_case(target, case)
