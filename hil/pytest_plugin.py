@@ -266,7 +266,7 @@ def hil(request, tmp_path_factory):
     tester = HilTester(bus, session.db, tolerance_ms=session.tolerance_ms, status_messages=statuses,
                        description=description)
     try:
-        reset_mcus(tester, statuses, within_ms=20.0)
+        reset_mcus(tester, statuses, within_ms=1000.0)   # setup, not a deadline under test
         yield tester
     finally:
         tester.stop_periodic()
