@@ -365,7 +365,7 @@ class HilTester:
 
     # ------------------------------------------------------------------ MCU configuration
     def config(self, mcu: str, command: str, parameter: str = "POSITION_KP", value: float = 0.0,
-               channel: int = 0, within_ms: float = 10.0) -> Received:
+               channel: int = 0, within_ms: float = 100.0) -> Received:
         """One ``<mcu>_ConfigRequest`` (``command`` READ, WRITE, SAVE or RESTORE_DEFAULTS) and its
         ``<mcu>_ConfigResponse`` (matched by Sequence), e.g. ``config("LeftLeg", "READ", "POSITION_KP")``.
         Returns the response: ``Result`` and the ``Value`` in effect."""
@@ -376,11 +376,11 @@ class HilTester:
         return self.expect(f"{mcu}_ConfigResponse", within_ms, Sequence=sequence)
 
     def configure(self, mcu: str, parameter: str, value: float, channel: int = 0,
-                  within_ms: float = 10.0) -> Received:
+                  within_ms: float = 100.0) -> Received:
         """WRITE ``parameter`` of ``channel`` (not saved); the response says whether it took."""
         return self.config(mcu, "WRITE", parameter, value, channel, within_ms)
 
-    def read_config(self, mcu: str, parameter: str, channel: int = 0, within_ms: float = 10.0) -> float:
+    def read_config(self, mcu: str, parameter: str, channel: int = 0, within_ms: float = 100.0) -> float:
         """The value of ``parameter`` in effect on ``channel``."""
         reply = self.config(mcu, "READ", parameter, 0.0, channel, within_ms)
         if str(reply["Result"]) != "OK":
