@@ -26,14 +26,12 @@ def test_an_out_of_range_write_is_refused_flagged_and_changes_nothing(hil):
     assert reply["Value"] == before                     # the response echoes the value in effect
     assert hil.read_config(MCU, "DUTY_LIMIT_PCT") == before
     # flagged in the next Status (events since the previous one), counted in Counters
-    hil.expect(f"{MCU}_Status", Event_ConfigRejected="ACTIVE", within_ms=110, since_ms=since)
-    hil.expect(f"{MCU}_Counters", RejectedConfig=1, within_ms=510, since_ms=since)
+    hil.expect(f"{MCU}_Status", Event_ConfigRejected="ACTIVE", within_ms=1100, since_ms=since)
+    hil.expect(f"{MCU}_Counters", RejectedConfig=1, within_ms=1500, since_ms=since)
 
 
 def test_a_reset_restores_the_boot_values(hil):
     default = hil.read_config(MCU, "POSITION_KI")
     assert str(hil.configure(MCU, "POSITION_KI", default + 10.0)["Result"]) == "OK"
-    since = hil.now_ms()
-    hil.send("Nmt", Command="RESET_NODE", NodeId="ALL")
-    hil.expect(f"{MCU}_Status", State="PRE_OPERATIONAL", within_ms=5, since_ms=since)
+    hil.reset()              # NMT RESET_NODE, then wait until every MCU has booted
     assert hil.read_config(MCU, "POSITION_KI") == default

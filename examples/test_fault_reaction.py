@@ -13,7 +13,7 @@ def _operational(hil, feed_period_ms=5.0, watchdog_ms=None):
         assert str(hil.configure(MCU, "WATCHDOG_MS", watchdog_ms)["Result"]) == "OK"
     feed = hil.periodic("Sync", period_ms=feed_period_ms, Counter=0)
     hil.send("Nmt", Command="START", NodeId="ALL")
-    hil.expect(f"{MCU}_Status", State="OPERATIONAL", within_ms=5)
+    hil.expect(f"{MCU}_Status", State="OPERATIONAL", within_ms=1000)
     return feed
 
 

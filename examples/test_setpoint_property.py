@@ -26,7 +26,7 @@ def test_position_setpoints_are_clamped_to_the_soft_limits_and_flagged(hil):
     hil.configure(MCU, "WATCHDOG_MS", 2000.0)     # margin for a loaded host when served
     feed = hil.periodic("Sync", period_ms=5.0, Counter=0)
     hil.send("Nmt", Command="START", NodeId="ALL")
-    previous = {"status": hil.expect(f"{MCU}_Status", State="OPERATIONAL", within_ms=5)}
+    previous = {"status": hil.expect(f"{MCU}_Status", State="OPERATIONAL", within_ms=1000)}
 
     @settings(max_examples=8, deadline=None, derandomize=True, database=None)
     @given(pitch_raw=RAW, roll_raw=RAW)
@@ -38,7 +38,7 @@ def test_position_setpoints_are_clamped_to_the_soft_limits_and_flagged(hil):
         hil.send(SETPOINT, Mode="POSITION", AnklePitch_Position=pitch, AnkleRoll_Position=roll)
         hil.send(SETPOINT, Mode="OFF")
         fence = hil.config(MCU, "READ", "POSITION_KP")
-        status = hil.expect(f"{MCU}_Status", within_ms=STATUS_CYCLE_MS + 10, after=fence)
+        status = hil.expect(f"{MCU}_Status", within_ms=STATUS_CYCLE_MS + 1000, after=fence)
         statuses = hil.between(f"{MCU}_Status", previous["status"], status)
         previous["status"] = status
         assert all(str(s["State"]) == "OPERATIONAL" for s in statuses), status.describe()

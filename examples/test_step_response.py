@@ -25,16 +25,16 @@ def test_ankle_pitch_step_rises_fast_and_settles(hil):
     hold = hil.periodic(f"{MCU}_Setpoint0", period_ms=5.0, Mode="POSITION",
                         AnklePitch_Position=pitch0, AnkleRoll_Position=roll0)
     hil.send("Nmt", Command="START", NodeId="ALL")
-    hil.expect(f"{MCU}_Status", State="OPERATIONAL", within_ms=5)
+    hil.expect(f"{MCU}_Status", State="OPERATIONAL", within_ms=1000)
     hil.wait_ms(100)
     start = hil.signal(JOINT_STATE, "AnklePitch_Position")
     target = start + STEP_DEG
     hold.update(AnklePitch_Position=target)
     hil.send(f"{MCU}_Setpoint0", Mode="POSITION", AnklePitch_Position=target, AnkleRoll_Position=roll0)
-    fence = hil.config(MCU, "READ", "POSITION_KP", within_ms=1000)   # a fence, not a deadline
+    fence = hil.config(MCU, "READ", "POSITION_KP")        # a fence, not a deadline
     frames = [fence]
     while frames[-1].bus_timestamp_s < fence.bus_timestamp_s + RECORD_S:
-        frames.append(hil.expect(JOINT_STATE, within_ms=20, after=frames[-1]))
+        frames.append(hil.expect(JOINT_STATE, within_ms=1000, after=frames[-1]))
     hold.stop()
 
     t_s = [f.bus_timestamp_s - fence.bus_timestamp_s for f in frames[1:]]

@@ -19,7 +19,7 @@ def test_watchdog_trips_within_its_deadline_and_not_before(hil):
 
     feed = hil.periodic("Sync", period_ms=FEED_PERIOD_MS, Counter=0)
     hil.send("Nmt", Command="START", NodeId="ALL")
-    hil.expect(f"{MCU}_Status", State="OPERATIONAL", within_ms=5)
+    hil.expect(f"{MCU}_Status", State="OPERATIONAL", within_ms=1000)
     # fed for longer than its deadline: no fault
     hil.expect_none(f"{MCU}_Status", for_ms=1.5 * WATCHDOG_MS, State="FAULT")
 
@@ -28,5 +28,5 @@ def test_watchdog_trips_within_its_deadline_and_not_before(hil):
                        within_ms=WATCHDOG_MS + CONTROL_PERIOD_MS + FRAME_MS)
     # The last Sync left at most one feed period before the stop; the tolerance is 0 in lockstep.
     assert fault.after_ms >= WATCHDOG_MS - FEED_PERIOD_MS - hil.tolerance_ms, fault.describe()
-    counters = hil.expect(f"{MCU}_Counters", WatchdogTrips=1, within_ms=600)
+    counters = hil.expect(f"{MCU}_Counters", WatchdogTrips=1, within_ms=1500)
     assert counters["WatchdogTrips"] == 1

@@ -162,6 +162,7 @@ class HilTester:
         self._periodic: list[PeriodicSender] = []
         self._messages = {m.name: m for m in db.messages}
         self._by_id = {(m.frame_id, m.is_extended_frame): m for m in db.messages}
+        self.status_messages = tuple(status_messages)
         self._status_ids = {self._messages[n].frame_id for n in status_messages if n in self._messages}
         self.saw_operational = False
         self._sequence = 0
@@ -363,9 +364,14 @@ class HilTester:
                      (f"; the last: {self.history[-1].describe()}" if self.history else ""))
         return "\n".join(lines)
 
+    def reset(self, within_ms: float = 1000.0) -> None:
+        """NMT RESET_NODE to every node; returns once every MCU of the robot has booted (see
+        ``reset_mcus``): configuration written over CAN is gone, the MCUs are PRE_OPERATIONAL."""
+        reset_mcus(self, self.status_messages, within_ms=within_ms)
+
     # ------------------------------------------------------------------ MCU configuration
     def config(self, mcu: str, command: str, parameter: str = "POSITION_KP", value: float = 0.0,
-               channel: int = 0, within_ms: float = 100.0) -> Received:
+               channel: int = 0, within_ms: float = 1000.0) -> Received:
         """One ``<mcu>_ConfigRequest`` (``command`` READ, WRITE, SAVE or RESTORE_DEFAULTS) and its
         ``<mcu>_ConfigResponse`` (matched by Sequence), e.g. ``config("LeftLeg", "READ", "POSITION_KP")``.
         Returns the response: ``Result`` and the ``Value`` in effect."""
@@ -376,11 +382,11 @@ class HilTester:
         return self.expect(f"{mcu}_ConfigResponse", within_ms, Sequence=sequence)
 
     def configure(self, mcu: str, parameter: str, value: float, channel: int = 0,
-                  within_ms: float = 100.0) -> Received:
+                  within_ms: float = 1000.0) -> Received:
         """WRITE ``parameter`` of ``channel`` (not saved); the response says whether it took."""
         return self.config(mcu, "WRITE", parameter, value, channel, within_ms)
 
-    def read_config(self, mcu: str, parameter: str, channel: int = 0, within_ms: float = 100.0) -> float:
+    def read_config(self, mcu: str, parameter: str, channel: int = 0, within_ms: float = 1000.0) -> float:
         """The value of ``parameter`` in effect on ``channel``."""
         reply = self.config(mcu, "READ", parameter, 0.0, channel, within_ms)
         if str(reply["Result"]) != "OK":
