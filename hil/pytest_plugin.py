@@ -103,8 +103,12 @@ def pytest_sessionfinish(session):
 
 def pytest_terminal_summary(terminalreporter, config):
     session = config.stash.get(_session_key, None)
-    if session is None or not session.served_summaries:
+    if session is None or session.kind == EMULATOR:
         return
+    terminalreporter.write_line(f"hil target {session.description}: frames reached the tests up to "
+                                f"{session.max_lag_ms:.0f} ms later than the quickest one")
+    for note in session.served_notes:
+        terminalreporter.write_line(f"hil serve --robot {session.robot}: {note}")
     for summary in session.served_summaries:
         rt = summary["realtime"]
         terminalreporter.write_line(
@@ -139,6 +143,8 @@ class _HilSession:
         self.served = None
         self.served_error: str | None = None
         self.served_summaries: list[dict] = []
+        self.served_notes: list[str] = []
+        self.max_lag_ms = 0.0
         self._bus = None
         self._db = None
 
@@ -200,6 +206,8 @@ class _HilSession:
     def _keep_summary(self, summary) -> None:
         if summary:
             self.served_summaries.append(summary)
+        elif self.served is not None and self.served.killed:
+            self.served_notes.append("did not stop on SIGINT within 15 s and was killed (no summary)")
 
     def close(self) -> None:
         if self.served is not None:
@@ -266,10 +274,16 @@ def hil(request, tmp_path_factory):
     tester = HilTester(bus, session.db, tolerance_ms=session.tolerance_ms, status_messages=statuses,
                        description=description)
     try:
-        reset_mcus(tester, statuses, within_ms=1000.0)   # setup, not a deadline under test
+        try:
+            reset_mcus(tester, statuses, within_ms=1000.0)   # setup, not a deadline under test
+        except RuntimeError as exc:
+            if session.kind == SERVED:       # a silent server: the rest would only wait for it too
+                session.served_error = f"--hil-serve: the served robot went silent: {exc}"
+            raise
         yield tester
     finally:
         tester.stop_periodic()
+        session.max_lag_ms = max(session.max_lag_ms, tester.max_lag_ms)
         if session.kind == SERVED:
             session.served.released |= tester.saw_operational
             bus.shutdown()

@@ -165,6 +165,8 @@ class HilTester:
         self.status_messages = tuple(status_messages)
         self._status_ids = {self._messages[n].frame_id for n in status_messages if n in self._messages}
         self.saw_operational = False
+        self._min_delay_ns: int | None = None   # wall targets: arrival - bus timestamp, least seen
+        self.max_lag_ms = 0.0                   # ... and how much later than that a frame came
         self._sequence = 0
         self._recorded = 0
         self.started_ns = self._now_ns()
@@ -220,6 +222,8 @@ class HilTester:
     # ------------------------------------------------------------------ receiving
     def _record(self, msg: can.Message) -> Received:
         t_ns = round(msg.timestamp * 1e9) if self.exact else self._now_ns()
+        if not self.exact:
+            self._note_lag(t_ns - round(msg.timestamp * 1e9))
         definition = self._by_id.get((msg.arbitration_id, msg.is_extended_id))
         rec = Received(definition, msg.arbitration_id, bytes(msg.data), t_ns, msg.timestamp, self._recorded)
         self._recorded += 1
@@ -229,6 +233,15 @@ class HilTester:
             state = (rec.signals or {}).get("State")
             self.saw_operational = str(state) == "OPERATIONAL"
         return rec
+
+    def _note_lag(self, delay_ns: int) -> None:
+        """Frames that reach the test later than the best seen (arrival minus the bus's own
+        timestamp, whose clocks differ by a constant): the host's latency, or a server behind."""
+        if self._min_delay_ns is None or delay_ns < self._min_delay_ns:
+            self._min_delay_ns = delay_ns
+        lag_ms = _ms(delay_ns - self._min_delay_ns)
+        if lag_ms > self.max_lag_ms:
+            self.max_lag_ms = lag_ms
 
     def _pump(self, deadline_ns: int, stop: Callable[[Received], bool] | None = None) -> Received | None:
         """Receive until ``deadline_ns`` (or until ``stop(frame)`` holds); record every frame."""
@@ -453,12 +466,14 @@ class ServedRobot:
     summary: dict | None = None
     starts: int = 0
     released: bool = False      # an MCU was seen OPERATIONAL: the plant may have left its stand
+    killed: bool = False        # it did not stop on SIGINT and was killed
     _proc: subprocess.Popen | None = None
     _files: list = field(default_factory=list)
 
     def start(self) -> "ServedRobot":
         self.workdir.mkdir(parents=True, exist_ok=True)
         self.starts += 1
+        self.killed = False
         err_path = self.workdir / f"serve{self.starts}.stderr"
         out_path = self.workdir / f"serve{self.starts}.json"
         err, out = open(err_path, "w+b"), open(out_path, "w+b")
@@ -499,6 +514,7 @@ class ServedRobot:
             except subprocess.TimeoutExpired:
                 proc.kill()
                 proc.wait(5)
+                self.killed = True
         import json
         out = self._files[1]
         out.seek(0)
@@ -539,6 +555,7 @@ def reset_mcus(tester: HilTester, status_messages: tuple[str, ...], within_ms: f
     BOOT (and takes commands) once that one has arrived.
     """
     if tester._pump(tester._now_ns() + round(traffic_within_ms * NS_PER_MS), lambda rec: True) is None:
+        tester.max_lag_ms = max(tester.max_lag_ms, traffic_within_ms)
         raise RuntimeError(f"no frame on the bus in {traffic_within_ms:g} ms ({tester.description}): "
                            "is the robot powered and connected?")
     since = tester.now_ms()

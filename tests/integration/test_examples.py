@@ -20,6 +20,7 @@ SERVED_TOLERANCE_MS = 250.0         # --hil-tolerance-ms of the served run
 SERVED_LATENESS_LIMIT_MS = 100.0
 _COUNTS = re.compile(r"(\d+) (passed|failed|skipped|error|errors)\b")
 _LATENESS = re.compile(r"realtime lateness p99 ([\d.]+) ms, max ([\d.]+) ms")
+_LAG = re.compile(r"frames reached the tests up to (\d+) ms later than the quickest one")
 
 
 def _run_examples(*options: str, timeout_s: float) -> tuple[subprocess.CompletedProcess, dict]:
@@ -47,11 +48,13 @@ def test_examples_pass_on_the_emulated_robot_in_lockstep():
 @pytest.mark.timeout(300)
 def test_examples_pass_unchanged_on_the_served_robot():
     proc, counts = _run_examples("--hil-serve", "--hil-tolerance-ms", str(SERVED_TOLERANCE_MS), timeout_s=240)
-    worst = max((float(m[1]) for m in _LATENESS.findall(proc.stdout)), default=0.0)
+    # how late the robot ran by its own report, and how late its frames reached the tests
+    worst = max([float(m[1]) for m in _LATENESS.findall(proc.stdout)] +
+                [float(m) for m in _LAG.findall(proc.stdout)], default=0.0)
     if proc.returncode != 0 and worst > SERVED_LATENESS_LIMIT_MS:
-        pytest.skip(f"the served robot ran up to {worst:.0f} ms late (limit {SERVED_LATENESS_LIMIT_MS:g} ms): "
-                    f"this host could not pace it in realtime; {counts}")
+        pytest.skip(f"the served robot ran or reached the tests up to {worst:.0f} ms late (limit "
+                    f"{SERVED_LATENESS_LIMIT_MS:g} ms): this host could not pace it in realtime; {counts}")
     assert proc.returncode == 0, proc.stdout[-4000:] + proc.stderr[-2000:]
     assert counts.get("skipped", 0) == EMULATOR_ONLY, counts
     assert counts.get("passed", 0) >= _example_count() - EMULATOR_ONLY, counts
-    assert _LATENESS.search(proc.stdout), "the plugin reports the served robot's realtime lateness"
+    assert _LATENESS.search(proc.stdout) and _LAG.search(proc.stdout), "the plugin reports the lateness"

@@ -166,6 +166,7 @@ class _FakeServed:
     def __init__(self, robot, workdir):
         self.released = False
         self.running = False
+        self.killed = False
 
     def start(self):
         _FakeServed.starts += 1
