@@ -35,7 +35,6 @@ from pathlib import Path
 
 from hypothesis import strategies as st
 
-TARGETS = ("firmware", "socketcand")
 
 # ---------------------------------------------------------------------------------- firmware
 # Each DBC MCU as the biped15 robot file builds it (channel count, differential pairs, foot).
@@ -425,13 +424,16 @@ class _Client:
 
 
 # ------------------------------------------------------------------------ regression cases
+STRATEGIES = {"firmware": FIRMWARE_CASE, "socketcand": SOCKETCAND_CASE}
+
+
 def run_case(target: str, case) -> None:
     if target == "firmware":
         run_firmware_case(case)
     elif target == "socketcand":
         run_socketcand_case(case)
     else:
-        raise ValueError(f"unknown fuzz target {target!r}; targets: {', '.join(TARGETS)}")
+        raise ValueError(f"unknown fuzz target {target!r}; targets: {', '.join(sorted(STRATEGIES))}")
 
 
 def _to_json(value):

@@ -21,15 +21,16 @@ from pathlib import Path
 
 from hil.cli import CliError
 
+# The targets (hil.fuzzing.STRATEGIES; named here so that `hil --help` works without hypothesis,
+# a test extra) and the examples per batch.
 BATCH_EXAMPLES = {"firmware": 100, "socketcand": 25}
 PROGRESS_EVERY_S = 10.0
 
 
 def add_subparser(subparsers) -> None:
-    from hil.fuzzing import TARGETS
     p = subparsers.add_parser("fuzz", help="fuzz the socketcand server or the firmware's frame handler",
                               description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--target", required=True, choices=TARGETS, help="what to fuzz")
+    p.add_argument("--target", required=True, choices=sorted(BATCH_EXAMPLES), help="what to fuzz")
     p.add_argument("--seconds", type=float, default=60.0, help="how long to run (default 60)")
     p.add_argument("--seed", type=int, default=0, help="first batch's seed (default 0); batch k uses seed + k")
     p.add_argument("--save-dir", metavar="DIR", default="tests/fuzz_cases",
@@ -41,6 +42,10 @@ def add_subparser(subparsers) -> None:
 def _do_fuzz(args) -> int:
     if not args.seconds > 0:
         raise CliError(f"--seconds: must be positive, got {args.seconds:g}")
+    try:
+        import hypothesis  # noqa: F401
+    except ImportError:
+        raise CliError("needs hypothesis: pip install 'biped-hil[test]'") from None
     summary = fuzz(args.target, args.seconds, args.seed, Path(args.save_dir))
     print(json.dumps(summary, indent=2) if args.json else format_summary(summary, args.seed))
     return 1 if summary["found"] else 0
@@ -60,7 +65,7 @@ def fuzz(target: str, seconds: float, seed: int, save_dir: Path) -> dict:
     from hypothesis import seed as hypothesis_seed
     from hil import fuzzing
 
-    strategy = {"firmware": fuzzing.FIRMWARE_CASE, "socketcand": fuzzing.SOCKETCAND_CASE}[target]
+    strategy = fuzzing.STRATEGIES[target]
     state = {"inputs": 0, "last_failure": None}
 
     def prop(case):

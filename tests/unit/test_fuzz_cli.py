@@ -31,6 +31,11 @@ def test_a_planted_bug_is_found_shrunk_and_saved(tmp_path, monkeypatch):
         fuzzing.run_case(target, case)
 
 
+def test_the_cli_names_every_fuzz_target():
+    from hil.cli.fuzz import BATCH_EXAMPLES
+    assert sorted(BATCH_EXAMPLES) == sorted(fuzzing.STRATEGIES)
+
+
 def test_the_cli_refuses_bad_input(capsys):
     assert main(["fuzz", "--target", "firmware", "--seconds", "-1"]) == 2
     assert "--seconds: must be positive" in capsys.readouterr().err
