@@ -170,7 +170,7 @@ class _HilSession:
         return status_message_names(self.db, [m.node for m in load_robot_spec(robot).mcus])
 
     def served_robot(self, fresh: bool, tmp_factory):
-        from hil.testing import ServedRobot
+        from hil.served_robot import ServedRobot
         if self.served_error is not None:       # it did not start once: do not wait again per test
             pytest.fail(self.served_error, pytrace=False)
         try:
@@ -188,7 +188,7 @@ class _HilSession:
     def real_bus(self):
         if self._bus is None:
             import can
-            from hil.testing import parse_kwargs
+            from hil.served_robot import parse_kwargs
             kwargs = parse_kwargs(self.bus_kwargs)
             if self.interface == "socketcand":
                 kwargs.setdefault("tcp_tune", True)

@@ -22,21 +22,13 @@ Expected signal values are value-table names (``"OPERATIONAL"``), numbers (compa
 it fails with the last frame of that message it saw (when, and which of its signals differed) and
 the last frame of any kind.
 
-``ServedRobot`` runs ``hil serve --robot NAME`` in its own process (realtime, socketcand on an
-ephemeral loopback port) for the served target of the pytest plugin (``hil.pytest_plugin``).
+The pytest plugin (``hil.pytest_plugin``) builds one per test on the target of its command line
+(the served robot's process: ``hil.served_robot``).
 """
 from __future__ import annotations
 
-import os
-import re
-import signal as _signal
-import subprocess
-import sys
-import time
 from collections import deque
-from dataclasses import dataclass, field
-from pathlib import Path
-from typing import Any, Callable
+from typing import Callable
 
 import can
 
@@ -449,93 +441,6 @@ class HilTester:
         self._periodic.clear()
 
 
-# ---------------------------------------------------------------------- the served robot
-_READY_RE = re.compile(r"host='(?P<host>[^']+)', port=(?P<port>\d+)\)")
-
-
-@dataclass
-class ServedRobot:
-    """``hil serve --robot NAME`` in a subprocess on an ephemeral loopback port (realtime)."""
-
-    robot: str
-    workdir: Path
-    channel: str = "hil0"
-    startup_timeout_s: float = 120.0
-    host: str = ""
-    port: int = 0
-    summary: dict | None = None
-    starts: int = 0
-    released: bool = False      # an MCU was seen OPERATIONAL: the plant may have left its stand
-    killed: bool = False        # it did not stop on SIGINT and was killed
-    _proc: subprocess.Popen | None = None
-    _files: list = field(default_factory=list)
-
-    def start(self) -> "ServedRobot":
-        self.workdir.mkdir(parents=True, exist_ok=True)
-        self.starts += 1
-        self.killed = False
-        err_path = self.workdir / f"serve{self.starts}.stderr"
-        out_path = self.workdir / f"serve{self.starts}.json"
-        err, out = open(err_path, "w+b"), open(out_path, "w+b")
-        self._files = [err, out]
-        cmd = [sys.executable, "-m", "hil", "serve", "--robot", self.robot, "--channel", self.channel,
-               "--socketcand", "127.0.0.1:0", "--json"]
-        self._proc = subprocess.Popen(cmd, stdout=out, stderr=err, stdin=subprocess.DEVNULL, env=dict(os.environ))
-        deadline = time.monotonic() + self.startup_timeout_s
-        while True:
-            text = err_path.read_text(errors="replace")
-            match = _READY_RE.search(text)
-            if match:
-                self.host, self.port = match["host"], int(match["port"])
-                self.released = False
-                return self
-            if self._proc.poll() is not None:
-                raise RuntimeError(f"hil serve --robot {self.robot} exited with {self._proc.returncode}: "
-                                   f"{text.strip()[-500:]}")
-            if time.monotonic() > deadline:
-                self.stop()
-                raise RuntimeError(f"hil serve --robot {self.robot} not ready after {self.startup_timeout_s:g} s")
-            time.sleep(0.05)
-
-    def open_bus(self) -> can.BusABC:
-        # tcp_tune: TCP_NODELAY, so 1-5 ms Sync/Setpoint writes are not batched by Nagle's algorithm
-        return can.Bus(interface="socketcand", channel=self.channel, host=self.host, port=self.port,
-                       tcp_tune=True)
-
-    def stop(self) -> dict | None:
-        """Stop the server (SIGINT: it prints its JSON summary) and return that summary."""
-        proc, self._proc = self._proc, None
-        if proc is None:
-            return self.summary
-        if proc.poll() is None:
-            proc.send_signal(_signal.SIGINT)
-            try:
-                proc.wait(15)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait(5)
-                self.killed = True
-        import json
-        out = self._files[1]
-        out.seek(0)
-        try:
-            self.summary = json.loads(out.read().decode() or "null")
-        except ValueError:
-            self.summary = None
-        for f in self._files:
-            f.close()
-        self._files = []
-        return self.summary
-
-    def restart(self) -> "ServedRobot":
-        self.stop()
-        return self.start()
-
-    @property
-    def running(self) -> bool:
-        return self._proc is not None and self._proc.poll() is None
-
-
 def await_boot(tester: HilTester, status_messages: tuple[str, ...], within_ms: float,
                since_ms: float | None = None) -> None:
     """Each MCU's Status in PRE_OPERATIONAL (the boot-up one on a fresh or reset robot)."""
@@ -575,9 +480,3 @@ def status_message_names(db, nodes) -> tuple[str, ...]:
             raise ValueError(f"node {node!r} sends no *_Status message in the DBC")
         out.append(names[0])
     return tuple(out)
-
-
-def parse_kwargs(items: list[str]) -> dict[str, Any]:
-    """``NAME=VALUE`` items as python-can's CLI casts them (``hil.benchlib.busopen``)."""
-    from hil.benchlib.busopen import parse_bus_kwargs
-    return parse_bus_kwargs(items)

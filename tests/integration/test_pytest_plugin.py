@@ -179,9 +179,9 @@ class _FakeServed:
 
 
 def test_a_served_robot_restarts_only_for_a_fresh_test_after_it_left_its_stand(monkeypatch, tmp_path_factory):
-    import hil.testing
+    import hil.served_robot
     from hil.pytest_plugin import _HilSession
-    monkeypatch.setattr(hil.testing, "ServedRobot", _FakeServed)
+    monkeypatch.setattr(hil.served_robot, "ServedRobot", _FakeServed)
     options = {"--hil-robot": "posture_leg", "--hil-seed": 0, "--hil-bitrate": None, "--hil-tolerance-ms": 50.0,
                "--hil-interface": None, "--hil-channel": None, "--hil-bus-kwargs": [], "--hil-serve": True}
     session = _HilSession(type("Config", (), {"getoption": staticmethod(options.__getitem__)})())
