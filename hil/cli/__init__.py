@@ -22,6 +22,7 @@ COMMANDS: list[str] = [
     "hil.cli.evolve",
     "hil.cli.serve",
     "hil.cli.bench",
+    "hil.cli.fuzz",
 ]
 
 
