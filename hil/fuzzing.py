@@ -209,6 +209,7 @@ def check_firmware_state(fw) -> None:
     """The firmware's state is one a real MCU could be in (see the module docstring)."""
     from mcu_emulator import State
     from mcu_emulator.config import PARAMETERS, PWM_MAX_COUNTS, validate_value
+    from mcu_emulator.protocol import STATUS_FLAGS
     assert isinstance(fw.state, State), fw.state
     out = fw.outputs
     for c in range(fw.n):
@@ -226,7 +227,7 @@ def check_firmware_state(fw) -> None:
         value = getattr(fw, name)
         assert isinstance(value, int) and value >= 0, (name, value)
     flags = fw.status_flags()
-    assert isinstance(flags, int) and 0 <= flags < 1 << 15, flags
+    assert isinstance(flags, int) and 0 <= flags < 1 << len(STATUS_FLAGS), flags
     assert all(math.isfinite(x) for x in fw.joint_angles_deg() + fw.joint_velocities_deg_s() + fw.duty_pct())
 
 

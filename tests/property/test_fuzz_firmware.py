@@ -20,7 +20,8 @@ def test_the_state_check_catches_a_driven_channel_outside_operational():
     fw = Firmware(FirmwareConfig(node_name=node, n_channels=n), dbc.load())
     fuzzing.check_firmware_state(fw)
     assert fw.state == State.BOOT
-    fw.outputs.brake[0] = False                  # what a broken handler could leave behind
+    from mcu_emulator.core import BRAKE
+    fw.arrays.I[BRAKE, fw._row, 0] = 0           # what a broken handler could leave behind: BRAKE low
     try:
         fuzzing.check_firmware_state(fw)
     except AssertionError as exc:
