@@ -55,6 +55,13 @@ def parse_host_port(text: str) -> tuple[str, int]:
     return host, int(port)
 
 
+def remote_warning(host: str, port: int) -> str:
+    """What ``--allow-remote`` opens, said at start: socketcand has no authentication."""
+    return (f"hil serve: warning: --allow-remote: listening on {host}:{port} with no authentication; "
+            f"anyone who can reach this port can join the bus and send E-stop, NMT and configuration "
+            f"frames to the emulated robot")
+
+
 def _warn(line: str) -> None:
     print(f"hil serve: {line}", file=sys.stderr, flush=True)
 
@@ -95,6 +102,8 @@ def _do_serve(args) -> int:
         print(f"hil serve: {args.channel} on socketcand {where}{extra} "
               f"(python-can: interface='socketcand', channel='{args.channel}', host='{service.server.host}', "
               f"port={service.server.port})", file=sys.stderr, flush=True)
+        if args.allow_remote:
+            print(remote_warning(service.server.host, service.server.port), file=sys.stderr, flush=True)
 
     async def main() -> dict:
         loop = asyncio.get_running_loop()

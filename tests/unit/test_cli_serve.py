@@ -68,3 +68,19 @@ def test_eeprom_dir_reaches_the_served_mcus(capsys, tmp_path):
                  "--eeprom-dir", str(tmp_path), "--json"]) == 0
     summary = json.loads(capsys.readouterr().out)
     assert summary["robot"]["mcus"]["MCU_LEFT_LEG"]["eeprom_error"] is True   # it read that file
+
+
+@pytest.mark.realtime
+def test_allow_remote_says_what_it_opens_at_start():
+    """--allow-remote prints, at start, the bound address and that there is no authentication
+    (bound here to loopback: the warning is the same whatever the address)."""
+    import subprocess
+    import sys
+    done = subprocess.run([sys.executable, "-m", "hil", "serve", "--socketcand", "127.0.0.1:0", "--allow-remote",
+                           "--duration", "0.2"], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    line = next(x for x in done.stderr.splitlines() if "--allow-remote" in x)
+    assert "no authentication" in line and "E-stop" in line and "127.0.0.1:" in line
+    quiet = subprocess.run([sys.executable, "-m", "hil", "serve", "--socketcand", "127.0.0.1:0", "--duration", "0.2"],
+                           capture_output=True, text=True, timeout=120)
+    assert quiet.returncode == 0 and "no authentication" not in quiet.stderr
