@@ -138,18 +138,28 @@ class EkfLqr:
 
 
 def run_ekf(perturbations: np.ndarray, params: PostureParams, episode_s: float, *,
-            quantum_n: float = 0.0, **filter_kw) -> dict:
+            quantum_n: float = 0.0, delay_steps: int = 0, noise_n: float = 0.0, seed: int = 0,
+            **filter_kw) -> dict:
     """The EKF + LQR on each perturbation set (one robot each): success rate, mean time up.
 
-    The forces the filter gets are exact unless ``quantum_n`` rounds them; ``filter_kw`` are
+    The forces the filter gets are exact unless the sensor path changes them: ``delay_steps``
+    plant steps late (the filter does not model the delay), Gaussian noise of std ``noise_n``
+    (seeded by ``seed``), then rounded to steps of ``quantum_n``. ``filter_kw`` are
     ``EkfLqrParams`` fields."""
+    if delay_steps < 0 or noise_n < 0 or quantum_n < 0:
+        raise ValueError("delay_steps, noise_n and quantum_n must be >= 0")
     n = perturbations.shape[0]
     plant = PosturePlant(params, n=n, perturbation=perturbations, backend="numba")
     controller = EkfLqr(params, EkfLqrParams(**filter_kw))
     controller.reset(n)
+    rng = np.random.default_rng(seed)
+    late = [np.array(plant.corner_forces_n)] * (delay_steps + 1)   # oldest first
     fall = np.full(n, np.inf)
     for s in range(int(round(episode_s / params.dt_s))):
-        y = np.array(plant.corner_forces_n)
+        late = late[1:] + [np.array(plant.corner_forces_n)]
+        y = late[0].copy()
+        if noise_n > 0:
+            y += rng.normal(0.0, noise_n, y.shape)
         if quantum_n > 0:
             y = quantum_n * np.floor(y / quantum_n + 0.5)
         plant.step(controller.step(y, params.dt_s))
@@ -206,6 +216,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--episode-s", type=float, default=20.0)
     ap.add_argument("--quantum-n", type=float, default=0.0,
                     help="round the forces the filter reads to this step (0.02 = the bench's DBC scaling)")
+    ap.add_argument("--delay-steps", type=int, default=0, help="the forces reach the filter this many ms late")
+    ap.add_argument("--noise-n", type=float, default=0.0, help="Gaussian noise (std, N) on the forces it reads")
     defaults = EkfLqrParams()
     for f in fields(EkfLqrParams):
         ap.add_argument("--" + f.name.replace("_", "-"), type=float, default=getattr(defaults, f.name))
@@ -214,8 +226,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     try:
         fp = EkfLqrParams(**{f.name: getattr(args, f.name) for f in fields(EkfLqrParams)})
-        if args.sets < 1 or args.episode_s <= 0 or args.quantum_n < 0:
-            raise ValueError("--sets must be >= 1, --episode-s > 0, --quantum-n >= 0")
+        if args.sets < 1 or args.episode_s <= 0 or args.quantum_n < 0 or args.delay_steps < 0 or args.noise_n < 0:
+            raise ValueError("--sets must be >= 1, --episode-s > 0, --quantum-n, --delay-steps and --noise-n >= 0")
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -223,7 +235,8 @@ def main(argv: list[str] | None = None) -> int:
     per_seed = []
     for seed in args.seeds:
         sets = draw_perturbations(np.random.default_rng([seed, HELDOUT_STREAM]), args.sets, params)
-        r = run_ekf(sets, params, args.episode_s, quantum_n=args.quantum_n, **asdict(fp))
+        r = run_ekf(sets, params, args.episode_s, quantum_n=args.quantum_n, delay_steps=args.delay_steps,
+                    noise_n=args.noise_n, seed=seed, **asdict(fp))
         up = [args.episode_s if t is None else t for t in r["fall_times_s"]]
         per_seed.append({"seed": seed, "success_rate": r["success_rate"], "mean_time_up_s": r["mean_time_up_s"],
                          "best_time_up_s": float(max(up))})
@@ -231,7 +244,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"seed {seed}: {r['success_rate'] * 100:.0f} % held {args.episode_s:g} s, "
                   f"mean time up {r['mean_time_up_s']:.2f} s", file=sys.stderr, flush=True)
     heldout = {"seeds": args.seeds, "sets_per_seed": args.sets, "episode_s": args.episode_s,
-               "quantum_n": args.quantum_n, "per_seed": per_seed,
+               "quantum_n": args.quantum_n, "delay_steps": args.delay_steps, "noise_n": args.noise_n,
+               "per_seed": per_seed,
                "success_rate": float(np.mean([r["success_rate"] for r in per_seed])),
                "mean_time_up_s": float(np.mean([r["mean_time_up_s"] for r in per_seed])),
                "best_time_up_s": float(max(r["best_time_up_s"] for r in per_seed))}

@@ -53,3 +53,15 @@ def test_degenerate_forces_never_raise_and_give_finite_torques():
         torques = controller.step(forces, PARAMS.dt_s)
         assert torques.shape == (3, 2) and np.all(np.isfinite(torques))
         assert np.all(np.abs(torques) <= ekf.TORQUE_LIMIT_NM)
+
+
+def test_the_filter_does_not_model_latency_one_ms_late_forces_topple_it():
+    """The bench's sensor path is more than the 0.02 N steps: forces 1 ms late (the filter
+    assumes none) bring the dithered EKF down within 2 s where on-time forces hold."""
+    _, doc = load_controller(bundled_champion_path(BUNDLED))
+    sets = draw_perturbations(np.random.default_rng([1, HELDOUT_STREAM]), 2, PARAMS)
+    on_time = ekf.run_ekf(sets, PARAMS, 2.0, quantum_n=0.02, **doc["parameters"])
+    late = ekf.run_ekf(sets, PARAMS, 2.0, quantum_n=0.02, delay_steps=1, **doc["parameters"])
+    assert on_time["success_rate"] == 1.0 and late["success_rate"] == 0.0
+    with pytest.raises(ValueError, match="delay_steps"):
+        ekf.run_ekf(sets, PARAMS, 0.1, delay_steps=-1)
