@@ -382,9 +382,12 @@ class HilTester:
         Returns the response: ``Result`` and the ``Value`` in effect."""
         self._sequence = (self._sequence + 1) & 0xFF
         sequence = self._sequence
+        # The window opens before the request goes out: a quick response can be recorded (and, on
+        # a wall-clock bus, stamped) before expect() starts looking; the Sequence makes it unique.
+        since_ms = self._now_ns() / NS_PER_MS
         self.send(f"{mcu}_ConfigRequest", Command=command, Channel=channel, Parameter=parameter,
                   Value=float(value), Sequence=sequence)
-        return self.expect(f"{mcu}_ConfigResponse", within_ms, Sequence=sequence)
+        return self.expect(f"{mcu}_ConfigResponse", within_ms, since_ms=since_ms, Sequence=sequence)
 
     def configure(self, mcu: str, parameter: str, value: float, channel: int = 0,
                   within_ms: float = 1000.0) -> Received:
