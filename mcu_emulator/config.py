@@ -3,7 +3,7 @@ that live in EEPROM and can be read/written over CAN (``PARAMETERS``, ``ChannelT
 
 Units are in the names. Joint angles in degrees; an actuator's "coordinate" q is in degrees too:
 for a single joint q = theta; for a differential pair (pitch p, roll r) with lever a and roll
-offset b (REFERENCE.md: x1 = a*theta_p + b*theta_r, x2 = a*theta_p - b*theta_r) the firmware
+offset b (x1 = a*theta_p + b*theta_r, x2 = a*theta_p - b*theta_r; docs/biped_model.md) the firmware
 works in pitch-equivalent degrees q1 = theta_p + k*theta_r, q2 = theta_p - k*theta_r, k = b/a.
 """
 from __future__ import annotations
@@ -16,7 +16,7 @@ import numpy as np
 from mcu_emulator.protocol import CONFIG_PARAMETERS
 
 ADC_CHANNEL_BITS = 12
-PWM_MAX_COUNTS = 1023  # 10-bit PWM (PIC18-class CCP at 19.53 kHz = 20 MHz / 1024; REFERENCE.md)
+PWM_MAX_COUNTS = 1023  # 10-bit PWM (PIC18-class CCP at 19.53 kHz = 20 MHz / 1024; Microchip PIC18 data sheets, CCP PWM mode)
 LMD18200_SENSE_A_PER_A = 377e-6  # LMD18200 datasheet (TI SNVS091): 377 uA/A typical, sourcing switches only
 
 
@@ -143,7 +143,7 @@ class TorquePerAmp:
 class FootSensorConfig:
     """Four corner strain-gauge channels read by this MCU (counts, ``adc_bits`` signed).
 
-    Calibration (affine, as in REFERENCE.md's least-squares T): F = M @ counts + offset_n, M in
+    Calibration (affine, the least-squares T of docs/foot_sensor.md): F = M @ counts + offset_n, M in
     N/count. Corners counter-clockwise from front-left, positions (x forward, y left) in m.
     """
     adc_bits: int = 16
@@ -171,7 +171,7 @@ class FirmwareConfig:
     torque_per_amp: tuple[TorquePerAmp, ...] = ()        # () = TorquePerAmp() (1 Nm/A) everywhere
     watchdog_ms: float = 50.0
     control_period_ns: int = 1_000_000         # 1 kHz position loop
-    current_loop_divider: int = 10             # current ISR at 10 kHz (REFERENCE.md: 10-20 kHz)
+    current_loop_divider: int = 10             # current ISR at 10 kHz (motor-control MCUs run it at 10-20 kHz)
     # ADC front end (choice documented in the module docstring of firmware.py):
     adc_reference_v: float = 5.0
     current_sense_resistor_ohm: float = 2000.0  # 377 uA/A x 2 kOhm = 0.754 V/A -> 6.63 A full scale

@@ -12,7 +12,7 @@ and the Jacobian (virtual work: tau dtheta = F dx)
 
 The inverse is phi = acos((d^2 + r^2 - x^2) / (2 d r)) on the branch phi in (0, pi).
 
-Differential pair (foot, leg sagittal/frontal; REFERENCE.md): two screws on one joint pair,
+Differential pair (foot, leg sagittal/frontal; docs/biped_model.md): two screws on one joint pair,
 x1 = a theta_p + b theta_r, x2 = a theta_p - b theta_r (about their nominal lengths), so
 tau_p = a (F1 + F2), tau_r = b (F1 - F2).
 

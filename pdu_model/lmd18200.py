@@ -142,9 +142,9 @@ class Lmd18200Params:
     junction_heat_capacity_j_per_c: float = 0.3  # assumption: die + tab near the die
     case_heat_capacity_j_per_c: float = 8.0  # assumption: package + ~9 g aluminium heatsink
     ambient_temperature_c: float = 25.0
-    pwm_frequency_hz: float = 19_531.25  # 10-bit PWM at 20 MHz (REFERENCE.md); set to the MCU's
+    pwm_frequency_hz: float = 19_531.25  # 10-bit PWM at 20 MHz (PIC18 CCP PWM mode); set to the MCU's
     pwm_scheme: PwmScheme = PwmScheme.SIGN_MAGNITUDE
-    # The paper's 75 W / 150 W = 25 V x 3 A / 6 A (REFERENCE.md, SNVS091 3 A cont., 6 A peak)
+    # The paper's 75 W / 150 W = 25 V x 3 A / 6 A (TI SNVS091: 3 A continuous, 6 A peak)
     continuous_current_a: float = 3.0
     peak_current_a: float = 6.0
     rated_supply_v: float = 25.0

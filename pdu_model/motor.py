@@ -26,7 +26,7 @@ __all__ = ["DCMotorParams", "rl_step", "rl_step_array", "rl_crossing_time_s"]
 
 @dataclass(frozen=True)
 class DCMotorParams:
-    """Constants of a brushed DC motor. Defaults: maxon RE25 20 W, 24 V winding (REFERENCE.md)."""
+    """Constants of a brushed DC motor. Defaults: maxon RE25 20 W, 24 V winding (maxon catalogue data sheet)."""
 
     winding_resistance_ohm: float = 2.32  # maxon RE25 24 V winding, terminal resistance
     winding_inductance_h: float = 0.24e-3  # maxon RE25, terminal inductance

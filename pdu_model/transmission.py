@@ -12,7 +12,7 @@ thread-angle correction 8-5/8-6):
     self-locking      mu' >= tan(lambda)   <=>   T_L >= 0   <=>   eta_b <= 0
 
 with phi' = atan(mu'). A plastic (acetal/PTFE) nut on steel has mu ~ 0.08-0.15, so a Tr10x2 screw
-is self-locking with eta_f ~ 0.3-0.46 (REFERENCE.md). Collar friction is not modelled: the screw is
+is self-locking with eta_f ~ 0.3-0.46 (Shigley's Mechanical Engineering Design, power screws). Collar friction is not modelled: the screw is
 carried on rolling bearings at its ends.
 
 Slide bearings (Teflon coated, the paper §2.1-2.2): Coulomb + viscous + Stribeck friction,
@@ -57,7 +57,7 @@ class LeadScrewParams:
     pitch_m: float = 0.002
     starts: int = 1
     thread_half_angle_rad: float = math.radians(15.0)  # ISO trapezoidal, 30 deg included
-    nut_friction_coefficient: float = 0.10  # acetal/PTFE nut on steel: 0.08-0.15 (REFERENCE.md)
+    nut_friction_coefficient: float = 0.10  # acetal/PTFE nut on steel: 0.08-0.15 (Shigley, power screws)
     screw_inertia_kgm2: float = 5.0e-7  # steel rod d 10 mm x 0.1 m: m r^2/2 = 0.062 kg x 2.5e-5 / 2
     nut_carriage_mass_kg: float = 0.05  # nut + slide carriage
 

@@ -65,7 +65,7 @@ class BridgeChainParams:
     @property
     def bridge_v_per_strain(self) -> float:
         # Quarter bridge, linearised: V = Vex * GF * eps / 4 (e.g. Hoffmann, "An Introduction to
-        # Stress Analysis and Transducer Design using Strain Gauges", HBM; REFERENCE.md).
+        # Stress Analysis and Transducer Design using Strain Gauges", HBM).
         return self.excitation_v * self.gauge_factor / 4.0
 
     @property

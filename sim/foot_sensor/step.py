@@ -3,7 +3,7 @@ cylinder sensor, read through the sensor model, a least-squares calibrated T and
 
 The step (assumptions, docs/foot_sensor.md): a double-hump vertical force -- peaks of about 1.15 body
 weight at 25 % and 75 % of a 0.75 s stance and a valley of 0.8 body weight at mid-stance (gait
-literature's slow-walk ground reaction force, REFERENCE.md) -- acting at a centre of pressure that
+literature's slow-walk ground reaction force, e.g. Winter, Biomechanics and Motor Control of Human Movement) -- acting at a centre of pressure that
 rolls from the heel (30 mm behind the cylinder axis) to the toe (30 mm in front) along x, with a
 constant small lateral offset (1 mm). So My = -x Fz is large and changes sign at mid-stance, Mx = y Fz
 is near zero, as in Fig. 6. Horizontal (shear) forces are not modelled.
@@ -29,7 +29,7 @@ from .lowpass import LowPassParams, lowpass
 @dataclass(frozen=True)
 class StepParams:
     body_mass_kg: float = 90.0  # paper §3.2
-    stance_duration_s: float = 0.75  # slow walk, REFERENCE.md
+    stance_duration_s: float = 0.75  # slow walk (Winter, Biomechanics and Motor Control of Human Movement)
     first_peak_bw: float = 1.15
     valley_bw: float = 0.80
     second_peak_bw: float = 1.12

@@ -14,7 +14,7 @@ def test_linearisation_open_loop_poles():
     a, b, c = lqr.linearise(PARAMS)
     poles = np.linalg.eigvals(a)
     unstable = np.sort(poles.real[poles.real > 0])
-    # two unstable pendulum modes near sqrt(g / L) = 3.50 1/s (REFERENCE.md: about +-3.5)
+    # two unstable pendulum modes near sqrt(g / L) = 3.50 1/s (docs/posture_model.md: about +-3.5)
     assert unstable.size == 2
     np.testing.assert_allclose(unstable, math.sqrt(9.81 / 0.8), rtol=0.02)
     assert b.shape == (10, 2) and c.shape == (4, 10)

@@ -6,7 +6,7 @@ from dbc import bus_load, profile, worst_case_frame_bits, unstuffed_frame_bits
 
 
 def test_worst_case_bits_against_reference_hand_values():
-    # REFERENCE.md: standard 8-byte frame 111..135 bits; unstuffed 47 + 8n / 67 + 8n.
+    # ISO 11898-1 / Bosch CAN 2.0: standard 8-byte frame 111..135 bits; unstuffed 47 + 8n / 67 + 8n.
     assert worst_case_frame_bits(8) == 135
     assert unstuffed_frame_bits(8) == 111
     # by hand: n = 0: 34 + 13 + floor(33/4) = 55; extended n = 8: 54 + 64 + 13 + floor(117/4) = 160

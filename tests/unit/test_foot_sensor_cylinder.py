@@ -23,9 +23,9 @@ def test_strains_match_hand_calculation_for_a_20_mm_aluminium_cylinder():
     axial = 883.0 / (math.pi * 0.01**2) / 70e9  # F / (A E)
     bending = 30.0 * 0.01 / (math.pi * 0.01**4 / 4) / 70e9  # M c / (I E)
     assert eps[0] == pytest.approx([axial] * 3, rel=1e-12)
-    assert axial == pytest.approx(40.15e-6, rel=1e-3)  # REFERENCE.md: ~40 ue for 883 N
+    assert axial == pytest.approx(40.15e-6, rel=1e-3)  # beam theory: ~40 ue for 883 N (docs/foot_sensor.md)
     # Mx = y Fz > 0: load on the +y side compresses gauge 2 (120 deg), stretches gauge 3 (240 deg), each
-    # by sin(120 deg) of the peak bending strain, ~470 ue (REFERENCE.md).
+    # by sin(120 deg) of the peak bending strain, ~470 ue (docs/foot_sensor.md).
     s120 = math.sin(math.radians(120))
     assert eps[1] == pytest.approx([0.0, bending * s120, -bending * s120], abs=1e-12)
     assert abs(eps[1, 1]) == pytest.approx(472.6e-6, rel=1e-3)

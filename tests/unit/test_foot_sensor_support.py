@@ -28,7 +28,7 @@ def test_cop_is_the_force_weighted_mean_of_the_corners():
 
 
 def test_posture_static_pitch_case_from_reference():
-    # REFERENCE.md: at the 10 deg posture the CoP is 11.6 cm from the centre (of a 15 cm half-foot).
+    # static balance (docs/posture_model.md): at the 10 deg posture the CoP is 11.6 cm from the centre (of a 15 cm half-foot).
     w = 6 * 9.81
     x = 0.116
     front = w * (0.5 + x / 0.3) / 2  # per front corner so that the CoP sits at x

@@ -34,7 +34,7 @@ def test_efficiencies_match_work_ratios():
     s = LeadScrewParams(nut_friction_coefficient=0.10)
     F = 300.0
     assert s.forward_efficiency == pytest.approx(F * s.lead_m / (2 * math.pi * s.raise_torque_nm(F)), rel=1e-12)
-    assert 0.3 <= s.forward_efficiency <= 0.46  # REFERENCE.md range for mu 0.08-0.15
+    assert 0.3 <= s.forward_efficiency <= 0.46  # Shigley's power-screw efficiency for mu 0.08-0.15
     slick = LeadScrewParams(nut_friction_coefficient=0.02)  # not self-locking
     assert not slick.is_self_locking
     # back-driving: work out (2 pi |T_L|) over work in (F l)

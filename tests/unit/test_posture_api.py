@@ -46,7 +46,7 @@ def test_holding_torque_keeps_the_posture_still():
     params = PostureParams()
     plant = PosturePlant(params, n=3, seed=0, perturbation=0)
     hold = static_torques_nm(plant.leg_angles_rad, params)
-    assert hold[0, 1] == pytest.approx(-6.81, abs=0.01)  # m g L sin 10 deg (REFERENCE.md)
+    assert hold[0, 1] == pytest.approx(-6.81, abs=0.01)  # m g L sin 10 deg
     start = plant.state.copy()
     for _ in range(1000):
         plant.step(hold)
