@@ -21,7 +21,7 @@ import threading
 from typing import Callable
 
 from hil.bus import SimBus
-from hil.clock import NS_PER_S, Scheduler
+from hil.clock import Scheduler
 from hil.heartbeat import HeartbeatNode
 from hil.realtime import RealtimeRunner
 from hil.socketcand import DEFAULT_HOST, DEFAULT_PORT, SocketcandServer

@@ -33,8 +33,8 @@ from typing import Callable
 import can
 
 from hil.benchlib.loop import clock_for
+from hil.clock import NS_PER_MS
 
-NS_PER_MS = 1_000_000
 HISTORY_FRAMES = 200_000          # frames kept for expect(..., since_ms=...) and failure messages
 DEFAULT_SIGNAL_WAIT_MS = 1000.0   # signal(): how long to wait for a first frame of the message
 

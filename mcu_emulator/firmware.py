@@ -70,7 +70,7 @@ from pathlib import Path
 
 from mcu_emulator import eeprom
 from mcu_emulator.config import (
-    CHANNEL_FIELDS, PARAMETERS, PWM_MAX_COUNTS, FirmwareConfig, validate_value,
+    CHANNEL_FIELDS, PARAMETERS, FirmwareConfig, validate_value,
 )
 from mcu_emulator.core import (  # noqa: F401  (the Status bits and modes are the firmware's API)
     AMPS_PER_COUNT, APPLIED, BOARD_TEMP_COUNTS, BRAKE, CURRENT_A, CURRENT_COUNTS, CURRENT_INTEGRAL,

@@ -28,7 +28,6 @@ import numpy as np
 
 from hil.brain import genome as G
 from hil.brain.controllers import DEFAULT_TORQUE_SCALE_NM
-from hil.brain.options import INIT_MODES  # noqa: F401  (numpy-free, for the CLI)
 from sim.posture import PostureParams
 
 DEFAULT_KP_NM_PER_RAD = 400.0   # leg-angle stiffness, > m g L = 39 Nm/rad (both axes)

@@ -54,7 +54,7 @@ class RunSettings:
     init_sigma: float = 0.1
 
     def __post_init__(self) -> None:
-        from hil.brain.designed import INIT_MODES
+        from hil.brain.options import INIT_MODES
         if self.init not in INIT_MODES:
             raise ValueError(f"init: expected one of {', '.join(INIT_MODES)}, got {self.init!r}")
         if not (np.isfinite(self.init_sigma) and self.init_sigma >= 0):

@@ -14,7 +14,7 @@ def test_firmware_takes_any_frames_at_any_time_and_stays_valid(case):
 
 def test_the_state_check_catches_a_driven_channel_outside_operational():
     from mcu_emulator import State
-    node, (n, pairs, foot) = "MCU_SPINE", fuzzing.MCU_BUILDS["MCU_SPINE"]
+    node, (n, _pairs, _foot) = "MCU_SPINE", fuzzing.MCU_BUILDS["MCU_SPINE"]
     import dbc
     from mcu_emulator import Firmware, FirmwareConfig
     fw = Firmware(FirmwareConfig(node_name=node, n_channels=n), dbc.load())
