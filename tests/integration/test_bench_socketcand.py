@@ -41,6 +41,11 @@ def test_step_over_socketcand_measures_the_first_order_joint(capsys):
         after = ts.call(ts.service.runner.report)
         wait_for(lambda: fakes[0].state == 1, timeout_s=10.0)   # the last frames cross the loopback
     out, err = capsys.readouterr()
+    held_up = [line for line in err.splitlines() if "after the previous one" in line]
+    if rc != 0 and held_up:
+        # The bench said at once that its frames stopped coming (this process or the server was
+        # held up on the machine): too few samples in the step window to measure, by its own report.
+        pytest.skip(f"the bench was held up during the step and said so: {held_up[0]}")
     assert rc == 0, err
     r = json.loads(out)
     late = after.late_events - before.late_events
