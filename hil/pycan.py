@@ -26,6 +26,7 @@ CAN FD: ``fd=True`` opens (or joins) a CAN FD channel, ``data_bitrate`` its data
 """
 from __future__ import annotations
 
+import logging
 import time
 from collections import deque
 
@@ -39,6 +40,7 @@ from hil.world import get_world
 
 RX_QUEUE_SIZE = 65536
 RECV_SLICE_NS = 1_000_000     # recv lets other threads in after each slice of simulated time
+log = logging.getLogger(__name__)
 IDLE_WAIT_S = 0.1             # recv(None) on an idle simulation re-checks this often (wall clock)
 
 
@@ -80,6 +82,7 @@ class _SimCyclicTask(ModifiableCyclicTaskABC):
         self._index = 0
         scheduler = bus.world.scheduler
         self._until_ns = None if duration is None else scheduler.now_ns + round(duration * NS_PER_S)
+        self.error: can.CanOperationError | None = None   # why the task stopped on its own
         with bus.world.lock:
             self._task = scheduler.every(round(period * NS_PER_S), self._fire, priority=PRIORITY_DEFAULT)
             bus.world.notify_activity()
@@ -90,7 +93,14 @@ class _SimCyclicTask(ModifiableCyclicTaskABC):
             return
         msg = self.messages[self._index % len(self.messages)]
         self._index += 1
-        self._bus.send(msg)
+        try:
+            self._bus.send(msg)
+        except can.CanOperationError as exc:
+            # As python-can's thread-based task: log, stop, and end only this task (its thread
+            # there), never the simulation that ran it. ``error`` keeps why.
+            log.warning("hilsim periodic task of 0x%X stopped: %s", msg.arbitration_id, exc)
+            self.error = exc
+            self._task.cancel()
 
     def stop(self) -> None:
         self._task.cancel()

@@ -125,6 +125,11 @@ class PeriodicSender:
         self.signals.update(signals)
         self._task.modify_data(self._tester.encode(self._message.name, **self.signals))
 
+    @property
+    def task_error(self):
+        """Why the bus stopped the task on its own (a send that failed), or None."""
+        return getattr(self._task, "error", None)
+
     def stop(self) -> None:
         if not self.stopped:
             self._task.stop()

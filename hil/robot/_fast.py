@@ -80,14 +80,18 @@ def drive_substep(duty, dir_b, brake, vs, q, qd, dt, i0, tj, tc, tsd, uvlo, ocof
 @numba.njit(cache=True)
 def sample_registers(angles_rad, angle_at_mid_rad, travel_rad, linearity, reference_v, volts,
                      noise_lsb, lsb_v, adc_reference_v, inl_lsb, full_scale, pot_codes, thermal_on,
-                     junction_c, thermal_flag_c, slot_row, slot_ch, I):
+                     junction_c, thermal_flag_c, slot_row, slot_ch, I, pot_fault_counts):
     """The pots through the 12-bit ADC (``pot_volts_into``, ``adc_codes_into``) into the
     firmware's ``POT_COUNTS`` registers and, when ``thermal_on``, the LMD18200 thermal flags
-    (junction at or above its ``thermal_flag_c``) into ``THERMAL_FLAG``."""
+    (junction at or above its ``thermal_flag_c``) into ``THERMAL_FLAG``.
+
+    ``pot_fault_counts``: an injected pot fault per slot, the reading the firmware gets in place of
+    the conversion (a broken wiper wire: the rail; a stuck reading: a frozen code); < 0: healthy."""
     pot_volts_into(angles_rad, angle_at_mid_rad, travel_rad, linearity, reference_v, volts)
     adc_codes_into(volts, noise_lsb, lsb_v, adc_reference_v, inl_lsb, full_scale, pot_codes)
     for k in range(slot_row.shape[0]):
-        I[POT_COUNTS, slot_row[k], slot_ch[k]] = pot_codes[k]
+        forced = pot_fault_counts[k]
+        I[POT_COUNTS, slot_row[k], slot_ch[k]] = pot_codes[k] if forced < 0.0 else int(forced)
         if thermal_on:
             I[THERMAL_FLAG, slot_row[k], slot_ch[k]] = 1 if junction_c[k] >= thermal_flag_c[k] else 0
 
@@ -119,8 +123,8 @@ def current_isrs(codes, slot_row, slot_ch, F, I, RF, RI):
  K_SENSE_FULL_SCALE, K_SENSE_NOISE_LSB, K_R_SENSE_OHM, K_SUB_S) = range(16)
 K_ROWS = 16
 # W: per bank slot reals; WI: integers; WB: booleans
-W_ANGLE, W_VOLTS, W_SUPPLY_V, W_Q, W_QD, W_DUTY, W_TAU, W_THERMAL_FLAG_C = range(8)
-W_ROWS = 8
+W_ANGLE, W_VOLTS, W_SUPPLY_V, W_Q, W_QD, W_DUTY, W_TAU, W_THERMAL_FLAG_C, W_POT_FAULT_COUNTS = range(9)
+W_ROWS = 9
 WI_POT_CODES, WI_CODES, WI_SLOT_ROW, WI_SLOT_CH = range(4)
 WI_ROWS = 4
 WB_DIR, WB_BRAKE = range(2)
@@ -163,7 +167,8 @@ def hardware_period(t_ns, thermal_on, n_sub, K, W, WI, WB, BF, BB, P, buf, bbuf,
     sample_registers(W[W_ANGLE], K[K_POT_MID_RAD], K[K_POT_TRAVEL_RAD], K[K_POT_LINEARITY],
                      K[K_POT_REFERENCE_V], W[W_VOLTS], pot_noise * K[K_POT_NOISE_LSB], K[K_POT_LSB_V],
                      K[K_POT_ADC_REF_V], K[K_POT_INL_LSB], K[K_POT_FULL_SCALE], WI[WI_POT_CODES],
-                     thermal_on, buf[TJ], W[W_THERMAL_FLAG_C], WI[WI_SLOT_ROW], WI[WI_SLOT_CH], I)
+                     thermal_on, buf[TJ], W[W_THERMAL_FLAG_C], WI[WI_SLOT_ROW], WI[WI_SLOT_CH], I,
+                     W[W_POT_FAULT_COUNTS])
     if control_isr_rows(0, RI.shape[1], t_ns, F, I, RF, RI, KX, KY, FOOT, FSM):
         return -1
     return drive_period(0, n_sub, K, W, WI, WB, BF, BB, P, buf, bbuf,

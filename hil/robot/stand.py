@@ -41,6 +41,7 @@ class Stand:
         self.released_at_ns: int | None = None  # since the last reset (or the start)
         self.fell_at_s: float | None = None     # plant time (from its release) of a fall since then
         robot.plant.held = held
+        self.kept = False                       # hold(): on the stand whatever the MCUs do
 
     @property
     def held(self) -> bool:
@@ -57,15 +58,22 @@ class Stand:
         """Back on the stand in the initial posture, held (what RESET_NODE does, at its frame's end)."""
         self.robot.reset_plant()
         self.robot.plant.held = True
+        self.kept = False
         self.resets.append(t_ns)
         self.released_at_ns = None
         self.fell_at_s = None
+
+    def hold(self) -> None:
+        """Keep the plant on the stand, joints blocked, even once every MCU is OPERATIONAL (the
+        drive's bench tests: every duty then stalls the motors), until ``reset``."""
+        self.robot.plant.held = True
+        self.kept = True
 
     def _watch(self, t_ns: int) -> None:
         robot = self.robot
         plant = robot.plant
         if plant.held:
-            if self.released_at_ns is None and all(_operational(u) for u in robot.mcus):
+            if self.released_at_ns is None and not self.kept and all(_operational(u) for u in robot.mcus):
                 plant.held = False
                 self.released_at_ns = t_ns
         elif self.fell_at_s is None and plant.fallen:

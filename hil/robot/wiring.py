@@ -90,6 +90,28 @@ class Robot:
         if self.stepper is not None:
             self.stepper.reset()
 
+    # ---------------------------------------------------------------- fault injection points
+    # Faults of the hardware around the firmware, for the fault campaign (hil.fault_campaign) and
+    # HIL tests: each acts from the next control period on and is undone with None.
+    def inject_pot_counts(self, node: str, channel: int, counts: int | None) -> None:
+        """The pot reading of ``node``'s ``channel`` replaced by ``counts`` (a broken wiper wire
+        reads the rail, a stuck reading a frozen code); None: the pot is healthy again."""
+        slot = self.mcu(node).bank_slots[channel]
+        self.stepper.pot_fault_counts[slot] = -1.0 if counts is None else float(counts)
+
+    def set_supply_v(self, node: str, volts: float | None) -> None:
+        """The supply of ``node``'s PDUs (a sagging supply); None: back to the robot file's."""
+        unit = self.mcu(node)
+        self.stepper.supply_v[unit.bank_slots] = unit.spec.supply_v if volts is None else float(volts)
+
+    def overload_corner(self, node: str, corner: int, extra_n: float | None) -> None:
+        """``extra_n`` newtons more on one load cell of ``node``'s foot than the plant puts there
+        (a load beyond the cell's range saturates its ADC); None: no extra load."""
+        unit = self.mcu(node)
+        if unit.foot_cells is None:
+            raise ValueError(f"{node} reads no foot")
+        self.stepper.foot_extra_n[node][corner] = 0.0 if extra_n is None else float(extra_n)
+
     def mcu(self, node: str) -> McuUnit:
         for m in self.mcus:
             if m.name == node:
@@ -303,6 +325,8 @@ class _Stepper:
         self.supply_v = self.W[fast.W_SUPPLY_V]
         self.supply_v[:] = [m.spec.supply_v for m in robot.mcus for _ in m.bank_slots]
         self.W[fast.W_THERMAL_FLAG_C] = robot.bank.thermal_flag_c
+        self.pot_fault_counts = self.W[fast.W_POT_FAULT_COUNTS]   # Robot.inject_pot_counts
+        self.pot_fault_counts[:] = -1.0
         self.slot_angles, self.volts = self.W[fast.W_ANGLE], self.W[fast.W_VOLTS]
         self.q, self.qd, self.duty, self.tau_q = (self.W[fast.W_Q], self.W[fast.W_QD],
                                                   self.W[fast.W_DUTY], self.W[fast.W_TAU])
@@ -327,8 +351,9 @@ class _Stepper:
         self.firmwares = [u.firmware for u in robot.mcus]
         self.arrays = self.firmwares[0].arrays       # every MCU of the robot: one row each
         self.rows = self.arrays.rows
-        self.feet = [(u.firmware._foot_counts, u.foot_cells, u.spec.foot) for u in robot.mcus
-                     if u.foot_cells is not None]
+        self.foot_extra_n = {u.name: np.zeros(4) for u in robot.mcus if u.foot_cells is not None}
+        self.feet = [(u.firmware._foot_counts, u.foot_cells, u.spec.foot, self.foot_extra_n[u.name])
+                     for u in robot.mcus if u.foot_cells is not None]
         self.joint_of_slot = joint_of_slot
         self._noise = np.empty((0, n))
         self._noise_row = 0
@@ -411,8 +436,9 @@ class _Stepper:
         """The foot load cells into the firmware's registers (the pots and thermal flags are
         sampled in the compiled period, ``hil.robot._fast.sample_registers``)."""
         plant = self.robot.plant
-        for registers, cells, foot in self.feet:
-            registers[:] = cells.sample(plant.corner_forces_n(foot))
+        for registers, cells, foot, extra_n in self.feet:
+            forces = plant.corner_forces_n(foot)
+            registers[:] = cells.sample(forces + extra_n if extra_n.any() else forces)
 
     def tick(self, t_ns: int) -> None:
         from hil.robot._fast import adc_codes_into, current_isrs, drive_period, hardware_period, read_registers
