@@ -23,6 +23,7 @@ COMMANDS: list[str] = [
     "hil.cli.serve",
     "hil.cli.bench",
     "hil.cli.fuzz",
+    "hil.cli.faults",
 ]
 
 

@@ -144,3 +144,24 @@ def test_recv_none_blocks_until_another_thread_sends():
     assert not reader.is_alive() and got[1] is None
     b.shutdown()
     drop_world("t-block")
+
+
+def test_a_periodic_task_whose_queue_fills_stops_without_ending_the_simulation():
+    """A babbling node holds the wire: the periodic sender's transmit queue fills; as python-can's
+    thread-based task, it logs and stops (its ``error`` says why), and the simulation runs on."""
+    from hil.world import get_world
+    world = get_world("periodic-full", 1_000_000)
+    tx = can.Bus(interface="hilsim", channel="periodic-full", queue_size=2)
+    rx = can.Bus(interface="hilsim", channel="periodic-full")
+    try:
+        babbler = world.bus.attach("babbler")
+        world.bus.start_babbling(babbler, Frame(0x001, bytes(8)), until_ns=20_000_000)
+        task = tx.send_periodic(msg(0x321, b"\x01"), period=0.001)
+        frames = [m for m in iter(lambda: rx.recv(0.05), None) if m.arbitration_id == 0x321]
+        assert isinstance(task.error, can.CanOperationError) and "full" in str(task.error)
+        assert len(frames) == 2                        # the two frames that waited in its queue
+        assert rx.sim_time_s > 0.05                    # the simulation went on after the task stopped
+    finally:
+        tx.shutdown()
+        rx.shutdown()
+        drop_world("periodic-full")
