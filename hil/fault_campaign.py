@@ -482,7 +482,7 @@ def supply_sag(rig: Rig) -> Outcome:
     lsb = rig.hil.message(message).get_signal_by_name(current).scale
     outcome, rec = _expect(rig, message, t0, rig.control_ms + rig.cycle_ms(message) + rig.report_ms,
                            f"the next control period + a {message} cycle ({rig.cycle_ms(message):g} ms) "
-                           f"{rig.report_bound()}", **{current: _named(lambda a: abs(a) < lsb, f"|I| < {lsb:g} A")})
+                           f"{rig.report_bound()}", **{current: _named(lambda a: abs(a) < lsb, f"0 A (under {lsb:g} A)")})
     status = rig.hil.expect(rig.status, within_ms=rig.status_cycle_ms + rig.report_ms, since_ms=t0)
     faults = [s for s in status.signals if s.startswith("Fault_") and str(status[s]) != "CLEAR"]
     lockout = bool(rig.robot.bank_state.undervoltage_lockout[rig.target.bank_slots[0]])

@@ -23,7 +23,8 @@ print(json.dumps({"code": code, "heavy": heavy}), file=sys.stderr)
 
 
 @pytest.mark.parametrize("argv", [["--help"], ["evolve", "--help"], ["foot", "--help"], ["serve", "--help"],
-                                  ["brain", "--help"], ["bus-load", "--help"]])
+                                  ["brain", "--help"], ["bus-load", "--help"],
+                                  ["faults", "--help"]])
 def test_help_imports_no_heavy_module(argv):
     done = subprocess.run([sys.executable, "-c", PROBE, json.dumps(argv), json.dumps(HEAVY)],
                           capture_output=True, text=True, env=os.environ, timeout=120)
