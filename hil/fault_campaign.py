@@ -20,13 +20,14 @@ here. Faults are injected through the bus model (``hil.bus``: corrupt, bus-off, 
 the robot's injection points (``hil.robot.Robot.inject_pot_counts``, ``set_supply_v``,
 ``overload_corner``).
 
-A scenario that needs something the robot lacks (a foot) says so in ``Result.skipped``.
+A scenario that needs something the robot lacks (a foot) says so in ``Result.skipped``
+(``Scenario.needs_foot``).
 """
 from __future__ import annotations
 
 import itertools
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable
 
 from hil.clock import NS_PER_MS
@@ -371,7 +372,7 @@ def corrupted_frames(rig: Rig) -> Outcome:
     ok = (errors > 0 and peak["tec"] > 0 and states == {"OPERATIONAL"} and not malformed and not undecodable
           and counters and all(r["MalformedFrames"] == 0 for r in counters) and frames)
     seen_tec = max((r["CanTec"] for r in statuses), default=0)
-    return Outcome(bool(ok), f"error frames on the wire; every Status OPERATIONAL", peak["first_ms"], None,
+    return Outcome(bool(ok), "error frames on the wire; every Status OPERATIONAL", peak["first_ms"], None,
                    f"{CORRUPTION_RUN_MS:g} ms at p = {CORRUPTION_PROBABILITY:g} per frame: no deadline, a property",
                    f"{errors} error frames in {len(history)} frames received; MCU TEC up to {peak['tec']}, REC up to "
                    f"{peak['rec']} (Status CanTec up to {seen_tec}); {len(statuses)} Status all "
@@ -386,7 +387,8 @@ def babbling_node(rig: Rig) -> Outcome:
     from hil.bus import Frame
     sync_id = rig.hil.message("Sync").frame_id
     used = {m.frame_id for m in rig.db.messages}
-    babble_id = min(i for i in range(sync_id) if i not in used) if len(used & set(range(sync_id))) < sync_id else None
+    free = [i for i in range(sync_id) if i not in used]     # outranks the Brain's feed
+    babble_id = free[0] if free else None
     if babble_id is None:
         return Outcome(False, "no free identifier above the Sync's priority", None, None, "")
     rig.start_brain()
@@ -559,18 +561,13 @@ def estop(rig: Rig) -> Outcome:
     return _with(outcome, rig.braked(), "every channel braked" if rig.braked() else "NOT braked")
 
 
-def _needs_foot(spec) -> str | None:
-    return None if any(m.foot is not None for m in spec.mcus) else f"no MCU of {spec.name} reads a foot"
-
-
 @dataclass(frozen=True)
 class Scenario:
     name: str                       # what --only takes
     title: str
     expected: str                   # the safe reaction expected
     run: Callable[[Rig], Outcome]
-    applies: Callable[[object], str | None] = lambda spec: None   # why not, for a robot spec
-    needs_foot: bool = False
+    needs_foot: bool = False        # acts on an MCU that reads a foot (not applicable without one)
 
 
 SCENARIOS: tuple[Scenario, ...] = (
@@ -596,7 +593,7 @@ SCENARIOS: tuple[Scenario, ...] = (
              supply_sag),
     Scenario("foot_load_cell_saturated", "Saturated foot load cell",
              "Corners shows the cell's clip force, no fault and no flag", foot_load_cell_saturated,
-             applies=_needs_foot, needs_foot=True),
+             needs_foot=True),
     Scenario("config_out_of_range", "Configuration write out of range",
              "ConfigResponse Result OUT_OF_RANGE, value unchanged, Event_ConfigRejected", config_out_of_range),
     Scenario("estop", "E-stop",
@@ -618,7 +615,8 @@ def run_scenario(item: Scenario, robot="posture_leg", seed: int = 0) -> Result:
     from hil.robot import load_robot_spec
     spec = load_robot_spec(robot)
     result = Result(item.name, item.title, spec.name, item.expected)
-    result.skipped = item.applies(spec)
+    if item.needs_foot and not any(m.foot is not None for m in spec.mcus):
+        result.skipped = f"no MCU of {spec.name} reads a foot"
     if result.skipped is not None:
         return result
     rig = Rig(spec, seed=seed, with_foot=item.needs_foot)
