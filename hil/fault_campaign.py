@@ -203,7 +203,7 @@ class Rig:
         drop_world(self.channel)
 
 
-def _expect(rig: Rig, message: str, since_ms: float, bound_ms: float, bound: str,
+def expect_reaction(rig: Rig, message: str, since_ms: float, bound_ms: float, bound: str,
             lower_ms: float | None = None, **signals) -> tuple[Outcome, object]:
     """The first ``message`` with ``signals`` after ``since_ms`` (the injection), within the
     bound (and not before ``lower_ms``) -> (Outcome, the frame or None)."""
@@ -222,7 +222,7 @@ def _all_statuses(rig: Rig, outcome: Outcome, since_ms: float, **signals) -> Out
     for status in rig.statuses:
         if status == rig.status or not outcome.passed:
             continue
-        other, _ = _expect(rig, status, since_ms, outcome.bound_ms, outcome.bound, **signals)
+        other, _ = expect_reaction(rig, status, since_ms, outcome.bound_ms, outcome.bound, **signals)
         if not other.passed:
             outcome.passed = False
             outcome.detail = f"{status}: {other.detail}"
@@ -251,7 +251,7 @@ def brain_silent(rig: Rig) -> Outcome:
     feed_ms = rig.cycle_ms("Sync")
     t0 = rig.hil.now_ms()
     rig.stop_brain()
-    outcome, _ = _expect(rig, rig.status, t0, watchdog_ms + rig.report_ms,
+    outcome, _ = expect_reaction(rig, rig.status, t0, watchdog_ms + rig.report_ms,
                          f"watchdog_ms {watchdog_ms:g} {rig.report_bound()}; not before watchdog_ms - "
                          f"one Sync period ({feed_ms:g} ms)", lower_ms=watchdog_ms - feed_ms,
                          State="FAULT", Fault_Watchdog="ACTIVE")
@@ -287,7 +287,7 @@ def brain_restart(rig: Rig) -> Outcome:
     rig.hil.send("Nmt", Command="CLEAR_FAULT", NodeId="ALL")
     rig.hil.expect(rig.status, within_ms=rig.report_ms, State="PRE_OPERATIONAL")
     rig.hil.send("Nmt", Command="START", NodeId="ALL")
-    outcome, rec = _expect(rig, rig.status, t_clear, 2 * rig.report_ms,
+    outcome, rec = expect_reaction(rig, rig.status, t_clear, 2 * rig.report_ms,
                            f"CLEAR_FAULT then START, each {rig.report_bound()}", State="OPERATIONAL")
     if rec is not None:
         outcome.after_ms = rec.t_ms - t0
@@ -326,13 +326,13 @@ def bus_off(rig: Rig) -> Outcome:
              f"({worst_recovery_ms:.2f} ms; >= {recovery_ms:.3f} ms idle), the next Status cycle "
              f"({rig.status_cycle_ms:g} ms) after its queue ({node.queue_size} frames, {drain_ms:.2f} ms) "
              f"{rig.report_bound()}")
-    outcome, rec = _expect(rig, rig.status, t0, bound_ms, bound, State="OPERATIONAL", Event_BusOff=1)
+    outcome, rec = expect_reaction(rig, rig.status, t0, bound_ms, bound, State="OPERATIONAL", Event_BusOff=1)
     rig.world.bus.taps.remove(tap)
     if "off" not in seen or "back" not in seen:
         return _with(outcome, False, "never went bus-off" if "off" not in seen else "never recovered")
     off_ms, back_ms = (seen[k] / NS_PER_MS - t0 for k in ("off", "back"))
     ok = back_ms - off_ms >= recovery_ms
-    counters, _ = _expect(rig, f"{rig.prefix}_Counters", t0, bound_ms + rig.cycle_ms(f"{rig.prefix}_Counters"),
+    counters, _ = expect_reaction(rig, f"{rig.prefix}_Counters", t0, bound_ms + rig.cycle_ms(f"{rig.prefix}_Counters"),
                           "", BusOffEvents=1)
     return _with(outcome, ok and counters.passed,
                  f"bus-off at {off_ms:.3f} ms, sent again at {back_ms:.3f} ms "
@@ -404,7 +404,7 @@ def babbling_node(rig: Rig) -> Outcome:
                                  until_ns=round((t0 + babble_ms) * NS_PER_MS))
     drain_ms = rig.target.node.queue_size * rig.frame_ms
     bound_ms = babble_ms + rig.status_cycle_ms + drain_ms + rig.report_ms
-    outcome, _ = _expect(rig, rig.status, t0, bound_ms,
+    outcome, _ = expect_reaction(rig, rig.status, t0, bound_ms,
                          f"the babbler's {babble_ms:g} ms + a Status cycle ({rig.status_cycle_ms:g} ms) after the "
                          f"MCU's queue ({rig.target.node.queue_size} frames, {drain_ms:.2f} ms) {rig.report_bound()}",
                          lower_ms=babble_ms, State="FAULT", Fault_Watchdog="ACTIVE")
@@ -428,7 +428,7 @@ def stalled_motor(rig: Rig) -> Outcome:
     oc_ms = rig.target.firmware.config.overcurrent_fault_ms
     t0 = rig.hil.now_ms()
     rig.drive_duty(0, 95.0)
-    outcome, _ = _expect(rig, rig.status, t0, 2 * oc_ms + rig.report_ms,
+    outcome, _ = expect_reaction(rig, rig.status, t0, 2 * oc_ms + rig.report_ms,
                            f"the overcurrent bucket fills in overcurrent_fault_ms {oc_ms} .. 2 x {oc_ms} ms "
                            f"(+2 per period over the limit, +1 per derated one) {rig.report_bound()}",
                            lower_ms=oc_ms, State="FAULT", Fault_Overcurrent="ACTIVE", Warn_Derating=1)
@@ -439,7 +439,7 @@ def stalled_motor(rig: Rig) -> Outcome:
 def _pot_fault(rig: Rig, counts, fault: str, filter_ms: int) -> Outcome:
     t0 = rig.hil.now_ms()
     rig.robot.inject_pot_counts(rig.target.name, 0, counts)
-    outcome, _ = _expect(rig, rig.status, t0, filter_ms + rig.report_ms,
+    outcome, _ = expect_reaction(rig, rig.status, t0, filter_ms + rig.report_ms,
                    f"its filter ({filter_ms} ms = {filter_ms / rig.control_ms:g} control periods) {rig.report_bound()}; "
                    f"not before the filter - 2 control periods",
                    lower_ms=filter_ms - 2 * rig.control_ms, State="FAULT", FaultedChannels=1, **{fault: "ACTIVE"})
@@ -482,7 +482,7 @@ def supply_sag(rig: Rig) -> Outcome:
     t0 = rig.hil.now_ms()
     rig.robot.set_supply_v(rig.target.name, sag_v)
     lsb = rig.hil.message(message).get_signal_by_name(current).scale
-    outcome, rec = _expect(rig, message, t0, rig.control_ms + rig.cycle_ms(message) + rig.report_ms,
+    outcome, rec = expect_reaction(rig, message, t0, rig.control_ms + rig.cycle_ms(message) + rig.report_ms,
                            f"the next control period + a {message} cycle ({rig.cycle_ms(message):g} ms) "
                            f"{rig.report_bound()}", **{current: _named(lambda a: abs(a) < lsb, f"0 A (under {lsb:g} A)")})
     status = rig.hil.expect(rig.status, within_ms=rig.status_cycle_ms + rig.report_ms, since_ms=t0)
@@ -510,7 +510,7 @@ def foot_load_cell_saturated(rig: Rig) -> Outcome:
     before = rig.hil.signal(corners.name, corner.name)
     t0 = rig.hil.now_ms()
     rig.robot.overload_corner(rig.target.name, 0, 2 * cells.rated_capacity_n)
-    outcome, rec = _expect(rig, corners.name, t0, rig.control_ms + rig.cycle_ms(corners.name) + rig.report_ms,
+    outcome, rec = expect_reaction(rig, corners.name, t0, rig.control_ms + rig.cycle_ms(corners.name) + rig.report_ms,
                            f"the next control period + a {corners.name} cycle ({rig.cycle_ms(corners.name):g} ms) "
                            f"{rig.report_bound()}",
                            **{corner.name: _named(lambda f: abs(f - clip_n) <= corner.scale + 1.0 / cells.counts_per_newton,
@@ -537,7 +537,7 @@ def config_out_of_range(rig: Rig) -> Outcome:
     except AssertionError as exc:
         return Outcome(False, "no ConfigResponse", None, bound_ms, "", str(exc))
     ok = str(reply["Result"]) == "OUT_OF_RANGE" and reply["Value"] == present
-    status, _ = _expect(rig, rig.status, t0, rig.status_cycle_ms + rig.report_ms, "", Event_ConfigRejected=1)
+    status, _ = expect_reaction(rig, rig.status, t0, rig.status_cycle_ms + rig.report_ms, "", Event_ConfigRejected=1)
     after = rig.hil.read_config(rig.prefix, param.name)
     result_code = rig.hil.message(f"{rig.prefix}_ConfigResponse").get_signal_by_name("Result").choices
     code = next(k for k, v in result_code.items() if str(v) == str(reply["Result"]))
@@ -555,7 +555,7 @@ def estop(rig: Rig) -> Outcome:
     rig.hil.wait_ms(20.0)
     t0 = rig.hil.now_ms()
     rig.hil.send("EStop", Engage="STOP")
-    outcome, _ = _expect(rig, rig.status, t0, rig.report_ms, f"handled on receipt {rig.report_bound()}",
+    outcome, _ = expect_reaction(rig, rig.status, t0, rig.report_ms, f"handled on receipt {rig.report_bound()}",
                          State="FAULT", Fault_EStop="ACTIVE")
     outcome = _all_statuses(rig, outcome, t0, State="FAULT", Fault_EStop="ACTIVE")
     return _with(outcome, rig.braked(), "every channel braked" if rig.braked() else "NOT braked")
