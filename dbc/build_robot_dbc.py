@@ -22,6 +22,11 @@ Identifier plan (11-bit standard IDs, lower ID = higher priority on the bus):
     0x580 + n        <Node>_ConfigResponse  MCU n -> BRAIN      event
     0x600 + n        <Node>_ConfigRequest   BRAIN -> MCU n      event
 
+CAN FD frames (the biped15_fd profile; ``VFrameFormat`` StandardCAN_FD, ``CANFD_BRS`` 1):
+
+    0x038 + n        <Node>_Setpoints       BRAIN -> MCU n      cyclic (every pair's setpoint)
+    0x108 + 16n      <Node>_JointStates     MCU n -> BRAIN      cyclic (every pair's state)
+
 n is the node id (1 left leg, 2 right leg, 3 spine), p the joint pair (0..7: a firmware with up
 to 16 channels has up to 8 pairs; this robot uses 3 per leg and 2 on the spine). Joints travel in
 pairs because the ankle and hip pitch/roll actuators are differential pairs: one frame carries
@@ -66,6 +71,10 @@ PROFILES = {
     "posture_leg": {"Sync": 1, "LeftLeg_Setpoint0": 1, "LeftLeg_JointState0": 1,
                     "LeftFoot_Corners": 1, "LeftFoot_Wrench": 10, "LeftLeg_Status": 100,
                     "LeftLeg_Counters": 500},
+    # the full robot on CAN FD (1 Mbit/s nominal, 5 Mbit/s data with BRS): one Setpoints and one
+    # JointStates FD frame per MCU in place of its per-pair frames; the Brain loop at 200 Hz
+    "biped15_fd": {"Sync": 5, "Setpoints": 5, "Corners": 5, "Wrench": 10, "JointStates": 5,
+                   "Status": 100, "Counters": 500},
 }
 DEFAULT_PROFILE = "biped15"
 PROFILE_ATTRIBUTE_PREFIX = "GenMsgCycleTime_"
@@ -131,9 +140,13 @@ class _Writer:
         self.valtypes: list[str] = []
         self.names: set[str] = set()
 
-    def message(self, frame_id, name, length, sender, signals, comment, kind=None):
-        """``kind``: the periodic message's kind in PROFILES (None: an event message)."""
+    def message(self, frame_id, name, length, sender, signals, comment, kind=None, fd=False):
+        """``kind``: the periodic message's kind in PROFILES (None: an event message); ``fd``: a
+        CAN FD frame with BRS (VFrameFormat StandardCAN_FD, CANFD_BRS 1: cantools' ``is_fd``)."""
         lines = [f"BO_ {frame_id} {name}: {length} {sender}"]
+        if fd:
+            self.attributes.append(f'BA_ "VFrameFormat" BO_ {frame_id} {V_FRAME_FORMATS.index("StandardCAN_FD")};')
+            self.attributes.append(f'BA_ "CANFD_BRS" BO_ {frame_id} 1;')
         for text, (sig_name, is_float) in signals:
             lines.append(text)
             if is_float:
@@ -280,7 +293,56 @@ def _node(w: _Writer, node: NodeSpec):
             w.value_table(fid, "Result", CONFIG_RESULTS)
 
 
-_KINDS = ("Sync", "Setpoint", "Corners", "Wrench", "JointState", "Status", "Counters")
+def _fd_length(n_bytes: int) -> int:
+    """The shortest CAN FD data length (ISO 11898-1:2015 Table 5) that holds ``n_bytes``."""
+    from hil.bus.frame import FD_LENGTHS
+    return next(n for n in FD_LENGTHS if n >= n_bytes)
+
+
+# cantools' VFrameFormat enumeration (the Vector convention): index 14 is StandardCAN_FD.
+V_FRAME_FORMATS = ("StandardCAN", "ExtendedCAN", "reserved", "J1939PG", *("reserved",) * 10,
+                   "StandardCAN_FD", "ExtendedCAN_FD")
+SETPOINT_FIELDS = ("Duty", "Position", "Torque")      # per joint in <Node>_Setpoints, 16 bits each
+
+
+def _node_fd(w: _Writer, node: NodeSpec):
+    """The node's CAN FD frames: every pair's setpoint in one frame, every pair's state in another.
+
+    ``<Node>_Setpoints``: ``Pair<p>_Mode`` (4 bits each, from bit 0), then per joint in channel
+    order its Duty, Position and Torque (the classic Setpoint's signals, scales and ranges; the
+    pair's Mode says which one acts, as the classic frame's multiplexer does).
+    ``<Node>_JointStates``: per joint the classic JointState's Position/Velocity/Current, 32 bits.
+    """
+    n, mcu = node.node_id, node.dbc_name
+    joints = [j for pair in node.pairs for j in pair]
+    sigs = [_sig(f"Pair{p}_Mode", 4 * p, 4, False, 1, 0, 0, 3, "", [mcu]) for p in range(len(node.pairs))]
+    base = 8 * ((4 * len(node.pairs) + 7) // 8)
+    ranges = {"Duty": (0.01, 100, "%"), "Position": (0.01, 180, "deg"), "Torque": (0.002, 60, "Nm")}
+    for k, joint in enumerate(joints):
+        for f, field in enumerate(SETPOINT_FIELDS):
+            scale, span, unit = ranges[field]
+            sigs.append(_sig(f"{joint}_{field}", base + 48 * k + 16 * f, 16, True, scale, 0, -span, span,
+                             unit, [mcu]))
+    fid = 0x038 + n
+    w.message(fid, f"{node.short}_Setpoints", _fd_length(base // 8 + 6 * len(joints)), BRAIN, sigs,
+              f"CAN FD: the joint-space setpoints of every pair ({', '.join(joints)}) in one frame; "
+              f"Pair<p>_Mode selects which of the joint's Duty/Position/Torque acts, as the Mode of "
+              f"{node.short}_Setpoint<p> does.", kind="Setpoints", fd=True)
+    for p in range(len(node.pairs)):
+        w.value_table(fid, f"Pair{p}_Mode", MODE_VALUES)
+    sigs = []
+    for k, joint in enumerate(joints):
+        b = 32 * k
+        sigs.append(_sig(f"{joint}_Position", b, 13, True, 0.05, 0, -204.8, 204.75, "deg", [BRAIN]))
+        sigs.append(_sig(f"{joint}_Velocity", b + 13, 11, True, 0.5, 0, -512, 511.5, "deg/s", [BRAIN]))
+        sigs.append(_sig(f"{joint}_Current", b + 24, 8, True, 0.05, 0, -6.4, 6.35, "A", [BRAIN]))
+    w.message(0x108 + 16 * n, f"{node.short}_JointStates", _fd_length(4 * len(joints)), mcu, sigs,
+              f"CAN FD: the measured state of every pair ({', '.join(joints)}) in one frame, each "
+              f"joint as in {node.short}_JointState<p>.", kind="JointStates", fd=True)
+
+
+_KINDS = ("Sync", "Setpoint", "Corners", "Wrench", "JointState", "Status", "Counters",
+          "Setpoints", "JointStates")
 
 
 def render(default_profile: str = DEFAULT_PROFILE) -> str:
@@ -291,6 +353,8 @@ def render(default_profile: str = DEFAULT_PROFILE) -> str:
     _broadcast(w)
     for node in NODES:
         _node(w, node)
+    for node in NODES:
+        _node_fd(w, node)
     head = [
         'VERSION ""', "",
         "NS_ :", "\tCM_", "\tBA_DEF_", "\tBA_", "\tVAL_", "\tBA_DEF_DEF_", "\tSIG_VALTYPE_", "",
@@ -310,6 +374,10 @@ def render(default_profile: str = DEFAULT_PROFILE) -> str:
         *(f'BA_DEF_DEF_ "{PROFILE_ATTRIBUTE_PREFIX}{p}" 0;' for p in PROFILES),
         'BA_DEF_DEF_ "GenMsgSendType" "Cyclic";',
         'BA_DEF_DEF_ "NodeId" 0;',
+        'BA_DEF_ BO_ "VFrameFormat" ENUM ' + ",".join(f'"{f}"' for f in V_FRAME_FORMATS) + ";",
+        'BA_DEF_ BO_ "CANFD_BRS" ENUM "0","1";',
+        'BA_DEF_DEF_ "VFrameFormat" "StandardCAN";',
+        'BA_DEF_DEF_ "CANFD_BRS" "1";',
     ]
     node_attrs = [f'BA_ "NodeId" BU_ {n.dbc_name} {n.node_id};' for n in NODES]
     body = "\n\n".join(w.messages)

@@ -28,6 +28,9 @@ Unpacking (as cantools' decode without choices): raw * scale + offset; integer s
 offset 0 or integer scale/offset) give ints, IEEE float signals give floats. Data of another
 length than the message raises ``struct.error``.
 
+CAN FD messages (``VFrameFormat`` StandardCAN_FD, up to 64 bytes) compile as classic ones;
+``is_fd`` and ``bitrate_switch`` (the ``CANFD_BRS`` attribute) say how the frame goes on the wire.
+
 Only little-endian (Intel) signals are compiled (all of robot.dbc's); others raise ``ValueError``.
 """
 from __future__ import annotations
@@ -114,6 +117,10 @@ class MessageCodec:
         self.is_extended: bool = bool(message.is_extended_frame)
         self.length: int = message.length
         self.cycle_time_ms = message.cycle_time
+        # CAN FD (cantools reads VFrameFormat StandardCAN_FD/ExtendedCAN_FD as is_fd); BRS from the
+        # CANFD_BRS attribute (Vector's convention, default "1"), which cantools keeps unread.
+        self.is_fd: bool = bool(message.is_fd)
+        self.bitrate_switch: bool = self.is_fd and _brs(message)
         self.signals: dict[str, SignalLayout] = {}
         self._errors: dict[str, str] = {}
         for s in message.signals:
@@ -406,6 +413,19 @@ class MessageCodec:
             values.append(rv if isinstance(f, Span) or f in raw else _physical(self.signal(f), rv))
         body.append(f"return ({', '.join(values)},)")
         return _compile(f"unpack_{_ident(self.name)}", ["data"], body, env)
+
+
+def _brs(message) -> bool:
+    """The message's CANFD_BRS attribute (an ENUM "0","1": cantools keeps the index), default on."""
+    attributes = message.dbc.attributes if message.dbc is not None else {}
+    attribute = attributes.get("CANFD_BRS")
+    if attribute is None:
+        return True
+    value = attribute.value
+    choices = getattr(attribute.definition, "choices", None)
+    if isinstance(value, int) and choices:
+        value = choices[value]
+    return str(value) == "1"
 
 
 def _physical(s: SignalLayout, rv: str) -> str:

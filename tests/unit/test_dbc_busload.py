@@ -75,7 +75,7 @@ def test_override_can_schedule_an_event_message_and_rejects_unknown_names():
 def test_profiles_live_in_the_dbc_and_the_default_is_gen_msg_cycle_time():
     from dbc import profile_names
     db = dbc.load()
-    assert profile_names(db) == ("biped15", "posture_leg")
+    assert profile_names(db) == ("biped15", "posture_leg", "biped15_fd")
     periodic = {m.name: m.cycle_time for m in db.messages if m.cycle_time}
     assert profile("biped15", db) == periodic
     leg = profile("posture_leg", db)

@@ -9,6 +9,7 @@ from dbc import build_robot_dbc
 
 DB = dbc.load(strict=True)
 PERIODIC_KINDS = ("Sync", "Setpoint", "Corners", "Wrench", "JointState", "Status", "Counters")
+FD_KINDS = ("Setpoints", "JointStates")     # the biped15_fd profile's CAN FD frames
 
 
 def kind(name: str) -> str:
@@ -43,6 +44,9 @@ def test_every_periodic_message_has_a_cycle_time_and_events_have_none():
         if kind(m.name) in PERIODIC_KINDS:
             assert m.cycle_time and m.cycle_time > 0, m.name
             assert m.send_type == "Cyclic", m.name
+        elif kind(m.name) in FD_KINDS:      # not in the default profile: cycle time in biped15_fd's
+            assert not m.cycle_time and dbc.profile("biped15_fd")[m.name] == 5, m.name
+            assert m.send_type == "Cyclic", m.name
         else:
             assert m.send_type == "Event", m.name
             assert not m.cycle_time, m.name
@@ -56,7 +60,7 @@ def test_signals_have_ranges_and_physical_ones_units():
     for m in DB.messages:
         for s in m.signals:
             assert s.minimum is not None and s.maximum is not None and s.minimum < s.maximum, (m.name, s.name)
-            if s.name.startswith(("Fault_", "Warn_", "Event_")) or s.name in unitless_ok:
+            if s.name.startswith(("Fault_", "Warn_", "Event_")) or s.name in unitless_ok or s.name.endswith("_Mode"):
                 continue
             assert s.unit, (m.name, s.name)
 
@@ -73,8 +77,8 @@ def test_states_and_faults_have_value_tables():
 def test_priority_order_of_the_id_plan():
     def ids(k):
         return [m.frame_id for m in DB.messages if kind(m.name) == k or m.name == k]
-    order = [ids("EStop"), ids("Nmt"), ids("Sync"), ids("Setpoint"), ids("Corners") + ids("Wrench"),
-             ids("JointState"), ids("Status") + ids("Counters"),
+    order = [ids("EStop"), ids("Nmt"), ids("Sync"), ids("Setpoint") + ids("Setpoints"),
+             ids("Corners") + ids("Wrench"), ids("JointState") + ids("JointStates"), ids("Status") + ids("Counters"),
              ids("ConfigResponse") + ids("ConfigRequest")]
     for lower, higher in zip(order, order[1:]):
         assert max(lower) < min(higher)
@@ -133,3 +137,35 @@ def test_a_profile_dbc_carries_that_profile_as_gen_msg_cycle_time(tmp_path: Path
     assert [m.name for m in leg.messages] == [m.name for m in DB.messages]
     with pytest.raises(SystemExit):
         build_robot_dbc.main(["--profile", "hexapod", str(out)])
+
+
+def test_fd_frames_are_cantools_fd_with_brs_and_carry_every_pair():
+    fd = {m.name: m for m in DB.messages if m.is_fd}
+    assert sorted(fd) == sorted(f"{n}_{k}" for n in ("LeftLeg", "RightLeg", "Spine") for k in FD_KINDS)
+    assert {n: m.length for n, m in fd.items()} == {
+        "LeftLeg_Setpoints": 48, "RightLeg_Setpoints": 48, "Spine_Setpoints": 20,
+        "LeftLeg_JointStates": 24, "RightLeg_JointStates": 24, "Spine_JointStates": 12}
+    assert all(m.dbc.attributes["CANFD_BRS"].value == 1 for m in fd.values())
+    assert not any(m.is_fd for m in DB.messages if m.name not in fd)
+    for prefix in ("LeftLeg", "RightLeg", "Spine"):     # the same joints as the per-pair frames
+        for k, classic in (("Setpoints", "Setpoint"), ("JointStates", "JointState")):
+            pairs = [m for m in DB.messages if m.name.startswith(f"{prefix}_{classic}") and kind(m.name) == classic]
+            want = {s.name for m in pairs for s in m.signals if s.name != "Mode"}
+            have = {s.name for s in fd[f"{prefix}_{k}"].signals if not s.name.endswith("_Mode")}
+            assert have == want, (prefix, k)
+    m = fd["LeftLeg_Setpoints"]
+    data = m.encode({s.name: 0 for s in m.signals} | {"Pair1_Mode": "POSITION", "HipRoll_Position": -12.5})
+    assert m.decode(data)["Pair1_Mode"] == "POSITION" and m.decode(data)["HipRoll_Position"] == -12.5
+
+
+def test_the_codec_reads_fd_and_brs_from_the_dbc(tmp_path: Path):
+    from dbc.codec import Codec
+    codec = Codec.of(DB)
+    assert (codec["Spine_JointStates"].is_fd, codec["Spine_JointStates"].bitrate_switch) == (True, True)
+    assert (codec["Spine_Status"].is_fd, codec["Spine_Status"].bitrate_switch) == (False, False)
+    text = dbc.DEFAULT_DBC_PATH.read_text().replace(
+        f'BA_ "CANFD_BRS" BO_ {0x138} 1;', f'BA_ "CANFD_BRS" BO_ {0x138} 0;')
+    path = tmp_path / "no_brs.dbc"
+    path.write_text(text)
+    other = Codec.of(dbc.load(path))
+    assert other["Spine_JointStates"].bitrate_switch is False and other["LeftLeg_JointStates"].bitrate_switch
