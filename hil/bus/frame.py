@@ -500,7 +500,22 @@ def fd_worst_case_bit_length(n_bytes: int, is_extended: bool = False) -> int:
     """An upper bound on an FD frame's bits: every stuffable run of the header and data stuffed as
     often as it can be (one stuff bit per 4 bits after the first 5: floor((m - 1) / 4) over the m
     bits from SOF to the end of the data), plus the fixed CRC field and the tail."""
+    return sum(fd_worst_case_phase_bits(n_bytes, is_extended, False))
+
+
+def fd_worst_case_phase_bits(n_bytes: int, is_extended: bool = False, brs: bool = True) -> tuple[int, int]:
+    """Upper bounds (bits at the nominal rate, bits at the data rate) that together bound an FD
+    frame's duration at any two rates with data rate >= nominal (``fd_worst_case_bit_length``'s
+    count, split where ``fd_frame_phase_bits`` splits it): the nominal part as stuffed as it can be
+    (stuff bits after the first j bits: at most floor((j - 1) / 4), j = SOF..the bit before BRS; the
+    stuff bit after BRS is sent at the data rate), the data part all the rest. Without BRS:
+    (all of them, 0)."""
     fd_dlc(n_bytes)
     m = (41 if is_extended else 22) + 8 * n_bytes
     width = fd_crc_width(n_bytes)
-    return m + (m - 1) // 4 + STUFF_COUNT_BITS + width + fd_fixed_stuff_bits(width) + 1 + FD_NOMINAL_TAIL_BITS
+    total = m + (m - 1) // 4 + STUFF_COUNT_BITS + width + fd_fixed_stuff_bits(width) + 1 + FD_NOMINAL_TAIL_BITS
+    if not brs:
+        return total, 0
+    to_brs = 36 if is_extended else 17               # SOF through BRS (fd_header_bits)
+    nominal = to_brs + (to_brs - 2) // 4 + FD_NOMINAL_TAIL_BITS
+    return nominal, total - nominal

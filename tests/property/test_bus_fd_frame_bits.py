@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from hil.bus.frame import (FD_LENGTHS, FdFrame, fd_frame_bitstream, fd_frame_phase_bits,
-                           fd_worst_case_bit_length)
+                           fd_worst_case_bit_length, fd_worst_case_phase_bits)
 
 NOMINAL, DATA = "n", "d"
 # Stuff count modulo 8 -> (Gray code, parity), ISO 11898-1:2015 §10.4.2.6
@@ -112,3 +112,25 @@ def test_fd_length_within_unstuffed_and_worst_case_bounds(frame):
     fixed_stuff_bits = 6 if width == 17 else 7
     unstuffed = (41 if extended else 22) + 8 * n + 4 + width + fixed_stuff_bits + 1 + 12
     assert unstuffed <= length <= fd_worst_case_bit_length(n, extended)
+
+
+@settings(max_examples=300, deadline=None)
+@given(fd_frames)
+def test_fd_phases_within_the_worst_case_split(frame):
+    can_id, extended, data, brs, esi = frame
+    nominal, fast = fd_frame_phase_bits(can_id, extended, brs, esi, data)
+    bound_nominal, bound_fast = fd_worst_case_phase_bits(len(data), extended, brs)
+    assert nominal <= bound_nominal and nominal + fast <= bound_nominal + bound_fast
+    assert bound_nominal + bound_fast == fd_worst_case_bit_length(len(data), extended)
+    assert nominal * 1000 + fast * 200 <= bound_nominal * 1000 + bound_fast * 200   # ns at 1 / 5 Mbit/s
+
+
+def test_fd_worst_case_split_by_hand():
+    # standard, BRS: SOF..BRS 17 bits + 3 stuff bits (after bits 5, 9, 13) + ACK..intermission 12
+    assert fd_worst_case_phase_bits(64, False, True) == (32, 712 - 32)
+    # 64 bytes: m = 22 + 512 = 534 bits, 133 stuff bits, stuff count 4, CRC-21, 7 fixed stuff bits,
+    # CRC delimiter, 12 tail bits
+    assert fd_worst_case_bit_length(64) == 534 + 133 + 4 + 21 + 7 + 1 + 12
+    # extended: SOF..BRS 36 bits + 8 stuff bits + 12
+    assert fd_worst_case_phase_bits(8, True, True)[0] == 36 + 8 + 12
+    assert fd_worst_case_phase_bits(8, True, False) == (fd_worst_case_bit_length(8, True), 0)

@@ -81,3 +81,44 @@ def test_profiles_live_in_the_dbc_and_the_default_is_gen_msg_cycle_time():
     leg = profile("posture_leg", db)
     assert leg["Sync"] == 1 and leg["LeftFoot_Corners"] == 1 and "RightLeg_Status" not in leg
     assert db.get_message_by_name("Sync").dbc.attributes["GenMsgCycleTime_posture_leg"].value == 1
+
+
+def test_fd_frames_count_their_data_phase_at_the_data_bit_rate():
+    from hil.bus.frame import fd_worst_case_phase_bits
+    db = dbc.load()
+    fd = profile("biped15_fd")
+    with pytest.raises(ValueError, match="CAN FD frame: give the bus's data_bitrate"):
+        bus_load(db, cycle_times_ms=fd, only=fd)
+    load = bus_load(db, cycle_times_ms=fd, only=fd, data_bitrate=5_000_000)
+    (setpoints,) = [m for m in load.messages if m.name == "LeftLeg_Setpoints"]
+    nominal, data = fd_worst_case_phase_bits(48, False, True)        # the bus's own bound
+    assert (setpoints.is_fd, setpoints.worst_case_bits, setpoints.data_phase_bits) == (True, nominal + data, data)
+    assert setpoints.worst_case_ns == pytest.approx(nominal * 1000 + data * 200)
+    assert setpoints.percent == pytest.approx(100 * (nominal * 1e-6 + data * 2e-7) * 200)
+    sync = next(m for m in load.messages if m.name == "Sync")
+    assert (sync.is_fd, sync.worst_case_ns) == (False, 65_000)
+
+
+def test_worst_case_latency_is_the_response_time_recurrence_by_hand():
+    db = dbc.load()
+    # Sync alone: blocked by nothing lower, so max(B, C) = C; R = 65 + 65 us
+    (sync,) = bus_load(db, only=["Sync"]).messages
+    assert sync.worst_case_latency_ns == 130_000
+    # Sync and Spine_Counters (135 bits, 500 ms): Sync R = max(135, 65) + 65 = 200 us; Counters
+    # w = 135 + ceil((w + 1) / 5 ms) * 65 = 200 us, R = 335 us
+    load = bus_load(db, only=["Sync", "Spine_Counters"])
+    assert [m.worst_case_latency_ns for m in load.messages] == [200_000, 335_000]
+    assert load.max_latency_ns == 335_000
+    # 1.18 ms of JointState frames every 1 ms cannot all go: the lowest misses its period
+    crowded = {m.name: 1 for m in db.messages if "JointState" in m.name and not m.is_fd}
+    assert bus_load(db, cycle_times_ms=crowded, only=crowded).max_latency_ns is None
+
+
+def test_fd_profile_cuts_load_and_latency_at_the_same_brain_rate():
+    db = dbc.load()
+    classic, fd = profile("biped15"), profile("biped15_fd")
+    assert classic["Sync"] == fd["Sync"] == 5
+    a = bus_load(db, cycle_times_ms=classic, only=classic)
+    b = bus_load(db, cycle_times_ms=fd, only=fd, data_bitrate=5_000_000)
+    assert a.total_percent == pytest.approx(46.69, abs=0.01) and b.total_percent == pytest.approx(21.31, abs=0.01)
+    assert (a.max_latency_ns, b.max_latency_ns) == (3_370_000, 2_101_000)
