@@ -247,6 +247,8 @@ class Firmware:
             self.protocol.config_request_id: self._rx_config,
             **{fid: self._rx_setpoint for fid in self.protocol.setpoint_ids},
         }
+        if self.protocol.setpoints_fd is not None:
+            self._rx[self.protocol.setpoints_fd.frame_id] = self._rx_setpoints_fd
         # Transmit only what this build has: joint pairs with channels, the foot if configured.
         self._periodic = tuple(
             tx for tx in self.protocol.periodic
@@ -486,6 +488,29 @@ class Firmware:
             return
         self._last_feed_ns = t_ns
         mode = data[0] & 0x0F
+        scale = SETPOINT_SCALE.get(mode)
+        self._set_pair(pair, mode, [int.from_bytes(data[1 + 2 * j:3 + 2 * j], "little", signed=True) * scale
+                                    for j in range(joints)] if mode != MODE_OFF else ())
+
+    def _rx_setpoints_fd(self, can_id, data, t_ns) -> None:
+        """``<Prefix>_Setpoints`` (CAN FD): every pair's Setpoint in one frame, each pair as its
+        classic frame; a bad Mode in any pair drops the whole frame (counted malformed)."""
+        fd = self.protocol.setpoints_fd
+        if len(data) != fd.length:
+            self._malformed()
+            return
+        modes = fd.unpack_modes(data)
+        if any(mode > MODE_TORQUE for mode in modes):
+            self._malformed()
+            return
+        if self.state != State.OPERATIONAL:
+            return
+        self._last_feed_ns = t_ns
+        for pair, mode in enumerate(modes):
+            self._set_pair(pair, mode, fd.values[pair][mode](data) if mode != MODE_OFF else ())
+
+    def _set_pair(self, pair: int, mode: int, values) -> None:
+        """One pair's setpoint: ``mode`` and its joints' values (%, deg, Nm by mode), clamped."""
         if mode != self._pair_mode[pair]:
             self._pair_mode[pair] = mode
             self._update_torque_channels()
@@ -497,13 +522,11 @@ class Firmware:
                     self._duty[c] = 0.0
         if mode == MODE_OFF:
             return
-        scale, span = SETPOINT_SCALE[mode], SETPOINT_RANGE[mode]
-        for j in range(joints):
+        span = SETPOINT_RANGE[mode]
+        for j, value in enumerate(values):
             c = 2 * pair + j
             if c >= self.n:
                 continue
-            raw = int.from_bytes(data[1 + 2 * j:3 + 2 * j], "little", signed=True)
-            value = raw * scale
             if mode == MODE_POSITION:
                 lo, hi = max(-span, self._position_min_deg[c]), min(span, self._position_max_deg[c])
             elif mode == MODE_DUTY:
@@ -654,6 +677,11 @@ class Firmware:
                 [theta[c] if c < self.n else 0.0 for c in chans],
                 [vel[c] if c < self.n else 0.0 for c in chans],
                 [cur[c] if c < self.n else 0.0 for c in chans])
+        if kind == "JointStates":
+            fd, n = self.protocol.joint_states_fd, self.n
+            theta, vel, cur = self._theta.tolist(), self._velocity.tolist(), self._current_a.tolist()
+            return fd.pack(*[v for c in fd.channels
+                             for v in ((theta[c], vel[c], cur[c]) if c < n else (0.0, 0.0, 0.0))])
         if kind == "Corners":
             return pack_corners(self.foot_forces_n())
         if kind == "Wrench":

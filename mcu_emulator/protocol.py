@@ -7,6 +7,11 @@ node's messages by the naming plan of ``dbc/build_robot_dbc.py``: ``<Prefix>_Set
 ``<Prefix>_Counters``, ``<Prefix>_ConfigResponse`` (sent), ``<Prefix>_ConfigRequest`` (received),
 and the broadcast ``EStop``, ``Nmt``, ``Sync``. Every message of a kind has the same layout (checked
 when this module loads), so the packers take no message argument.
+
+CAN FD frames (a node's every pair in one frame): ``<Prefix>_Setpoints`` (received; ``Pair<p>_Mode``
+and each joint's ``_Duty``/``_Position``/``_Torque``) and ``<Prefix>_JointStates`` (sent when the
+traffic profile gives it a cycle time). Their layouts differ per node, so ``NodeProtocol`` carries
+their compiled unpackers and packer (``FdSetpoints``, ``FdJointStates``), found by DBC name.
 """
 from __future__ import annotations
 
@@ -14,7 +19,7 @@ import re
 import struct
 from dataclasses import dataclass, field
 
-from dbc.codec import Span, robot
+from dbc.codec import Codec, Span, robot
 
 _PAIR_RE = re.compile(r"_(Setpoint|JointState)(\d+)$")
 _KIND_RE = re.compile(r"_(Setpoint|JointState|Corners|Wrench|Status|Counters|ConfigRequest|ConfigResponse)\d*$")
@@ -139,6 +144,64 @@ def pack_corners(forces_n) -> bytes:
     return _pack_corners(*forces_n)
 
 
+# Mode -> the Setpoint signal suffix that acts in it ("Duty", "Position", "Torque"), from the DBC.
+MODE_FIELDS: dict[int, str] = {}
+for _mode in _SETPOINT_ANY.mux_values():
+    _suffixes = {n.rsplit("_", 1)[1] for n in _SETPOINT_ANY.signal_names(_mode) if n != _SETPOINT_ANY.multiplexer}
+    if len(_suffixes) != 1:
+        raise ValueError(f"robot.dbc: Setpoint Mode {_mode} signals differ in kind: {sorted(_suffixes)}")
+    MODE_FIELDS[_mode] = _suffixes.pop()
+
+
+def _pair_joints(db, prefix: str) -> list[tuple[int, list[str]]]:
+    """(pair, joint signal prefixes in frame order) of the node's classic ``<Prefix>_Setpoint<p>``."""
+    out = []
+    for m in db.messages:
+        match = _PAIR_RE.search(m.name)
+        if match and match.group(1) == "Setpoint" and m.name == f"{prefix}_Setpoint{match.group(2)}":
+            positions = sorted((s for s in m.signals if s.name.endswith("_Position")), key=lambda s: s.start)
+            out.append((int(match.group(2)), [s.name[:-len("_Position")] for s in positions]))
+    return sorted(out)
+
+
+@dataclass(frozen=True)
+class FdSetpoints:
+    """A node's ``<Prefix>_Setpoints`` CAN FD frame, compiled: ``unpack_modes(data)`` -> every
+    pair's raw Mode; ``values[pair][mode](data)`` -> that pair's joint values in that mode (%, deg,
+    Nm), in slot order."""
+    frame_id: int
+    length: int
+    unpack_modes: object
+    values: tuple[dict, ...]
+
+    @classmethod
+    def from_db(cls, db, message) -> "FdSetpoints":
+        mc = Codec.of(db)[message.name]
+        prefix = message.name[:-len("_Setpoints")]
+        pairs = _pair_joints(db, prefix)
+        modes = tuple(f"Pair{p}_Mode" for p, _ in pairs)
+        values = tuple({mode: mc.unpacker([f"{j}_{field}" for j in joints])
+                        for mode, field in MODE_FIELDS.items()} for _, joints in pairs)
+        return cls(mc.frame_id, mc.length, mc.unpacker(modes, raw=modes), values)
+
+
+@dataclass(frozen=True)
+class FdJointStates:
+    """A node's ``<Prefix>_JointStates`` CAN FD frame: ``pack(*values)`` over ``channels`` (the
+    MCU channel of each joint in frame order), position/velocity/current per joint."""
+    frame_id: int
+    channels: tuple[int, ...]
+    pack: object
+
+    @classmethod
+    def from_db(cls, db, message) -> "FdJointStates":
+        mc = Codec.of(db)[message.name]
+        joints = [(2 * p + k, j) for p, names in _pair_joints(db, message.name[:-len("_JointStates")])
+                  for k, j in enumerate(names)]
+        fields = [f"{j}_{q}" for _, j in joints for q in ("Position", "Velocity", "Current")]
+        return cls(mc.frame_id, tuple(c for c, _ in joints), mc.packer(fields))
+
+
 @dataclass(frozen=True)
 class PeriodicTx:
     name: str
@@ -160,6 +223,8 @@ class NodeProtocol:
     config_response_id: int
     periodic: tuple[PeriodicTx, ...]
     joints_per_pair: dict[int, int] = field(default_factory=dict)
+    setpoints_fd: FdSetpoints | None = None        # <Prefix>_Setpoints, if the DBC has it
+    joint_states_fd: FdJointStates | None = None   # <Prefix>_JointStates, if the profile sends it
 
     @classmethod
     def from_db(cls, db, node_name: str, cycle_overrides_ms: dict | None = None) -> "NodeProtocol":
@@ -185,7 +250,7 @@ class NodeProtocol:
             if name not in by_name:
                 raise ValueError(f"db: message {name!r} missing")
         setpoints, periodic, joints_per_pair = {}, [], {}
-        request = response = None
+        request = response = setpoints_fd = joint_states_fd = None
         for m in db.messages:
             sent = node_name in m.senders
             received = node_name in m.receivers or any(node_name in s.receivers for s in m.signals)
@@ -202,6 +267,12 @@ class NodeProtocol:
                 periodic.append(PeriodicTx(m.name, m.frame_id, cycle, "JointState", pair))
             elif sent and m.name.endswith(("_Corners", "_Wrench", "_Status", "_Counters")):
                 periodic.append(PeriodicTx(m.name, m.frame_id, cycle, m.name.rsplit("_", 1)[1]))
+            elif received and not sent and m.name.endswith("_Setpoints"):
+                setpoints_fd = FdSetpoints.from_db(db, m)
+            elif sent and m.name.endswith("_JointStates"):
+                if cycle:                                  # sent only in a profile that names it
+                    joint_states_fd = FdJointStates.from_db(db, m)
+                    periodic.append(PeriodicTx(m.name, m.frame_id, cycle, "JointStates"))
             elif sent and m.name.endswith("_ConfigResponse"):
                 response = m.frame_id
             elif received and m.name.endswith("_ConfigRequest"):
@@ -213,4 +284,5 @@ class NodeProtocol:
                 raise ValueError(f"db: periodic message {tx.name!r} has no cycle time")
         return cls(node_name, int(attr.value), by_name["EStop"].frame_id, by_name["Nmt"].frame_id,
                    by_name["Sync"].frame_id, setpoints, request, response,
-                   tuple(sorted(periodic, key=lambda t: t.frame_id)), joints_per_pair)
+                   tuple(sorted(periodic, key=lambda t: t.frame_id)), joints_per_pair,
+                   setpoints_fd, joint_states_fd)

@@ -4,10 +4,10 @@
     from hil.robot import build_robot, load_robot_spec
     robot = build_robot(get_world("hil0"), "posture_leg", seed=0)
 """
-from hil.robot.spec import (ChannelSpec, McuSpec, PairSpec, PlantSpec, RobotSpec, bundled_robots,
+from hil.robot.spec import (BusSpec, ChannelSpec, McuSpec, PairSpec, PlantSpec, RobotSpec, bundled_robots,
                             load_robot_spec, parse_robot, robot_path)
 from hil.robot.wiring import McuUnit, Robot, build_robot, position_setpoint_frames
 
-__all__ = ["ChannelSpec", "McuSpec", "PairSpec", "PlantSpec", "RobotSpec", "bundled_robots",
+__all__ = ["BusSpec", "ChannelSpec", "McuSpec", "PairSpec", "PlantSpec", "RobotSpec", "bundled_robots",
            "load_robot_spec", "parse_robot", "robot_path", "McuUnit", "Robot", "build_robot",
            "position_setpoint_frames"]

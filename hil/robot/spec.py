@@ -5,6 +5,11 @@ firmware tunables), the actuators (overrides of ``pdu_model.LeadScrewActuatorPar
 and the bus traffic: ``[traffic] profile = "NAME"`` names one of the DBC's traffic profiles
 (message -> cycle time in ms, ``dbc.profile``: what ``hil bus-load --robot`` counts and what the
 Brain and the MCUs send); without it every periodic message runs at its DBC GenMsgCycleTime. Bundled robots live in ``hil/robots/NAME.toml``; any path works too.
+
+``extends = "NAME|PATH"`` starts from another robot file (each top-level key here replaces its).
+``[bus]`` says what the robot's bus must be: ``bitrate_bps`` (nominal) and, for a robot whose
+profile sends CAN FD frames, ``data_bitrate_bps`` (the data phase's rate, BRS); a robot is built
+only on a bus that matches (``hil.robot.build_robot``). Without it any classic bus will do.
 """
 from __future__ import annotations
 
@@ -60,6 +65,21 @@ class PlantSpec:
 
 
 @dataclass(frozen=True)
+class BusSpec:
+    """The bus a robot needs (None: any)."""
+    bitrate_bps: int | None = None
+    data_bitrate_bps: int | None = None   # CAN FD data phase; None: classic CAN
+
+    @property
+    def world_kwargs(self) -> dict:
+        """``hil.world.get_world`` arguments for a new channel of this bus."""
+        out = {} if self.bitrate_bps is None else {"bitrate": self.bitrate_bps}
+        if self.data_bitrate_bps is not None:
+            out.update(fd=True, data_bitrate=self.data_bitrate_bps)
+        return out
+
+
+@dataclass(frozen=True)
 class RobotSpec:
     name: str
     description: str
@@ -69,6 +89,12 @@ class RobotSpec:
     traffic_ms: dict             # DBC message name -> cycle time (ms), from the profile
     source: str                  # the file it came from
     traffic_profile: str | None = None   # the DBC traffic profile named in [traffic]
+    bus: BusSpec = BusSpec()
+
+    @property
+    def fd_messages(self) -> tuple[str, ...]:
+        """The CAN FD messages of the robot's traffic (its profile's)."""
+        return fd_messages(self.traffic_ms)
 
     @property
     def joint_names(self) -> tuple[str, ...]:
@@ -79,6 +105,13 @@ class RobotSpec:
             if joint in m.joint_names:
                 return m
         raise KeyError(joint)
+
+
+def fd_messages(names) -> tuple[str, ...]:
+    """Those of the DBC message ``names`` that are CAN FD frames (``VFrameFormat``)."""
+    from dbc.codec import robot
+    codec = robot()
+    return tuple(n for n in names if n in codec and codec[n].is_fd)
 
 
 def bundled_robots() -> list[str]:
@@ -209,11 +242,34 @@ def parse_robot(doc: dict, source: str = "<dict>") -> RobotSpec:
     if not mcus:
         raise ValueError(f"{where}: no [[mcu]] entries")
     profile_name, traffic = _traffic(doc.get("traffic", {}), where)
+    bus = _bus(doc.get("bus", {}), where, fd_messages(traffic), profile_name)
     return RobotSpec(name=name, description=str(doc.get("description", "")),
                      plant=PlantSpec(kind=kind, step_us=step_us, options=plant_doc),
                      mcus=tuple(mcus), actuators=actuators,
                      traffic_ms={k: float(v) for k, v in traffic.items()}, source=source,
-                     traffic_profile=profile_name)
+                     traffic_profile=profile_name, bus=bus)
+
+
+def _bus(doc, where: str, fd: tuple[str, ...], profile_name: str | None) -> BusSpec:
+    """``[bus]``: ``bitrate_bps``, ``data_bitrate_bps`` (needed, and only allowed, with CAN FD traffic)."""
+    if not isinstance(doc, dict):
+        raise ValueError(f"{where}: [bus] must be a table (bitrate_bps, data_bitrate_bps)")
+    other = sorted(set(doc) - {"bitrate_bps", "data_bitrate_bps"})
+    if other:
+        raise ValueError(f"{where}: bus.{other[0]}: unknown field (known: bitrate_bps, data_bitrate_bps)")
+    values = {}
+    for key in ("bitrate_bps", "data_bitrate_bps"):
+        value = doc.get(key)
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value <= 0):
+            raise ValueError(f"{where}: bus.{key} must be a positive integer (bit/s), got {value!r}")
+        values[key] = value
+    nominal, data = values["bitrate_bps"], values["data_bitrate_bps"]   # their ratio: SimBus checks it
+    if fd and data is None:
+        raise ValueError(f"{where}: traffic profile {profile_name} sends CAN FD frames ({fd[0]}, ...); "
+                         f"give the bus's data phase rate as bus.data_bitrate_bps")
+    if data is not None and not fd:
+        raise ValueError(f"{where}: bus.data_bitrate_bps is for CAN FD traffic; the traffic sends none")
+    return BusSpec(nominal, data)
 
 
 def _traffic(doc, where: str) -> tuple[str | None, dict]:
@@ -240,8 +296,22 @@ def load_robot_spec(name_or_path: str | Path) -> RobotSpec:
     if isinstance(name_or_path, RobotSpec):
         return name_or_path
     path = robot_path(name_or_path)
+    return parse_robot(_read_robot(path, ()), str(path))
+
+
+def _read_robot(path: Path, seen: tuple[Path, ...]) -> dict:
+    """The file's tables; ``extends = "NAME|PATH"`` starts from that robot's, each top-level key
+    given here replacing the base's (a table as a whole)."""
     try:
         doc = tomllib.loads(path.read_text())
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"{path}: not valid TOML: {exc}") from None
-    return parse_robot(doc, str(path))
+    base = doc.pop("extends", None)
+    if base is None:
+        return doc
+    if not isinstance(base, str):
+        raise ValueError(f"{path.name}: extends must be a robot name or path, got {base!r}")
+    base_path = robot_path(base)
+    if base_path in seen or base_path == path:
+        raise ValueError(f"{path.name}: extends {base!r} goes round in a circle")
+    return {**_read_robot(base_path, (*seen, path)), **doc}

@@ -15,7 +15,8 @@ hardware event at ``PRIORITY_HARDWARE`` does, at t = k * period:
    compiled call for the period (``hil.robot._fast.drive_period``) unless a sub-step needs the
    bank's scalar path (that one is done here, and the call resumes after it);
 4. the plant advances one step over [t, t + period) with the sub-step mean of the joint torques;
-5. each MCU's due frames (``poll_tx(t)``) go into its bus node's transmit queue.
+5. each MCU's due frames (``poll_tx(t)``) go into its bus node's transmit queue (as CAN FD frames,
+   with BRS as the DBC says, those the DBC marks FD: a robot whose traffic has them needs an FD bus).
 
 Frames reach the firmware (``on_frame``) at their end-of-frame time through the node's listener,
 so a setpoint acts at the next control ISR, as on the real MCU.
@@ -40,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hil.bus import Frame
+from hil.bus import FdFrame, Frame
 from hil.clock import PRIORITY_HARDWARE
 from mcu_emulator.core import BOARD_TEMP_COUNTS, STATE, THERMAL_FLAG
 from hil.robot.plants import make_plant
@@ -61,6 +62,7 @@ class McuUnit:
     bank_slots: list[int]                    # bank index of each channel
     foot_cells: object | None = None
     tx_dropped: int = 0
+    fd_tx: dict = field(default_factory=dict)    # frame id -> BRS of the CAN FD frames it sends
 
     @property
     def name(self) -> str:
@@ -166,6 +168,7 @@ def build_robot(world, robot: str | Path | RobotSpec, seed: int = 0,
     each MCU's EEPROM in ``DIR/<node>.eeprom`` so a rebuilt robot keeps its configuration.
     """
     import dbc
+    from dbc.codec import Codec
     from mcu_emulator.core import FirmwareArrays
     from mcu_emulator.firmware import Firmware
     from pdu_model import ActuatorBank
@@ -187,6 +190,7 @@ def build_robot(world, robot: str | Path | RobotSpec, seed: int = 0,
     for msg in spec.traffic_ms:
         if msg not in db_messages:
             raise ValueError(f"robot {spec.name}: traffic names {msg!r}, which is not in the DBC")
+    _check_bus(spec, world.bus)
 
     foot_params = LoadCellParams()
     arrays = FirmwareArrays(len(spec.mcus), max(len(m.channels) for m in spec.mcus), TORQUE_TABLE_POINTS)
@@ -224,7 +228,10 @@ def build_robot(world, robot: str | Path | RobotSpec, seed: int = 0,
         cells = None
         if mspec.foot is not None:
             cells = LoadCellArray(foot_params, np.random.default_rng([seed, 2, len(mcus)]))
-        unit = McuUnit(spec=mspec, firmware=fw, node=node, bank_slots=slots, foot_cells=cells)
+        codec = Codec.of(db)
+        fd_tx = {tx.frame_id: codec[tx.name].bitrate_switch for tx in fw.protocol.periodic
+                 if codec[tx.name].is_fd}
+        unit = McuUnit(spec=mspec, firmware=fw, node=node, bank_slots=slots, foot_cells=cells, fd_tx=fd_tx)
         node.listeners.append(_receiver(fw, node))
         mcus.append(unit)
 
@@ -242,6 +249,23 @@ def build_robot(world, robot: str | Path | RobotSpec, seed: int = 0,
     start = -(-now // period_ns) * period_ns
     robot.task = world.scheduler.every(period_ns, stepper.tick, start_ns=start, priority=PRIORITY_HARDWARE)
     return robot
+
+
+def _check_bus(spec: RobotSpec, bus) -> None:
+    """The bus must be the robot's: its nominal and data bit rates, and CAN FD where the robot's
+    traffic has FD frames (a classic-only bus would refuse every one of them)."""
+    fd = spec.fd_messages
+    if fd and bus.data_bitrate_bps is None:
+        raise ValueError(f"robot {spec.name}: traffic profile {spec.traffic_profile} sends CAN FD frames "
+                         f"({fd[0]}, ...) but bus {bus.name} is classic CAN only; open it as CAN FD with "
+                         f"data bit rate {spec.bus.data_bitrate_bps} bit/s")
+    want = spec.bus
+    if want.bitrate_bps is not None and bus.bitrate_bps != want.bitrate_bps:
+        raise ValueError(f"robot {spec.name}: needs a {want.bitrate_bps} bit/s bus, {bus.name} runs at "
+                         f"{bus.bitrate_bps} bit/s")
+    if want.data_bitrate_bps is not None and bus.data_bitrate_bps != want.data_bitrate_bps:
+        raise ValueError(f"robot {spec.name}: needs a CAN FD data phase at {want.data_bitrate_bps} bit/s, "
+                         f"{bus.name} runs it at {bus.data_bitrate_bps} bit/s")
 
 
 def _own_traffic(db, spec: RobotSpec, node: str) -> dict:
@@ -465,21 +489,35 @@ class _Stepper:
             fw = unit.firmware
             node = unit.node
             fw.set_can_error_counters(node.counters.tec, node.counters.rec, node.bus_off_count)
+            fd = unit.fd_tx
             for can_id, data in fw.poll_tx(t_ns):
-                if not node.send(Frame(can_id, data)):
+                frame = FdFrame(can_id, data, bitrate_switch=fd[can_id]) if fd and can_id in fd else Frame(can_id, data)
+                if not node.send(frame):
                     unit.tx_dropped += 1
         for callback in robot.on_step:
             callback(t_ns)
 
 
 def position_setpoint_frames(db, spec: RobotSpec, plant_angles_deg: dict) -> list[Frame]:
-    """POSITION-mode Setpoint frames (one per DBC pair frame of the robot's MCUs) that hold every
-    joint at ``plant_angles_deg[plant joint name]`` — what a Brain sends to hold a pose."""
+    """POSITION-mode Setpoint frames that hold every joint at ``plant_angles_deg[plant joint
+    name]`` — what a Brain sends to hold a pose: one per DBC pair frame of the robot's MCUs, or
+    one CAN FD ``<Node>_Setpoints`` per MCU (every pair in POSITION) where its traffic sends that."""
+    from dbc.codec import Codec
     plant_joint = {c.joint: c.plant_joint for m in spec.mcus for c in m.channels}
+    codec = Codec.of(db)
     frames = []
     for m in db.messages:
         prefix, _, kind = m.name.partition("_")
-        if not kind.startswith("Setpoint"):
+        fd = f"{prefix}_Setpoints" in spec.traffic_ms
+        if kind == "Setpoints" and fd:
+            values = {}
+            for s in m.signals:
+                joint, _, field_name = s.name.rpartition("_")
+                values[s.name] = ("POSITION" if field_name == "Mode" else
+                                  plant_angles_deg[plant_joint[f"{prefix}_{joint}"]] if field_name == "Position" else 0)
+            frames.append(FdFrame(m.frame_id, m.encode(values), bitrate_switch=codec[m.name].bitrate_switch))
+            continue
+        if not kind.startswith("Setpoint") or m.is_fd or fd:      # the per-pair (classic) frames
             continue
         values = {"Mode": 2}
         for s in m.signals:
