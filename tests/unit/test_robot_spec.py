@@ -156,3 +156,39 @@ def test_the_mcus_send_only_what_the_traffic_profile_names():
                                                      if k != "LeftLeg_Status"})
     with pytest.raises(ValueError, match="LeftLeg_Status' is the heartbeat and cannot be left out"):
         sent_ids(no_status, "profile-no-status")
+
+
+def test_biped15_fd_is_biped15_on_a_can_fd_bus():
+    fd, classic = load_robot_spec("biped15_fd"), load_robot_spec("biped15")
+    assert "biped15_fd" in bundled_robots()
+    assert (fd.mcus, fd.actuators, fd.plant) == (classic.mcus, classic.actuators, classic.plant)
+    assert (fd.bus.bitrate_bps, fd.bus.data_bitrate_bps) == (1_000_000, 5_000_000)
+    assert fd.bus.world_kwargs == {"bitrate": 1_000_000, "fd": True, "data_bitrate": 5_000_000}
+    assert classic.bus.world_kwargs == {} and classic.fd_messages == ()
+    assert fd.traffic_profile == "biped15_fd" and fd.traffic_ms["Sync"] == classic.traffic_ms["Sync"] == 5
+    assert len(fd.fd_messages) == 6 and "LeftLeg_JointState0" not in fd.traffic_ms
+
+
+@pytest.mark.parametrize("changes, message", [
+    ({"traffic": {"profile": "biped15_fd"}},
+     "traffic profile biped15_fd sends CAN FD frames (LeftLeg_Setpoints, ...); give the bus's data phase rate"),
+    ({"bus": {"data_bitrate_bps": 5_000_000}}, "bus.data_bitrate_bps is for CAN FD traffic"),
+    ({"bus": {"bitrate_bps": 0}}, "bus.bitrate_bps must be a positive integer"),
+    ({"bus": {"speed": 5}}, "bus.speed: unknown field"),
+])
+def test_bad_bus_tables_name_the_problem(changes, message):
+    with pytest.raises(ValueError) as info:
+        parse_robot(_with(**changes), "t.toml")
+    assert message in str(info.value) and "\n" not in str(info.value)
+
+
+def test_a_robot_file_extends_another_table_by_table(tmp_path):
+    path = tmp_path / "slow.toml"
+    path.write_text('extends = "biped15"\nname = "slow"\n[plant]\nkind = "biped"\nstep_us = 1000\n'
+                    '[traffic]\nprofile = "biped15"\n')
+    spec = load_robot_spec(path)
+    assert spec.name == "slow" and spec.mcus == load_robot_spec("biped15").mcus
+    loop = tmp_path / "loop.toml"
+    loop.write_text(f'extends = "{loop}"\nname = "loop"\n')
+    with pytest.raises(ValueError, match="goes round in a circle"):
+        load_robot_spec(loop)
