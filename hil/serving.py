@@ -9,6 +9,11 @@ a Brain's NMT START — as a bench leg is held until the controller runs; NMT RE
 (``hil.robot.stand``) puts it back there after a fall; ``summary()["robot"]`` says when it was
 released, whether it fell and how often it was reset.
 
+A robot whose traffic has CAN FD frames (``biped15_fd``) gets an FD bus at its file's data bit rate.
+socketcand's raw mode carries classic frames only, so its clients see the robot's classic frames
+(Status, Counters, the feet, configuration responses) but not its FD ones, which the server
+withholds and counts (``fd_note`` says so; ``server.fd_withheld`` in the summary).
+
 ``ThreadedService`` runs a ``Service`` on its own asyncio loop in a background thread, for tests and
 benchmarks that drive it with blocking python-can clients from the main thread.
 """
@@ -37,7 +42,16 @@ class Service:
                  setup: Callable[[World], None] | None = None, seed: int = 0,
                  eeprom_dir: str | None = None, warn: Callable[[str], None] | None = None):
         scheduler = Scheduler()
-        self.world = World(scheduler, SimBus(scheduler, bitrate, name=channel, seed=seed))
+        spec = None
+        if robot is not None:       # the robot file says whether its bus is CAN FD (and its data rate)
+            from hil.robot import load_robot_spec
+            try:
+                spec = load_robot_spec(robot)
+            except ValueError as exc:
+                raise ValueError(f"--robot {robot}: {exc}") from None
+        data_bitrate = None if spec is None else spec.bus.data_bitrate_bps
+        self.world = World(scheduler, SimBus(scheduler, bitrate, name=channel, seed=seed,
+                                             data_bitrate_bps=data_bitrate))
         # ``warn`` hears at once (one line, rate-limited) when the simulation cannot keep ``rate``.
         self.runner = RealtimeRunner(scheduler, rate=rate, warn=warn)
         # Validates host/port/allow_remote before anything binds.
@@ -48,7 +62,7 @@ class Service:
         if robot is not None:
             from hil.robot import build_robot
             try:
-                self.robot = build_robot(self.world, robot, eeprom_dir=eeprom_dir)
+                self.robot = build_robot(self.world, spec, eeprom_dir=eeprom_dir)
             except ValueError as exc:
                 raise ValueError(f"--robot {robot}: {exc}") from None
             # On its stand (the plant does not move) until a Brain has started every MCU: a
@@ -119,6 +133,17 @@ class Service:
         if self._external is not None:
             self._external.shutdown()
             self._external = None
+
+    @property
+    def fd_note(self) -> str | None:
+        """One line on what socketcand clients miss of a robot that sends CAN FD frames."""
+        fd = () if self.robot is None else self.robot.spec.fd_messages
+        if not fd:
+            return None
+        return (f"{self.robot.spec.name} sends CAN FD frames ({', '.join(fd)}); socketcand's raw mode carries "
+                f"classic frames only, so clients get the classic ones (Status, Counters, feet, config "
+                f"responses) and not these (withheld, counted in fd_withheld); a client can still send the "
+                f"classic per-pair Setpoint frames, which the MCUs accept")
 
     def robot_status(self) -> dict:
         """The served robot: when it left its stand (since the last reset), whether (and how long

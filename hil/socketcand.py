@@ -103,7 +103,7 @@ KEEPALIVE_PROBES = 3
 # What a leaving client's socket may still hold (bounded by the kernel's receive buffer anyway).
 _MAX_LEFTOVER_BYTES = 8 << 20
 # Running totals over every client (live, leaving and closed) that status() reports.
-_TOTALS = ("frames_out", "frames_in", "dropped_out", "bad_input", "frames_discarded")
+_TOTALS = ("frames_out", "frames_in", "dropped_out", "bad_input", "frames_discarded", "fd_withheld")
 
 NO_BUS, BCM, RAW, CONTROL = "no-bus", "bcm", "raw", "control"
 
@@ -343,6 +343,7 @@ class SocketcandServer:
             "dropped_to_clients": totals["dropped_out"],
             "bad_input": totals["bad_input"],
             "frames_discarded": totals["frames_discarded"],
+            "fd_withheld": totals["fd_withheld"],        # CAN FD frames raw mode cannot carry
         }
 
 

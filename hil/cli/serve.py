@@ -104,6 +104,8 @@ def _do_serve(args) -> int:
               f"port={service.server.port})", file=sys.stderr, flush=True)
         if args.allow_remote:
             print(remote_warning(service.server.host, service.server.port), file=sys.stderr, flush=True)
+        if service.fd_note:
+            print(f"hil serve: note: {service.fd_note}", file=sys.stderr, flush=True)
 
     async def main() -> dict:
         loop = asyncio.get_running_loop()
@@ -156,7 +158,9 @@ def format_summary(s: dict) -> str:
     lines += [
         f"socketcand {s['socketcand']}: {server['connections']} connections, {server['frames_to_clients']} frames out, "
         f"{server['frames_from_clients']} in, {server['dropped_to_clients']} dropped (policy {server['overflow_policy']}), "
-        f"{server['bad_input']} bad input",
+        f"{server['bad_input']} bad input"
+        + (f", {server['fd_withheld']} CAN FD frames withheld (raw mode is classic only)"
+           if server.get("fd_withheld") else ""),
     ]
     if "robot" in s:
         r = s["robot"]

@@ -138,3 +138,23 @@ def test_the_watchdog_trips_when_fd_setpoints_stop(fd_robot):
     for unit, deadline in zip(robot.mcus, deadlines):
         assert unit.firmware.state == State.FAULT and unit.firmware.watchdog_trips == 1
         assert deadline == unit.firmware.watchdog_deadline_ns       # not fed since
+
+
+def test_the_fd_robot_also_takes_the_per_pair_setpoints_a_socketcand_client_can_send(fd_robot):
+    from hil.robot import load_robot_spec
+    world, robot = fd_robot
+    db = dbc.load()
+    brain = world.bus.attach("brain", queue_size=256)
+    nmt, sync = db.get_message_by_name("Nmt"), db.get_message_by_name("Sync")
+    brain.send(Frame(nmt.frame_id, nmt.encode({"Command": 1, "NodeId": 0})))
+    pose = dict(zip(JOINT_NAMES, np.degrees(standing_pose_rad(0.3))))
+    classic = position_setpoint_frames(db, load_robot_spec("biped15"), pose)    # 8 classic frames
+    assert len(classic) == 8 and not any(f.is_fd for f in classic)
+    for k in range(100):
+        world.scheduler.run_until(k * 5 * MS + 5 * MS // 2)
+        for frame in (Frame(sync.frame_id, bytes([k])), *classic):
+            brain.send(frame)
+    world.scheduler.run_until(500 * MS)
+    assert [u.firmware.state for u in robot.mcus] == [State.OPERATIONAL] * 3
+    error_deg = np.degrees(robot.plant.plant.joint_angles_rad - standing_pose_rad(0.3))
+    assert not robot.plant.plant.fallen and np.all(np.abs(error_deg) < 2.0), error_deg
