@@ -3,8 +3,8 @@
 Flags as ``python -m can.logger``: ``-i/--interface``, ``-c/--channel``, ``-b/--bitrate``,
 ``--bus-kwargs NAME=VALUE ...`` (values cast as python-can casts them: int, float, bool, else str).
 With no ``-i`` (or ``-i hilsim`` without ``-c``) the bench builds ``--robot`` (default
-``posture_leg``; ``none`` for an empty bus) on a fresh in-process ``hilsim`` channel and talks to it
-in simulated time. ``-i hilsim -c NAME`` joins an existing in-process channel as it is (add
+``posture_leg``; ``none`` for an empty bus) on a fresh in-process ``hilsim`` channel (CAN FD at the
+robot file's rates where it says so) and talks to it in simulated time. ``-i hilsim -c NAME`` joins an existing in-process channel as it is (add
 ``--robot`` to build a robot there first).
 
 python-can's own ``can.cli`` helpers (4.5+) report bad input through argparse (usage text and a
@@ -137,9 +137,13 @@ def open_bench_bus(args, error=ValueError) -> BenchBus:
     robot = None
     try:
         from hil.world import get_world
-        world = get_world(channel, bitrate=bitrate, seed=args.seed)
+        world_kwargs = _robot_bus(robot_name, error) if drop else {}   # a fresh channel: the robot's bus
+        bitrate = args.bitrate or world_kwargs.pop("bitrate", bitrate)
+        world = get_world(channel, bitrate=bitrate, seed=args.seed, **world_kwargs)
         if robot_name is not None:
             robot = _build_robot(world, robot_name, args.seed, error)
+        if world.bus.data_bitrate_bps is not None:      # an FD channel: the bench sends FD frames too
+            kwargs.update(fd=True, data_bitrate=world.bus.data_bitrate_bps)
         bus = can.Bus(interface="hilsim", channel=channel, bitrate=bitrate, **kwargs)
     except Exception as exc:
         if drop is not None:
@@ -150,6 +154,17 @@ def open_bench_bus(args, error=ValueError) -> BenchBus:
         raise error(f"cannot open hilsim channel {channel!r}: {_one_line(exc)}") from None
     what = f"in-process {robot_name} on hilsim {channel}" if robot_name else f"hilsim {channel}"
     return BenchBus(bus, what, in_process=True, robot=robot, robot_name=robot_name, _drop_channel=drop)
+
+
+def _robot_bus(name: str | None, error) -> dict:
+    """``get_world`` arguments for the robot's own bus (CAN FD where its file says so)."""
+    if name is None:
+        return {}
+    try:
+        from hil.robot import load_robot_spec
+        return dict(load_robot_spec(name).bus.world_kwargs)
+    except (ValueError, OSError, ImportError) as exc:
+        raise error(f"--robot {name}: {_one_line(exc)}") from None
 
 
 def _build_robot(world, name: str, seed: int, error):

@@ -62,10 +62,12 @@ class BenchLoop:
     each tick) ends the run early. Returns the clock time at the end.
     """
 
-    def __init__(self, bus: can.BusABC, clock: Clock, period_ns: int):
+    def __init__(self, bus: can.BusABC, clock: Clock, period_ns: int, fd_frames: dict[int, bool] | None = None):
+        """``fd_frames``: frame id -> BRS of the frames to send as CAN FD (``protocol.fd_frames``)."""
         if period_ns <= 0:
             raise ValueError(f"period must be positive, got {period_ns} ns")
         self.bus = bus
+        self.fd_frames = dict(fd_frames or {})
         self.clock = clock
         self.period_ns = int(period_ns)
         self.timestamp_offset_s: float | None = None   # message timestamp - clock, at best latency
@@ -78,8 +80,13 @@ class BenchLoop:
         self._offset_maxima: list[list] = []        # [bucket, largest offset in it]
 
     def send(self, frames: Iterable[Frame]) -> None:
+        fd = self.fd_frames
         for frame_id, data in frames:
-            msg = can.Message(arbitration_id=frame_id, data=data, is_extended_id=False)
+            if fd and frame_id in fd:
+                msg = can.Message(arbitration_id=frame_id, data=data, is_extended_id=False, is_fd=True,
+                                  bitrate_switch=fd[frame_id])
+            else:
+                msg = can.Message(arbitration_id=frame_id, data=data, is_extended_id=False)
             try:
                 self.bus.send(msg)
                 self.sent += 1

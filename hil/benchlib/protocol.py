@@ -6,7 +6,9 @@ and unpacked by ``dbc.codec``; the value tables (modes, NMT commands, states, re
 The naming plan (docs/protocol.md): a joint pair p of an MCU travels in ``<Prefix>_Setpoint<p>``
 (BRAIN -> MCU, multiplexed on ``Mode``; ``<Joint>_Position`` under Mode 2) and
 ``<Prefix>_JointState<p>`` (MCU -> BRAIN; ``<Joint>_Position/_Velocity/_Current``). A joint's bench
-name is ``<Prefix>_<Joint>``, e.g. ``LeftLeg_AnklePitch``.
+name is ``<Prefix>_<Joint>``, e.g. ``LeftLeg_AnklePitch``. A traffic profile that sends the CAN FD
+frames ``<Prefix>_Setpoints`` / ``<Prefix>_JointStates`` (every pair of the MCU in one frame, the
+same signal names; ``Pair<p>_Mode`` per pair) carries the joint there instead (``joints(db, traffic)``).
 """
 from __future__ import annotations
 
@@ -72,9 +74,12 @@ def node_ids(db) -> dict[str, int]:
     return out
 
 
-def joints(db) -> dict[str, Joint]:
-    """Every joint of the DBC by bench name, in frame-id order."""
+def joints(db, traffic=None) -> dict[str, Joint]:
+    """Every joint of the DBC by bench name, in frame-id order; ``traffic`` (message names, a robot's
+    traffic profile): where it sends a node's FD ``Setpoints``/``JointStates``, the joint's frames
+    are those."""
     ids = node_ids(db)
+    traffic = set(traffic or ())
     out: dict[str, Joint] = {}
     for msg in sorted(db.messages, key=lambda m: m.frame_id):
         match = _SETPOINT_RE.match(msg.name)
@@ -94,16 +99,18 @@ def joints(db) -> dict[str, Joint]:
         if not signals or not receivers:
             continue
         node = receivers[0]
+        setpoint_name = f"{prefix}_Setpoints" if f"{prefix}_Setpoints" in traffic else msg.name
+        state_name = f"{prefix}_JointStates" if f"{prefix}_JointStates" in traffic else state_name
         for slot, (sig, s) in enumerate(zip(signals, positions)):
             name = f"{prefix}_{sig}"
-            out[name] = Joint(name, prefix, sig, pair, slot, signals, node, ids[node], msg.name,
+            out[name] = Joint(name, prefix, sig, pair, slot, signals, node, ids[node], setpoint_name,
                               state_name, float(s.minimum), float(s.maximum))
     return out
 
 
-def find_joint(db, name: str) -> Joint:
+def find_joint(db, name: str, traffic=None) -> Joint:
     """The joint called ``name`` (case-insensitive); ValueError listing the valid names."""
-    table = joints(db)
+    table = joints(db, traffic)
     by_lower = {k.lower(): v for k, v in table.items()}
     joint = by_lower.get(name.strip().lower())
     if joint is None:
@@ -135,8 +142,12 @@ class SyncCounter:
 
 def setpoint_frame(db, joint: Joint, mode: int, values: dict[str, float] | None = None) -> tuple[int, bytes]:
     """The pair's Setpoint frame in ``mode``; ``values`` maps signal prefix -> value (deg in
-    POSITION, % in DUTY, Nm in TORQUE); missing joints get 0. Out-of-range values raise."""
+    POSITION, % in DUTY, Nm in TORQUE); missing joints get 0. Out-of-range values raise. In an FD
+    ``<Prefix>_Setpoints`` frame the node's other pairs go OFF (as they are when only this pair's
+    classic frame is sent)."""
     msg = Codec.of(db)[joint.setpoint_message]
+    if msg.multiplexer is None:
+        return _fd_setpoint_frame(msg, joint, mode, values or {})
     names = msg.choices(msg.multiplexer)
     name = next((k for k, v in names.items() if v == mode), None)
     if name is None:
@@ -146,6 +157,27 @@ def setpoint_frame(db, joint: Joint, mode: int, values: dict[str, float] | None 
     values = values or {}
     pack = msg.packer(fields, mux=mode, check=True)
     return msg.frame_id, pack(*(float(values.get(f[:-len(suffix)], 0.0)) for f in fields))
+
+
+def _fd_setpoint_frame(msg, joint: Joint, mode: int, values: dict[str, float]) -> tuple[int, bytes]:
+    """``setpoint_frame`` for a CAN FD ``<Prefix>_Setpoints`` frame (a ``Pair<p>_Mode`` per pair)."""
+    mode_signal = f"Pair{joint.pair}_Mode"
+    table = msg.choices(mode_signal)
+    name = next((k for k, v in table.items() if v == mode), None)
+    if name is None:
+        raise ValueError(f"{joint.setpoint_message}: unknown mode {mode!r}")
+    modes = [n for n in msg.signals if n.startswith("Pair") and n.endswith("_Mode")]
+    suffix = f"_{name.capitalize()}"
+    fields = [sig + suffix for sig in joint.pair_signals if sig + suffix in msg.signals]
+    pack = msg.packer([*modes, *fields], raw=modes, check=True)
+    return msg.frame_id, pack(*(mode if m == mode_signal else table["OFF"] for m in modes),
+                              *(float(values.get(f[:-len(suffix)], 0.0)) for f in fields))
+
+
+def fd_frames(db) -> dict[int, bool]:
+    """Frame id -> BRS of the DBC's CAN FD messages (what a bench sends as FD)."""
+    codec = Codec.of(db)
+    return {codec[n].frame_id: codec[n].bitrate_switch for n in codec.names() if codec[n].is_fd}
 
 
 def config_write_frame(db, joint: Joint, channel: int, parameter: str, value: float,

@@ -174,7 +174,10 @@ def _do_bench(args) -> int:
         if cmd == "sweep" and 1e9 / period_ns < 4 * args.f_max_hz:
             raise CliError(f"--f-max-hz {args.f_max_hz:g}: above a quarter of the {1e9 / period_ns:g} Hz "
                            f"setpoint rate; lower it or --period-ms")
-        loop = BenchLoop(opened.bus, clock_for(opened.bus), period_ns)
+        loop = BenchLoop(opened.bus, clock_for(opened.bus), period_ns, protocol.fd_frames(db))
+        traffic = getattr(getattr(opened.robot, "spec", None), "traffic_ms", None)
+        if joint is not None and traffic:        # the in-process robot's frames (CAN FD ones too)
+            joint = protocol.find_joint(db, args.joint, traffic)
         if joint is not None and not opened.in_process:
             loop.arrivals = _arrival_watch(db, joint)
         if cmd == "step":
