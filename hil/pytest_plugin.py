@@ -245,13 +245,16 @@ def hil(request, tmp_path_factory):
     robot_name, seed = _robot_marker(request, session.robot)
     statuses = session.status_messages(robot_name)
     if session.kind == EMULATOR:
-        from hil.robot import build_robot
+        from hil.robot import build_robot, load_robot_spec
         channel = f"pytest-hil-{next(_channels)}"
-        world = get_world(channel, session.bitrate or 1_000_000, seed=session.seed)
+        bus_kwargs = dict(load_robot_spec(robot_name).bus.world_kwargs)     # CAN FD where the robot's is
+        bitrate = session.bitrate or bus_kwargs.pop("bitrate", 1_000_000)
+        world = get_world(channel, bitrate, seed=session.seed, **bus_kwargs)
         try:
             robot = build_robot(world, robot_name, seed=session.seed if seed is None else seed)
             _hold_until_started(robot)
-            bus = can.Bus(interface="hilsim", channel=channel, node_name="pytest")
+            fd = {} if world.bus.data_bitrate_bps is None else {"fd": True, "data_bitrate": world.bus.data_bitrate_bps}
+            bus = can.Bus(interface="hilsim", channel=channel, node_name="pytest", **fd)
             tester = HilTester(bus, session.db, robot=robot, world=world, status_messages=statuses,
                                description=f"emulated {robot_name} in lockstep")
             await_boot(tester, statuses, within_ms=5.0)

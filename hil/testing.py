@@ -195,6 +195,10 @@ class HilTester:
             data = msg.encode(signals, strict=True)
         except Exception as exc:   # cantools: EncodeError, KeyError, ValueError for bad signals
             raise ValueError(f"{name}: cannot encode {signals}: {' '.join(str(exc).split())}") from None
+        if msg.is_fd:     # a CAN FD message of the DBC goes as one (BRS from its CANFD_BRS)
+            from dbc.codec import Codec
+            return can.Message(arbitration_id=msg.frame_id, data=data, is_extended_id=msg.is_extended_frame,
+                               is_fd=True, bitrate_switch=Codec.of(self.db)[name].bitrate_switch)
         return can.Message(arbitration_id=msg.frame_id, data=data, is_extended_id=msg.is_extended_frame)
 
     def send(self, name: str, **signals) -> bytes:

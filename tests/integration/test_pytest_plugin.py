@@ -104,7 +104,7 @@ def test_signal_and_periodic_senders_run_on_simulated_time(hil):
 
 
 def test_names_not_in_the_dbc_are_refused_with_a_suggestion(hil):
-    with pytest.raises(KeyError, match="did you mean LeftLeg_Setpoint2, LeftLeg_Setpoint1, LeftLeg_Setpoint0"):
+    with pytest.raises(KeyError, match="did you mean LeftLeg_Setpoints, LeftLeg_Setpoint2, LeftLeg_Setpoint1, LeftLeg_Setpoint0"):
         hil.send("LeftLeg_Setpoint", Mode="OFF")
     with pytest.raises(ValueError, match="LeftLeg_Setpoint0: cannot encode"):
         hil.send("LeftLeg_Setpoint0", Mode="POSITION")          # its Position signals missing
@@ -194,3 +194,17 @@ def test_a_served_robot_restarts_only_for_a_fresh_test_after_it_left_its_stand(m
     assert _FakeServed.starts == 1
     session.served_robot(fresh=True, tmp_factory=tmp_path_factory)       # left its stand: restarted
     assert _FakeServed.starts == 2 and not served.released
+
+
+@pytest.mark.hil_robot("biped15_fd")
+def test_hil_on_the_fd_robot_sends_and_expects_fd_frames_by_dbc_name(hil):
+    """The ``hil`` fixture builds biped15_fd on its own CAN FD bus; DBC names reach its FD frames."""
+    assert hil.robot.world.bus.data_bitrate_bps == 5_000_000
+    hil.send("Nmt", Command="START", NodeId="ALL")
+    hil.expect("Spine_Status", State="OPERATIONAL", within_ms=2)
+    sent = hil.send("Spine_Setpoints", Pair0_Mode="OFF", Pair1_Mode="POSITION", SpinePitch_Duty=0,
+                    SpinePitch_Position=0, SpinePitch_Torque=0, SpineRoll_Duty=0, SpineRoll_Position=0,
+                    SpineRoll_Torque=0, SpineYaw_Duty=0, SpineYaw_Position=4.0, SpineYaw_Torque=0)
+    assert len(sent) == 20
+    state = hil.expect("Spine_JointStates", SpineYaw_Position=lambda deg: deg > 1.0, within_ms=200)
+    assert state.t_ms < 200 and hil.last("Spine_Status")["State"] == "OPERATIONAL"
