@@ -35,3 +35,13 @@ def test_a_step_on_the_fd_robot_goes_through_its_fd_frames(capsys, monkeypatch):
     assert not {0x030, 0x031} & set(bench_sent)                       # no per-pair Spine frames
     assert {f.can_id for _, s, f in fd_wire if f.is_fd and not s.startswith("pycan")} == {0x118, 0x128, 0x138}
     assert 0x131 in {f.can_id for _, s, f in wire}                     # biped15: Spine_JointState1
+
+
+def test_the_fd_robot_on_a_classic_channel_is_a_one_line_error(capsys):
+    from hil.world import drop_world
+    try:
+        assert main(["bench", "status", "-i", "hilsim", "-c", "bench-classic", "--robot", "biped15_fd"]) == 2
+    finally:
+        drop_world("bench-classic")
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "bus bench-classic is classic CAN only" in err
