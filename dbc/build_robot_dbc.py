@@ -122,6 +122,18 @@ STATUS_BITS = (
 )
 
 
+# A joint's setpoint signals (int16 each): name -> (scale, symmetric range, unit); the n-th is the
+# one Mode n selects (1 DUTY, 2 POSITION, 3 TORQUE).
+SETPOINT_SIGNALS = {"Duty": (0.01, 100, "%"), "Position": (0.01, 180, "deg"), "Torque": (0.002, 60, "Nm")}
+
+
+def _joint_state_signals(joint: str, bit: int) -> list:
+    """A joint's 32-bit JointState word from ``bit``: Position 13, Velocity 11, Current 8 bits."""
+    return [_sig(f"{joint}_Position", bit, 13, True, 0.05, 0, -204.8, 204.75, "deg", [BRAIN]),
+            _sig(f"{joint}_Velocity", bit + 13, 11, True, 0.5, 0, -512, 511.5, "deg/s", [BRAIN]),
+            _sig(f"{joint}_Current", bit + 24, 8, True, 0.05, 0, -6.4, 6.35, "A", [BRAIN])]
+
+
 def _sig(name, start, length, signed, scale, offset, lo, hi, unit, receivers, mux="", is_float=False):
     kind = "-" if signed else "+"
     mux_part = f" {mux}" if mux else ""
@@ -200,9 +212,9 @@ def _node(w: _Writer, node: NodeSpec):
         sigs = [_sig("Mode", 0, 4, False, 1, 0, 0, 3, "", [mcu], mux="M")]
         for k, joint in enumerate(joints):
             start = 8 + 16 * k
-            sigs.append(_sig(f"{joint}_Duty", start, 16, True, 0.01, 0, -100, 100, "%", [mcu], mux="m1"))
-            sigs.append(_sig(f"{joint}_Position", start, 16, True, 0.01, 0, -180, 180, "deg", [mcu], mux="m2"))
-            sigs.append(_sig(f"{joint}_Torque", start, 16, True, 0.002, 0, -60, 60, "Nm", [mcu], mux="m3"))
+            for mode, (field, (scale, span, unit)) in enumerate(SETPOINT_SIGNALS.items(), start=1):
+                sigs.append(_sig(f"{joint}_{field}", start, 16, True, scale, 0, -span, span, unit, [mcu],
+                                 mux=f"m{mode}"))
         w.message(fid, f"{node.short}_Setpoint{p}", 1 + 2 * len(joints), BRAIN, sigs,
                   f"Joint-space setpoints of pair {p} ({', '.join(joints)}); Mode selects the "
                   f"meaning. DUTY drives the actuators directly (bench work); POSITION and TORQUE "
@@ -231,10 +243,7 @@ def _node(w: _Writer, node: NodeSpec):
         fid = 0x100 + 16 * n + p
         sigs = []
         for k, joint in enumerate(joints):
-            b = 32 * k
-            sigs.append(_sig(f"{joint}_Position", b, 13, True, 0.05, 0, -204.8, 204.75, "deg", [BRAIN]))
-            sigs.append(_sig(f"{joint}_Velocity", b + 13, 11, True, 0.5, 0, -512, 511.5, "deg/s", [BRAIN]))
-            sigs.append(_sig(f"{joint}_Current", b + 24, 8, True, 0.05, 0, -6.4, 6.35, "A", [BRAIN]))
+            sigs += _joint_state_signals(joint, 32 * k)
         w.message(fid, f"{node.short}_JointState{p}", 4 * len(joints), mcu, sigs,
                   f"Measured state of pair {p} ({', '.join(joints)}): joint angle and velocity "
                   f"from the potentiometers, signed motor current of the slot's actuator.",
@@ -302,7 +311,6 @@ def _fd_length(n_bytes: int) -> int:
 # cantools' VFrameFormat enumeration (the Vector convention): index 14 is StandardCAN_FD.
 V_FRAME_FORMATS = ("StandardCAN", "ExtendedCAN", "reserved", "J1939PG", *("reserved",) * 10,
                    "StandardCAN_FD", "ExtendedCAN_FD")
-SETPOINT_FIELDS = ("Duty", "Position", "Torque")      # per joint in <Node>_Setpoints, 16 bits each
 
 
 def _node_fd(w: _Writer, node: NodeSpec):
@@ -317,10 +325,8 @@ def _node_fd(w: _Writer, node: NodeSpec):
     joints = [j for pair in node.pairs for j in pair]
     sigs = [_sig(f"Pair{p}_Mode", 4 * p, 4, False, 1, 0, 0, 3, "", [mcu]) for p in range(len(node.pairs))]
     base = 8 * ((4 * len(node.pairs) + 7) // 8)
-    ranges = {"Duty": (0.01, 100, "%"), "Position": (0.01, 180, "deg"), "Torque": (0.002, 60, "Nm")}
     for k, joint in enumerate(joints):
-        for f, field in enumerate(SETPOINT_FIELDS):
-            scale, span, unit = ranges[field]
+        for f, (field, (scale, span, unit)) in enumerate(SETPOINT_SIGNALS.items()):
             sigs.append(_sig(f"{joint}_{field}", base + 48 * k + 16 * f, 16, True, scale, 0, -span, span,
                              unit, [mcu]))
     fid = 0x038 + n
@@ -330,12 +336,7 @@ def _node_fd(w: _Writer, node: NodeSpec):
               f"{node.short}_Setpoint<p> does.", kind="Setpoints", fd=True)
     for p in range(len(node.pairs)):
         w.value_table(fid, f"Pair{p}_Mode", MODE_VALUES)
-    sigs = []
-    for k, joint in enumerate(joints):
-        b = 32 * k
-        sigs.append(_sig(f"{joint}_Position", b, 13, True, 0.05, 0, -204.8, 204.75, "deg", [BRAIN]))
-        sigs.append(_sig(f"{joint}_Velocity", b + 13, 11, True, 0.5, 0, -512, 511.5, "deg/s", [BRAIN]))
-        sigs.append(_sig(f"{joint}_Current", b + 24, 8, True, 0.05, 0, -6.4, 6.35, "A", [BRAIN]))
+    sigs = [sig for k, joint in enumerate(joints) for sig in _joint_state_signals(joint, 32 * k)]
     w.message(0x108 + 16 * n, f"{node.short}_JointStates", _fd_length(4 * len(joints)), mcu, sigs,
               f"CAN FD: the measured state of every pair ({', '.join(joints)}) in one frame, each "
               f"joint as in {node.short}_JointState<p>.", kind="JointStates", fd=True)

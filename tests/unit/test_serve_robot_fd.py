@@ -10,34 +10,9 @@ from hil.bus import Frame
 from hil.cli.serve import format_summary
 from hil.serving import Service
 from hil.socketcand import _Client
+from test_socketcand_fd import FakeTransport
 
 MS = 1_000_000
-
-
-class FakeTransport:
-    def __init__(self):
-        self.written = b""
-
-    def write(self, data):
-        self.written += data
-
-    def get_extra_info(self, name):
-        return None
-
-    def get_write_buffer_size(self):
-        return 0
-
-    def pause_reading(self):
-        pass
-
-    def resume_reading(self):
-        pass
-
-    def is_closing(self):
-        return False
-
-    def close(self):
-        pass
 
 
 def test_a_socketcand_client_of_the_fd_robot_sees_its_classic_frames_only():
