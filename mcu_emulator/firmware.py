@@ -54,6 +54,12 @@ differential-pair mapping), TORQUE (joint torques -> per-actuator generalised to
 current via the config's torque-per-amp table at the present q -> PI current loop in
 ``current_isr`` on the sensed current).
 
+CAN FD (the DBC's ``<Prefix>_Setpoints`` / ``<Prefix>_JointStates``, every pair in one frame): the
+Setpoints frame is taken in any profile and acts as the node's per-pair Setpoint frames sent at
+once (a bad Mode in any pair drops the whole frame); the JointStates frame is sent when the
+traffic profile gives it a cycle time. ``poll_tx`` returns them as ``(can_id, bytes)`` like the
+rest; which IDs go as FD frames is the DBC's to say (``protocol`` / the wiring).
+
 Never raises on frames: unknown IDs are ignored; a wrong length, bad mode or bad NMT command is
 counted (Counters.MalformedFrames) and flagged (Status.Event_MalformedFrame); out-of-range
 setpoints are clamped, counted and flagged; rejected configuration requests are answered with a
