@@ -5,7 +5,8 @@ One compile (``cc -std=c99 -Wall -Wextra -Werror``) of the generated ``robot.c``
 generated here from the DBC; one run of the driver over every case. Per message and multiplexer
 value: random in-range raw values -> C ``<msg>_pack`` and the Python packer must give the same
 bytes; C ``<msg>_unpack`` + ``<signal>_decode`` of those bytes must give the values the Python
-unpacker gives. Random frames are unpacked by both as well.
+unpacker gives. Random frames are unpacked by both as well. Buffers hold 64 bytes, the longest
+CAN FD frame (the FD Setpoints/JointStates messages are 12..48).
 """
 from __future__ import annotations
 
@@ -45,7 +46,7 @@ def _driver(codec: Codec, messages: list[str]) -> str:
         mc, m = codec[name], _snake(name)
         sigs = list(mc.signals.values())
         out.append(f"static void run_{k}(int pack, const long long *raw, const uint8_t *frame, int n) {{")
-        out.append(f"    struct robot_{m}_t s, u; uint8_t buf[8]; memset(&s, 0, sizeof s); memset(&u, 0, sizeof u);")
+        out.append(f"    struct robot_{m}_t s, u; uint8_t buf[64]; memset(&s, 0, sizeof s); memset(&u, 0, sizeof u);")
         out.append("    memset(buf, 0, sizeof buf);")
         fills, prints = [], []
         for i, s in enumerate(sigs):     # float signals travel as their IEEE bits
@@ -68,7 +69,7 @@ def _driver(codec: Codec, messages: list[str]) -> str:
     out.append("int main(void) {")
     out.append("    char line[4096];")
     out.append("    while (fgets(line, sizeof line, stdin)) {")
-    out.append("        char kind; int k, used, pos; long long raw[64]; uint8_t frame[8]; int n = 0;")
+    out.append("        char kind; int k, used, pos; long long raw[64]; uint8_t frame[64]; int n = 0;")
     out.append("        if (sscanf(line, \" %c %d%n\", &kind, &k, &pos) != 2) continue;")
     out.append("        if (kind == 'P') { while (n < 64 && sscanf(line + pos, \" %lld%n\", &raw[n], &used) == 1) { pos += used; n++; } }")
     out.append("        else { while (line[pos] == ' ') pos++; n = unhex(line + pos, frame); }")
