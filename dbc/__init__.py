@@ -4,7 +4,8 @@
   a file that does not load raises ``ValueError`` with one line naming the file (and the line when
   the parser reports one).
 - ``worst_case_frame_bits(n_bytes, extended=False)``: Davis et al. 2007 worst-case frame length.
-- ``bus_load(db, bitrate=..., cycle_times_ms=None, only=None)``: each periodic message's share.
+- ``bus_load(db, bitrate=..., cycle_times_ms=None, only=None, data_bitrate=None)``: each periodic
+  message's share and worst-case latency (CAN FD messages with their data phase at ``data_bitrate``).
 - ``profile_names(db=None)`` / ``profile(name, db=None)``: the DBC's traffic profiles (message ->
   cycle time in ms, the ``GenMsgCycleTime_<profile>`` attributes).
 - ``dbc.codec``: every message's layout compiled into fast pack/unpack functions.

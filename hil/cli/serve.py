@@ -7,7 +7,8 @@
 Any python-can program then joins with
 ``can.Bus(interface="socketcand", channel="hil0", host="127.0.0.1", port=29536)``.
 With ``--robot`` the bus carries that robot's MCUs (hil/robots/*.toml or a path), else one
-heartbeat node.
+heartbeat node; a robot whose file asks for CAN FD gets an FD bus at its rates, and socketcand
+clients get its classic frames only (raw mode has no FD; the FD ones are counted in fd_withheld).
 """
 from __future__ import annotations
 
@@ -34,7 +35,9 @@ def add_subparser(subparsers) -> None:
     p.add_argument("--bridge-bitrate", metavar="B", type=int, help="its bit rate, if the interface takes one")
     p.add_argument("--duration", metavar="S", type=float, help="stop after S simulated seconds (default: until Ctrl-C)")
     p.add_argument("--log", metavar="FILE", help="record every frame (.asc, .blf, .log, ... by suffix)")
-    p.add_argument("--robot", metavar="NAME|PATH", help="robot to emulate: posture_leg, biped15 or a robot TOML file")
+    p.add_argument("--robot", metavar="NAME|PATH",
+                   help="robot to emulate: posture_leg, biped15, biped15_fd (CAN FD: its FD frames are not "
+                        "sent to socketcand clients) or a robot TOML file")
     p.add_argument("--timestamps", choices=TIMESTAMPS, default="epoch",
                    help="frame timestamps clients get: epoch = wall-clock seconds as socketcand writes them "
                         "(the simulated clock mapped to the wall at the first frame; default), "
