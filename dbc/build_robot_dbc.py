@@ -38,6 +38,8 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from dbc.fd import fd_length
+
 BRAIN = "BRAIN"
 
 
@@ -302,12 +304,6 @@ def _node(w: _Writer, node: NodeSpec):
             w.value_table(fid, "Result", CONFIG_RESULTS)
 
 
-def _fd_length(n_bytes: int) -> int:
-    """The shortest CAN FD data length (ISO 11898-1:2015 Table 5) that holds ``n_bytes``."""
-    from hil.bus.frame import FD_LENGTHS
-    return next(n for n in FD_LENGTHS if n >= n_bytes)
-
-
 # cantools' VFrameFormat enumeration (the Vector convention): index 14 is StandardCAN_FD.
 V_FRAME_FORMATS = ("StandardCAN", "ExtendedCAN", "reserved", "J1939PG", *("reserved",) * 10,
                    "StandardCAN_FD", "ExtendedCAN_FD")
@@ -330,14 +326,14 @@ def _node_fd(w: _Writer, node: NodeSpec):
             sigs.append(_sig(f"{joint}_{field}", base + 48 * k + 16 * f, 16, True, scale, 0, -span, span,
                              unit, [mcu]))
     fid = 0x038 + n
-    w.message(fid, f"{node.short}_Setpoints", _fd_length(base // 8 + 6 * len(joints)), BRAIN, sigs,
+    w.message(fid, f"{node.short}_Setpoints", fd_length(base // 8 + 6 * len(joints)), BRAIN, sigs,
               f"CAN FD: the joint-space setpoints of every pair ({', '.join(joints)}) in one frame; "
               f"Pair<p>_Mode selects which of the joint's Duty/Position/Torque acts, as the Mode of "
               f"{node.short}_Setpoint<p> does.", kind="Setpoints", fd=True)
     for p in range(len(node.pairs)):
         w.value_table(fid, f"Pair{p}_Mode", MODE_VALUES)
     sigs = [sig for k, joint in enumerate(joints) for sig in _joint_state_signals(joint, 32 * k)]
-    w.message(0x108 + 16 * n, f"{node.short}_JointStates", _fd_length(4 * len(joints)), mcu, sigs,
+    w.message(0x108 + 16 * n, f"{node.short}_JointStates", fd_length(4 * len(joints)), mcu, sigs,
               f"CAN FD: the measured state of every pair ({', '.join(joints)}) in one frame, each "
               f"joint as in {node.short}_JointState<p>.", kind="JointStates", fd=True)
 

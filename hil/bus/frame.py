@@ -21,6 +21,8 @@ from dataclasses import dataclass
 from functools import lru_cache
 from typing import ClassVar
 
+from dbc.fd import FD_LENGTHS
+
 CRC15_POLY = 0x4599
 STANDARD_ID_MAX = 0x7FF
 EXTENDED_ID_MAX = 0x1FFFFFFF
@@ -33,8 +35,7 @@ ERROR_FRAME_BITS = 6 + 8
 SUSPEND_TRANSMISSION_BITS = 8
 
 
-# CAN FD: the data length of each DLC code (ISO 11898-1:2015 Table 5): 0..8, then 12..64 bytes.
-FD_LENGTHS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64)
+# CAN FD: the data length of each DLC code (ISO 11898-1:2015 Table 5), from dbc.fd.
 _FD_DLC_OF_LENGTH = {n: code for code, n in enumerate(FD_LENGTHS)}
 
 

@@ -38,6 +38,7 @@ def add_subparser(subparsers) -> None:
 
 def _do_bus_load(args) -> int:
     import dbc
+    from hil.bus.load import bus_load
     for flag, value in (("--bitrate", args.bitrate), ("--data-bitrate", args.data_bitrate)):
         if value is not None and value <= 0:
             raise CliError(f"{flag} must be positive, got {value}")
@@ -61,7 +62,7 @@ def _do_bus_load(args) -> int:
     if fd and data_bitrate is None:
         raise CliError(f"{fd[0]} is a CAN FD frame: give the data phase's bit rate with --data-bitrate")
     try:
-        load = dbc.bus_load(db, bitrate=bitrate, cycle_times_ms=cycles, only=cycles, data_bitrate=data_bitrate)
+        load = bus_load(db, bitrate=bitrate, cycle_times_ms=cycles, only=cycles, data_bitrate=data_bitrate)
     except ValueError as exc:
         what = f"robot {args.robot}" if args.robot else f"profile {args.profile}" if args.profile else "the DBC"
         raise CliError(f"{what} does not fit {args.dbc or 'robot.dbc'}: {exc}") from None

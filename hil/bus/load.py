@@ -19,6 +19,9 @@ import dataclasses
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
+from dbc.codec import MessageCodec
+from hil.bus.frame import fd_worst_case_phase_bits, worst_case_bit_length
+
 
 def unstuffed_frame_bits(n_bytes: int, extended: bool = False) -> int:
     """Bits of a data frame without stuff bits, including the 3-bit intermission:
@@ -28,16 +31,10 @@ def unstuffed_frame_bits(n_bytes: int, extended: bool = False) -> int:
 
 
 def worst_case_frame_bits(n_bytes: int, extended: bool = False) -> int:
-    """Worst-case bits on the wire of a CAN 2.0 data frame with ``n_bytes`` data bytes.
-
-    Davis, Burns, Bril, Lukkien, "Controller Area Network (CAN) schedulability analysis",
-    Real-Time Systems 35(3), 2007, eq. (1): C = g + 8n + 13 + floor((g + 8n - 1) / 4), with
-    g = 34 (standard) or 54 (extended) the stuffable header/CRC bits; 13 = the unstuffed tail
-    (CRC delimiter, ACK, EOF, intermission).
-    """
+    """Worst-case bits on the wire of a CAN 2.0 data frame with ``n_bytes`` data bytes (checked):
+    the timed bus's own bound (``hil.bus.frame.worst_case_bit_length``, Davis et al. 2007 eq. 1)."""
     _check_bytes(n_bytes)
-    g = 54 if extended else 34
-    return g + 8 * n_bytes + 13 + (g + 8 * n_bytes - 1) // 4
+    return worst_case_bit_length(n_bytes, extended)
 
 
 def _check_bytes(n_bytes: int) -> None:
@@ -153,8 +150,6 @@ def _arbitration_order(msg) -> tuple:
 
 
 def _fd_phase_bits(msg) -> tuple[int, int]:
-    from hil.bus.frame import fd_worst_case_phase_bits   # the timed bus's own FD arithmetic
-    from dbc.codec import MessageCodec
     return fd_worst_case_phase_bits(msg.length, msg.is_extended_frame, MessageCodec(msg).bitrate_switch)
 
 

@@ -2,7 +2,8 @@
 import pytest
 
 import dbc
-from dbc import bus_load, profile, worst_case_frame_bits, unstuffed_frame_bits
+from dbc import profile
+from hil.bus.load import bus_load, unstuffed_frame_bits, worst_case_frame_bits
 
 
 def test_worst_case_bits_against_reference_hand_values():
