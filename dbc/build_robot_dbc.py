@@ -8,30 +8,40 @@ so edit here and regenerate with ``python -m dbc.build_robot_dbc``.
 ``GenMsgCycleTime`` set to that traffic profile's cycle times (0 for what it does not send), for
 tools that read only the standard attribute (``cantools dump``, cantools' ``Tester``).
 
-Identifier plan (11-bit standard IDs, lower ID = higher priority on the bus):
+Identifier plan (11-bit standard IDs, lower ID = higher priority on the bus). The CANopen services
+use the CiA 301 predefined connection set (function code << 7 | node id) with their CiA 301
+meanings; the robot's own frames sit in ranges CiA 301 leaves unassigned (0x001-0x07F,
+0x101-0x17F, 0x6E0-0x6FF), so a CANopen tool reads none of them as a service of our nodes:
 
-    0x000            EStop                  BRAIN -> all        event
-    0x001            Nmt                    BRAIN -> all        event
-    0x010            Sync                   BRAIN -> all        cyclic (the Brain loop)
+    0x000            Nmt                    BRAIN -> all        event    CiA 301 NMT node control
+    0x001            EStop                  BRAIN -> all        event    robot frame, first after NMT
     0x020 + 8(n-1)+p <Node>_Setpoint<p>     BRAIN -> MCU n      cyclic
     0x040 + n        <Foot>_Corners         MCU n -> BRAIN      cyclic (leg MCUs)
     0x048 + n        <Foot>_Wrench          MCU n -> BRAIN      cyclic (leg MCUs)
+    0x080            Sync                   BRAIN -> all        cyclic   CiA 301 SYNC (the Brain loop)
+    0x080 + n        <Node>_Emcy            MCU n -> BRAIN      event    CiA 301 EMCY
     0x100 + 16n + p  <Node>_JointState<p>   MCU n -> BRAIN      cyclic
-    0x500 + n        <Node>_Status          MCU n -> BRAIN      cyclic (heartbeat)
-    0x510 + n        <Node>_Counters        MCU n -> BRAIN      cyclic
-    0x580 + n        <Node>_ConfigResponse  MCU n -> BRAIN      event
-    0x600 + n        <Node>_ConfigRequest   BRAIN -> MCU n      event
+    0x580 + n        <Node>_SdoResponse     MCU n -> BRAIN      event    CiA 301 SDO server -> client
+    0x600 + n        <Node>_SdoRequest      BRAIN -> MCU n      event    CiA 301 SDO client -> server
+    0x6E0 + n        <Node>_Status          MCU n -> BRAIN      cyclic   the robot's rich status
+    0x6F0 + n        <Node>_Counters        MCU n -> BRAIN      cyclic
+    0x700 + n        <Node>_Heartbeat       MCU n -> BRAIN      cyclic   CiA 301 heartbeat (1017h)
 
-n is the node id (1 left leg, 2 right leg, 3 spine), p the joint pair (0..7: a firmware with up
-to 16 channels has up to 8 pairs; this robot uses 3 per leg and 2 on the spine). Joints travel in
-pairs because the ankle and hip pitch/roll actuators are differential pairs: one frame carries
-both joints of a pair, and a pair has one control mode.
+The object dictionary that the SDO frames address, the NMT and EMCY tables: ``dbc/objects.py``;
+``python -m dbc.build_robot_dbc`` writes ``dbc/eds/<node>.eds`` from it too.
+
+n is the node id (1 left leg, 2 right leg, 3 spine; up to 6 fit the JointState plan), p the
+joint pair (0..7: a firmware with up to 16 channels has up to 8 pairs; this robot uses 3 per leg
+and 2 on the spine). Joints travel in pairs because the ankle and hip pitch/roll actuators are
+differential pairs: one frame carries both joints of a pair, and a pair has one control mode.
 """
 from __future__ import annotations
 
 import sys
 from dataclasses import dataclass
 from pathlib import Path
+
+from dbc import objects
 
 BRAIN = "BRAIN"
 
@@ -60,12 +70,12 @@ MCUS = tuple(n.dbc_name for n in NODES)
 PROFILES = {
     # the full robot with the Brain loop at 200 Hz
     "biped15": {"Sync": 5, "Setpoint": 5, "Corners": 5, "Wrench": 10, "JointState": 5,
-                "Status": 100, "Counters": 500},
+                "Status": 100, "Counters": 500, "Heartbeat": 100},
     # the one-leg posture bench (paper section 3.1): the left-leg MCU drives the ankle pair and
     # reads one foot; the Brain loop, setpoints, joint state and corner forces run at 1 kHz
     "posture_leg": {"Sync": 1, "LeftLeg_Setpoint0": 1, "LeftLeg_JointState0": 1,
                     "LeftFoot_Corners": 1, "LeftFoot_Wrench": 10, "LeftLeg_Status": 100,
-                    "LeftLeg_Counters": 500},
+                    "LeftLeg_Counters": 500, "LeftLeg_Heartbeat": 100},
 }
 DEFAULT_PROFILE = "biped15"
 PROFILE_ATTRIBUTE_PREFIX = "GenMsgCycleTime_"
@@ -77,20 +87,13 @@ def profile_cycle_ms(profile: str, message: str, kind: str) -> int | None:
     return table.get(message, table.get(kind))
 
 MODE_VALUES = {0: "OFF", 1: "DUTY", 2: "POSITION", 3: "TORQUE"}
-STATE_VALUES = {0: "BOOT", 1: "PRE_OPERATIONAL", 2: "OPERATIONAL", 3: "FAULT"}
-NMT_COMMANDS = {1: "START", 2: "STOP", 128: "ENTER_PRE_OPERATIONAL", 129: "RESET_NODE",
-                130: "CLEAR_FAULT"}
-CONFIG_COMMANDS = {0: "READ", 1: "WRITE", 2: "SAVE", 3: "RESTORE_DEFAULTS"}
+STATE_VALUES = {0: "BOOT", 1: "PRE_OPERATIONAL", 2: "OPERATIONAL", 3: "FAULT", 4: "STOPPED"}
+# The firmware's reason for the last refused SDO access (Counters.LastConfigResult; finer than
+# the abort code the SDO response carries).
 CONFIG_RESULTS = {0: "OK", 1: "UNKNOWN_PARAMETER", 2: "BAD_CHANNEL", 3: "OUT_OF_RANGE",
                   4: "NOT_A_NUMBER", 5: "INCONSISTENT", 6: "BAD_COMMAND", 7: "WRONG_STATE",
-                  8: "EEPROM_ERROR", 9: "SAFETY_PRE_OPERATIONAL_ONLY"}
-CONFIG_PARAMETERS = {
-    0: "POSITION_KP", 1: "POSITION_KI", 2: "POSITION_KD", 3: "INTEGRAL_LIMIT_PCT",
-    4: "DUTY_LIMIT_PCT", 5: "POSITION_MIN_DEG", 6: "POSITION_MAX_DEG", 7: "CURRENT_LIMIT_A",
-    8: "CURRENT_KP", 9: "CURRENT_KI", 10: "TORQUE_LIMIT_NM", 11: "POT_ZERO_COUNTS",
-    12: "POT_DEG_PER_COUNT", 13: "BACK_DRIVE_TORQUE_RATIO", 14: "FRICTION_VELOCITY_DEG_S",
-    32: "WATCHDOG_MS",
-}
+                  8: "EEPROM_ERROR", 9: "SAFETY_PRE_OPERATIONAL_ONLY", 10: "BAD_SIZE",
+                  11: "READ_ONLY", 12: "WRITE_ONLY", 13: "BAD_SIGNATURE"}
 # Status bits 8..23: latched faults (cause FAULT), warnings, events since the last Status.
 STATUS_BITS = (
     ("Fault_Watchdog", "no SYNC or setpoint within the watchdog time"),
@@ -107,7 +110,7 @@ STATUS_BITS = (
     ("Event_MalformedFrame", "a malformed frame was dropped since the last Status"),
     ("Event_ConfigRejected", "a configuration request was rejected since the last Status"),
     ("Warn_EepromError", "latched: EEPROM unreadable or corrupt at boot (defaults in effect) or a "
-                         "SAVE failed; cleared by a successful SAVE or NMT CLEAR_FAULT"),
+                         "SAVE failed; cleared by a successful SAVE or a CLEAR_FAULT write (2100h)"),
     ("Event_TxOverflow", "the transmit queue overflowed since the last Status"),
     ("Event_BusOff", "the CAN controller went bus-off since the last Status (sent after recovery)"),
 )
@@ -162,22 +165,53 @@ class _Writer:
 
 
 def _broadcast(w: _Writer):
-    w.message(0x000, "EStop", 1, BRAIN,
-              [_sig("Engage", 0, 1, False, 1, 0, 0, 1, "", MCUS)],
-              "Emergency stop: every MCU brakes its bridges and enters FAULT (Fault_EStop); "
-              "only NMT CLEAR_FAULT or RESET_NODE leaves it.")
-    w.value_table(0x000, "Engage", {0: "RELEASE", 1: "STOP"})
-    w.message(0x001, "Nmt", 2, BRAIN,
+    w.message(0x000, "Nmt", 2, BRAIN,
               [_sig("Command", 0, 8, False, 1, 0, 0, 255, "", MCUS),
                _sig("NodeId", 8, 8, False, 1, 0, 0, 127, "", MCUS)],
-              "Node management (CANopen-like): START, STOP, ENTER_PRE_OPERATIONAL, RESET_NODE, "
-              "CLEAR_FAULT (FAULT -> PRE_OPERATIONAL). NodeId 0 addresses every MCU.")
-    w.value_table(0x001, "Command", NMT_COMMANDS)
-    w.value_table(0x001, "NodeId", {0: "ALL", **{n.node_id: n.dbc_name for n in NODES}})
-    w.message(0x010, "Sync", 1, BRAIN,
-              [_sig("Counter", 0, 8, False, 1, 0, 0, 255, "", MCUS)],
-              "Brain loop tick; feeds every MCU watchdog. Counter wraps at 256.",
+              "CiA 301 NMT node control: START, STOP, ENTER_PRE_OPERATIONAL, RESET_NODE, "
+              "RESET_COMMUNICATION. NodeId 0 addresses every node.")
+    w.value_table(0x000, "Command", objects.NMT_COMMANDS)
+    w.value_table(0x000, "NodeId", {0: "ALL", **{n.node_id: n.dbc_name for n in NODES}})
+    w.message(0x001, "EStop", 1, BRAIN,
+              [_sig("Engage", 0, 1, False, 1, 0, 0, 1, "", MCUS)],
+              "Emergency stop (robot frame, the highest priority after NMT): every MCU brakes its "
+              "bridges and enters FAULT (Fault_EStop, an EMCY); only a CLEAR_FAULT write (SDO "
+              "2100h) or NMT RESET_NODE leaves it.")
+    w.value_table(0x001, "Engage", {0: "RELEASE", 1: "STOP"})
+    w.message(0x080, "Sync", 1, BRAIN,
+              [_sig("Counter", 0, 8, False, 1, 0, 1, 240, "", MCUS)],
+              "CiA 301 SYNC, the Brain loop tick; feeds every MCU watchdog. Counter counts "
+              "1..240 (CiA 301 7.2.5, synchronous counter overflow 240); the MCUs take SYNC with "
+              "or without the counter byte (DLC 1 or 0).",
               kind="Sync")
+
+
+def _sdo(w: _Writer, node: NodeSpec):
+    """CiA 301 7.2.4.3 expedited SDO: byte 0 the command specifier (bits 5-7) with n, e, s;
+    bytes 1-2 index, byte 3 subindex, bytes 4-7 data (or the abort code)."""
+    n, mcu = node.node_id, node.dbc_name
+    for fid, name, sender, rx, spec, table, data_mux in (
+            (0x580 + n, f"{node.short}_SdoResponse", mcu, [BRAIN], "Scs",
+             {2: "UPLOAD", 3: "DOWNLOAD", 4: "ABORT"}, 2),
+            (0x600 + n, f"{node.short}_SdoRequest", BRAIN, [mcu], "Ccs",
+             {1: "DOWNLOAD", 2: "UPLOAD", 4: "ABORT"}, 1)):
+        sigs = [_sig("SizeIndicated", 0, 1, False, 1, 0, 0, 1, "", rx),
+                _sig("Expedited", 1, 1, False, 1, 0, 0, 1, "", rx),
+                _sig("EmptyBytes", 2, 2, False, 1, 0, 0, 3, "", rx),
+                _sig(spec, 5, 3, False, 1, 0, 0, 7, "", rx, mux="M"),
+                _sig("Index", 8, 16, False, 1, 0, 0, 65535, "", rx),
+                _sig("SubIndex", 24, 8, False, 1, 0, 0, 255, "", rx),
+                _sig("Data", 32, 32, False, 1, 0, 0, 4294967295, "", rx, mux=f"m{data_mux}"),
+                _sig("AbortCode", 32, 32, False, 1, 0, 0, 4294967295, "", rx, mux="m4")]
+        what = ("SDO server response: UPLOAD carries the object's value (REAL32 parameters as "
+                "IEEE float32 bits in Data), DOWNLOAD acknowledges a write, ABORT refuses with a "
+                "CiA 301 abort code." if sender == mcu else
+                "SDO client request: UPLOAD reads, DOWNLOAD writes (expedited, up to 4 bytes) one "
+                "object of the MCU's object dictionary (dbc/objects.py, the EDS files).")
+        w.message(fid, name, 8, sender, sigs, what)
+        w.value_table(fid, spec, table)
+        w.value_table(fid, "Index", objects.index_names())
+        w.value_table(fid, "AbortCode", objects.SDO_ABORT_CODES)
 
 
 def _node(w: _Writer, node: NodeSpec):
@@ -227,8 +261,24 @@ def _node(w: _Writer, node: NodeSpec):
                   f"from the potentiometers, signed motor current of the slot's actuator.",
                   kind="JointState")
 
-    fid = 0x500 + n
-    sigs = [_sig("State", 0, 4, False, 1, 0, 0, 3, "", [BRAIN]),
+    fid = 0x080 + n
+    fault_names = [name for name, _ in STATUS_BITS if name.startswith("Fault_")]
+    sigs = [_sig("ErrorCode", 0, 16, False, 1, 0, 0, 65535, "", [BRAIN]),
+            _sig("ErrorRegister", 16, 8, False, 1, 0, 0, 255, "", [BRAIN])]
+    sigs += [_sig(name, 24 + i, 1, False, 1, 0, 0, 1, "", [BRAIN]) for i, name in enumerate(fault_names)]
+    sigs += [_sig("FaultedChannels", 32, 16, False, 1, 0, 0, 65535, "", [BRAIN]),
+             _sig("Temperature", 48, 8, True, 1, 0, -128, 127, "degC", [BRAIN])]
+    w.message(fid, f"{node.short}_Emcy", 8, mcu, sigs,
+              "CiA 301 EMCY: sent when the MCU enters FAULT (the error code of its first latched "
+              "fault, the error register 1001h) and with ERROR_RESET when it leaves FAULT; the "
+              "manufacturer-specific bytes carry every latched fault flag, the faulted-channel "
+              "mask and the board temperature at the fault.")
+    w.value_table(fid, "ErrorCode", objects.EMCY_ERROR_CODES)
+    for name in fault_names:
+        w.value_table(fid, name, {0: "CLEAR", 1: "ACTIVE"})
+
+    fid = 0x6E0 + n
+    sigs = [_sig("State", 0, 4, False, 1, 0, 0, 4, "", [BRAIN]),
             _sig("HeartbeatCounter", 4, 4, False, 1, 0, 0, 15, "", [BRAIN])]
     for i, (name, _) in enumerate(STATUS_BITS):
         sigs.append(_sig(name, 8 + i, 1, False, 1, 0, 0, 1, "", [BRAIN]))
@@ -237,15 +287,15 @@ def _node(w: _Writer, node: NodeSpec):
              _sig("CanRec", 40, 8, False, 1, 0, 0, 255, "", [BRAIN]),
              _sig("FaultedChannels", 48, 16, False, 1, 0, 0, 65535, "", [BRAIN])]
     w.message(fid, f"{node.short}_Status", 8, mcu, sigs,
-              "Heartbeat: state machine state, fault/warning/event bits, board temperature, CAN "
-              "error counters, bit mask of channels with a latched fault. Also sent at once on a "
-              "state change.", kind="Status")
+              "The robot's status (richer than the CANopen heartbeat): state machine state, "
+              "fault/warning/event bits, board temperature, CAN error counters, bit mask of "
+              "channels with a latched fault. Also sent at once on a state change.", kind="Status")
     w.value_table(fid, "State", STATE_VALUES)
     for i, (name, text) in enumerate(STATUS_BITS):
         w.value_table(fid, name, {0: "CLEAR", 1: "ACTIVE"})
         w.signal_comment(fid, name, text)
 
-    fid = 0x510 + n
+    fid = 0x6F0 + n
     sigs = [_sig("MalformedFrames", 0, 16, False, 1, 0, 0, 65535, "", [BRAIN]),
             _sig("ClampedSetpoints", 16, 16, False, 1, 0, 0, 65535, "", [BRAIN]),
             _sig("RejectedConfig", 32, 16, False, 1, 0, 0, 65535, "", [BRAIN]),
@@ -253,34 +303,24 @@ def _node(w: _Writer, node: NodeSpec):
             _sig("LastConfigResult", 56, 4, False, 1, 0, 0, 15, "", [BRAIN]),
             _sig("BusOffEvents", 60, 4, False, 1, 0, 0, 15, "", [BRAIN])]
     w.message(fid, f"{node.short}_Counters", 8, mcu, sigs,
-              "Saturating counters since boot of every rejection the firmware made, and of the "
-              "times its CAN controller went bus-off.",
+              "Saturating counters since boot of every rejection the firmware made (RejectedConfig: "
+              "refused SDO accesses, LastConfigResult the reason of the last), and of the times "
+              "its CAN controller went bus-off.",
               kind="Counters")
     w.value_table(fid, "LastConfigResult", CONFIG_RESULTS)
 
-    for fid, name, sender, rx, length in (
-            (0x580 + n, f"{node.short}_ConfigResponse", mcu, [BRAIN], 8),
-            (0x600 + n, f"{node.short}_ConfigRequest", BRAIN, [mcu], 7)):
-        sigs = [_sig("Command", 0, 4, False, 1, 0, 0, 15, "", rx),
-                _sig("Channel", 4, 4, False, 1, 0, 0, 15, "", rx),
-                _sig("Parameter", 8, 8, False, 1, 0, 0, 255, "", rx),
-                _sig("Value", 16, 32, True, 1, 0, -1e9, 1e9, "", rx, is_float=True),
-                _sig("Sequence", 48, 8, False, 1, 0, 0, 255, "", rx)]
-        if length == 8:
-            sigs.append(_sig("Result", 56, 8, False, 1, 0, 0, 255, "", rx))
-        comment = ("Configuration request: READ/WRITE a parameter of a channel (WATCHDOG_MS is "
-                   "node-wide), SAVE to EEPROM, RESTORE_DEFAULTS. Value is IEEE float32."
-                   if length == 7 else
-                   "Configuration response: echoes the request with the value now in effect and "
-                   "the Result.")
-        w.message(fid, name, length, sender, sigs, comment)
-        w.value_table(fid, "Command", CONFIG_COMMANDS)
-        w.value_table(fid, "Parameter", CONFIG_PARAMETERS)
-        if length == 8:
-            w.value_table(fid, "Result", CONFIG_RESULTS)
+    _sdo(w, node)
+
+    fid = 0x700 + n
+    w.message(fid, f"{node.short}_Heartbeat", 1, mcu,
+              [_sig("NmtState", 0, 7, False, 1, 0, 0, 127, "", [BRAIN])],
+              "CiA 301 heartbeat at the producer heartbeat time (1017h; BOOT_UP once after a "
+              "reset). The robot's FAULT is NMT PRE_OPERATIONAL (the error behaviour of CiA 301 "
+              "1029h: change to pre-operational), announced by an EMCY.", kind="Heartbeat")
+    w.value_table(fid, "NmtState", objects.NMT_STATES)
 
 
-_KINDS = ("Sync", "Setpoint", "Corners", "Wrench", "JointState", "Status", "Counters")
+_KINDS = ("Sync", "Setpoint", "Corners", "Wrench", "JointState", "Status", "Counters", "Heartbeat")
 
 
 def render(default_profile: str = DEFAULT_PROFILE) -> str:

@@ -24,7 +24,7 @@ def test_position_setpoints_are_clamped_to_the_soft_limits_and_flagged(hil):
     limits = {ch: (hil.read_config(MCU, "POSITION_MIN_DEG", channel=ch),
                    hil.read_config(MCU, "POSITION_MAX_DEG", channel=ch)) for ch in (0, 1)}
     hil.configure(MCU, "WATCHDOG_MS", 2000.0)     # margin for a loaded host when served
-    feed = hil.periodic("Sync", period_ms=5.0, Counter=0)
+    feed = hil.periodic("Sync", period_ms=5.0, Counter=1)
     hil.send("Nmt", Command="START", NodeId="ALL")
     previous = {"status": hil.expect(f"{MCU}_Status", State="OPERATIONAL", within_ms=1000)}
 

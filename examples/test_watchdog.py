@@ -15,9 +15,9 @@ FRAME_MS = 0.2             # one Status frame on the wire at 1 Mbit/s (8 bytes: 
 
 def test_watchdog_trips_within_its_deadline_and_not_before(hil):
     reply = hil.configure(MCU, "WATCHDOG_MS", WATCHDOG_MS)
-    assert str(reply["Result"]) == "OK", reply.describe()
+    assert str(reply["Scs"]) == "DOWNLOAD", reply.describe()
 
-    feed = hil.periodic("Sync", period_ms=FEED_PERIOD_MS, Counter=0)
+    feed = hil.periodic("Sync", period_ms=FEED_PERIOD_MS, Counter=1)
     hil.send("Nmt", Command="START", NodeId="ALL")
     hil.expect(f"{MCU}_Status", State="OPERATIONAL", within_ms=1000)
     # fed for longer than its deadline: no fault

@@ -47,16 +47,63 @@ _T_NS = st.one_of(st.integers(0, 100_000_000), st.integers(0, 2_000_000_000),
                   st.integers(-(1 << 63), (1 << 63) - 1),
                   st.sampled_from([0, 1, -1, 999_999, 1_000_000, 50_000_000]))
 _ANY_ID = st.one_of(st.integers(0, 0x7FF), st.integers(0, 0x1FFFFFFF), st.integers(-(1 << 40), 1 << 40))
-_RX_IDS = st.sampled_from([0x000, 0x001, 0x010, 0x020, 0x021, 0x022, 0x028, 0x029, 0x02A, 0x030,
-                           0x031, 0x601, 0x602, 0x603])
+
+
+def _received_ids() -> dict[str, list[int]]:
+    """The frame ids the MCUs receive, by kind, read from the DBC (NMT, EStop, SYNC, setpoints,
+    SDO requests)."""
+    from dbc.codec import robot
+    db = robot().db
+    mcus = {n.name for n in db.nodes if n.dbc is not None and "NodeId" in n.dbc.attributes}
+    out: dict = {"all": [], "Setpoint": [], "SdoRequest": [], "Nmt": robot()["Nmt"].frame_id}
+    for m in sorted(db.messages, key=lambda m: m.frame_id):
+        if mcus & (set(m.receivers) | {r for s in m.signals for r in s.receivers}):
+            out["all"].append(m.frame_id)
+            for kind in ("Setpoint", "SdoRequest"):
+                if m.name.rstrip("0123456789").endswith("_" + kind):
+                    out[kind].append(m.frame_id)
+    return out
+
+
+_IDS = _received_ids()
+_RX_IDS = st.sampled_from(_IDS["all"])
 _DATA = st.one_of(st.binary(max_size=8), st.binary(min_size=9, max_size=16))
 _NOT_BYTES = st.sampled_from(["text", "None", "int", "list"])
 
 
-def _config_request():
-    # cmd|channel<<4, parameter, float32 value (any bits), sequence: a 7-byte ConfigRequest
-    return st.tuples(st.integers(0, 255), st.integers(0, 255), st.binary(min_size=4, max_size=4),
-                     st.integers(0, 255)).map(lambda t: bytes([t[0], t[1]]) + t[2] + bytes([t[3]]))
+def _sdo_request():
+    """An 8-byte SdoRequest packed by the DBC's codec: any client command specifier (UPLOAD,
+    DOWNLOAD, ABORT and the unserved ones), n/e/s bits, an object of the dictionary or any index,
+    any subindex and data (REAL32 bits of NaN, inf, out of range ...)."""
+    from dbc import objects
+    from dbc.codec import robot
+    request = robot()[next(n for n in robot().names() if n.endswith("_SdoRequest"))]
+    head = ("SizeIndicated", "Expedited", "EmptyBytes", "Index", "SubIndex")
+    packers = {}
+    for ccs in range(8):     # the data bytes are the signal of the command's multiplexer value, if any
+        tail = tuple(n for n in ("Data", "AbortCode") if ccs in (request.signal(n).multiplexer_ids or ()))
+        pack = request.packer(head + tail, raw=head + tail, mux=ccs)
+        packers[ccs] = (lambda pack, n: lambda *v: pack(*v[:5 + n]))(pack, len(tail))
+    index = st.one_of(st.sampled_from(sorted(objects.index_names())), st.integers(0, 0xFFFF))
+    return st.tuples(st.integers(0, 7), st.integers(0, 1), st.integers(0, 1), st.integers(0, 3), index,
+                     st.integers(0, 20), st.integers(0, 0xFFFFFFFF)).map(
+        lambda t: packers[t[0]](*t[1:]))
+
+
+def _nmt_start_all() -> bytes:
+    from mcu_emulator.protocol import NMT_ALL_NODES, NMT_COMMANDS
+    from dbc.codec import robot
+    return robot()["Nmt"].packer(("Command", "NodeId"), raw=("Command", "NodeId"))(
+        NMT_COMMANDS["START"], NMT_ALL_NODES)
+
+
+def _nmt():
+    from dbc import objects
+    from dbc.codec import robot
+    nmt = robot()["Nmt"]
+    pack = nmt.packer(("Command", "NodeId"), raw=("Command", "NodeId"))
+    return st.tuples(st.sampled_from([*objects.NMT_COMMANDS, 0, 255]), st.integers(0, 4)).map(
+        lambda t: pack(*t))
 
 
 def _setpoint():
@@ -67,13 +114,11 @@ def _setpoint():
 
 
 _FIRMWARE_ACTION = st.one_of(
-    st.tuples(st.just("frame"), st.sampled_from([0x020, 0x021, 0x022, 0x028, 0x029, 0x02A, 0x030, 0x031]),
-              _setpoint(), _T_NS),
+    st.tuples(st.just("frame"), st.sampled_from(_IDS["Setpoint"]), _setpoint(), _T_NS),
     st.tuples(st.just("frame"), _ANY_ID, _DATA, _T_NS),
     st.tuples(st.just("frame"), _RX_IDS, _DATA, _T_NS),
-    st.tuples(st.just("frame"), st.sampled_from([0x601, 0x602, 0x603]), _config_request(), _T_NS),
-    st.tuples(st.just("frame"), st.just(0x001), st.tuples(st.sampled_from([1, 2, 128, 129, 130, 0, 255]),
-                                                          st.integers(0, 4)).map(bytes), _T_NS),
+    st.tuples(st.just("frame"), st.sampled_from(_IDS["SdoRequest"]), _sdo_request(), _T_NS),
+    st.tuples(st.just("frame"), st.just(_IDS["Nmt"]), _nmt(), _T_NS),
     st.tuples(st.just("junk"), _RX_IDS, _NOT_BYTES, _T_NS),
     st.tuples(st.just("control"), _T_NS, st.lists(st.integers(0, 4095), min_size=6, max_size=6),
               st.lists(st.booleans(), min_size=6, max_size=6),
@@ -131,7 +176,7 @@ def run_firmware_case(case, workdir: Path | None = None, observe=None) -> None:
         setpoints = sorted(fw.protocol.setpoint_ids.items())
         if started:
             fw.control_isr(0, inputs)
-            fw.on_frame(fw.protocol.nmt_id, bytes([1, 0]), 0)     # NMT START, all nodes
+            fw.on_frame(fw.protocol.nmt_id, _nmt_start_all(), 0)
             check_firmware_state(fw)
         for action in actions:
             kind = action[0]
@@ -223,6 +268,7 @@ def check_firmware_state(fw) -> None:
             if param.per_channel:
                 assert validate_value(param, values[param.field], values) == 0, (c, param.name, values[param.field])
     assert validate_value(PARAMETERS[32], fw.watchdog_ms, {}) == 0, fw.watchdog_ms
+    assert isinstance(fw.heartbeat_ms, int) and 0 <= fw.heartbeat_ms <= 0xFFFF, fw.heartbeat_ms
     for name in ("malformed_frames", "clamped_setpoints", "rejected_config", "watchdog_trips"):
         value = getattr(fw, name)
         assert isinstance(value, int) and value >= 0, (name, value)

@@ -10,7 +10,7 @@ name). Every frame it receives is kept with its arrival time on the tester's clo
 
     hil.send("Nmt", Command="START", NodeId="ALL")
     hil.expect("LeftLeg_Status", State="OPERATIONAL", within_ms=5)
-    feed = hil.periodic("Sync", period_ms=5, Counter=0)
+    feed = hil.periodic("Sync", period_ms=5, Counter=1)
     hil.wait_ms(100)
     angle = hil.signal("LeftLeg_JointState0", "AnklePitch_Position")
     feed.stop()
@@ -32,6 +32,7 @@ from typing import Callable
 
 import can
 
+from dbc import objects
 from hil.benchlib.loop import clock_for
 from hil.clock import NS_PER_MS
 
@@ -159,7 +160,6 @@ class HilTester:
         self.saw_operational = False
         self._min_delay_ns: int | None = None   # wall targets: arrival - bus timestamp, least seen
         self.max_lag_ms = 0.0                   # ... and how much later than that a frame came
-        self._sequence = 0
         self._recorded = 0
         self.started_ns = self._now_ns()
 
@@ -375,31 +375,58 @@ class HilTester:
         reset_mcus(self, self.status_messages, within_ms=within_ms)
 
     # ------------------------------------------------------------------ MCU configuration
+    def sdo(self, mcu: str, index: int, subindex: int = 0, write: int | None = None, size: int = 4,
+            within_ms: float = 1000.0) -> Received:
+        """One expedited SDO transfer to ``<mcu>_SdoRequest`` (CiA 301: an upload, or with
+        ``write`` a download of ``size`` bytes) and its ``<mcu>_SdoResponse``, matched by object:
+        ``Scs`` UPLOAD (``Data``), DOWNLOAD (written) or ABORT (``AbortCode``)."""
+        # Only an answer received after the request counts (an earlier one to the same object may
+        # carry the same timestamp); the window opens before the request goes out, as a quick
+        # answer can be recorded (on a wall-clock bus, stamped) before expect() starts looking.
+        self.drain()
+        last = self.history[-1] if self.history else None
+        since_ms = self._now_ns() / NS_PER_MS
+        if write is None:
+            self.send(f"{mcu}_SdoRequest", Ccs="UPLOAD", SizeIndicated=0, Expedited=0, EmptyBytes=0,
+                      Index=index, SubIndex=subindex)
+        else:
+            self.send(f"{mcu}_SdoRequest", Ccs="DOWNLOAD", SizeIndicated=1, Expedited=1,
+                      EmptyBytes=4 - size, Index=index, SubIndex=subindex, Data=write)
+        if last is not None:
+            return self.expect(f"{mcu}_SdoResponse", within_ms, after=last, Index=index, SubIndex=subindex)
+        return self.expect(f"{mcu}_SdoResponse", within_ms, since_ms=since_ms, Index=index, SubIndex=subindex)
+
     def config(self, mcu: str, command: str, parameter: str = "POSITION_KP", value: float = 0.0,
                channel: int = 0, within_ms: float = 1000.0) -> Received:
-        """One ``<mcu>_ConfigRequest`` (``command`` READ, WRITE, SAVE or RESTORE_DEFAULTS) and its
-        ``<mcu>_ConfigResponse`` (matched by Sequence), e.g. ``config("LeftLeg", "READ", "POSITION_KP")``.
-        Returns the response: ``Result`` and the ``Value`` in effect."""
-        self._sequence = (self._sequence + 1) & 0xFF
-        sequence = self._sequence
-        # The window opens before the request goes out: a quick response can be recorded (and, on
-        # a wall-clock bus, stamped) before expect() starts looking; the Sequence makes it unique.
-        since_ms = self._now_ns() / NS_PER_MS
-        self.send(f"{mcu}_ConfigRequest", Command=command, Channel=channel, Parameter=parameter,
-                  Value=float(value), Sequence=sequence)
-        return self.expect(f"{mcu}_ConfigResponse", within_ms, since_ms=since_ms, Sequence=sequence)
+        """The MCU's configuration by SDO (``dbc.objects``): ``command`` READ or WRITE of a
+        parameter object (2000h + k, subindex channel + 1; a node-wide one subindex 0), SAVE
+        (1010h "save") or RESTORE_DEFAULTS (1011h "load"), e.g. ``config("LeftLeg", "READ",
+        "POSITION_KP")``. Returns the ``<mcu>_SdoResponse`` (``config_value`` reads a READ's value)."""
+        if command in ("SAVE", "RESTORE_DEFAULTS"):
+            save = command == "SAVE"
+            return self.sdo(mcu, objects.STORE_PARAMETERS if save else objects.RESTORE_DEFAULTS, 1,
+                            objects.SIGNATURE_SAVE if save else objects.SIGNATURE_LOAD, 4, within_ms)
+        described = objects.PARAMETER_BY_NAME.get(parameter)
+        if described is None or command not in ("READ", "WRITE"):
+            raise ValueError(f"config: {command!r} {parameter!r}: commands READ, WRITE, SAVE, "
+                             f"RESTORE_DEFAULTS; parameters {', '.join(objects.PARAMETER_BY_NAME)}")
+        subindex = channel + 1 if described.per_channel else 0
+        bits = objects.real32_bits(float(value)) if command == "WRITE" else None
+        return self.sdo(mcu, described.index, subindex, bits, 4, within_ms)
 
     def configure(self, mcu: str, parameter: str, value: float, channel: int = 0,
                   within_ms: float = 1000.0) -> Received:
-        """WRITE ``parameter`` of ``channel`` (not saved); the response says whether it took."""
+        """WRITE ``parameter`` of ``channel`` (not saved); the response says whether it took
+        (``Scs`` DOWNLOAD, or ABORT with its ``AbortCode``)."""
         return self.config(mcu, "WRITE", parameter, value, channel, within_ms)
 
     def read_config(self, mcu: str, parameter: str, channel: int = 0, within_ms: float = 1000.0) -> float:
         """The value of ``parameter`` in effect on ``channel``."""
-        reply = self.config(mcu, "READ", parameter, 0.0, channel, within_ms)
-        if str(reply["Result"]) != "OK":
-            raise AssertionError(f"{mcu} READ {parameter} channel {channel}: {reply.describe()}")
-        return reply["Value"]
+        return config_value(self.config(mcu, "READ", parameter, 0.0, channel, within_ms))
+
+    def clear_fault(self, mcu: str, within_ms: float = 1000.0) -> Received:
+        """Write CLEAR_FAULT (2100h = 1): FAULT -> PRE_OPERATIONAL, Warn_EepromError acknowledged."""
+        return self.sdo(mcu, objects.CLEAR_FAULT, 0, objects.CLEAR_FAULT_VALUE, 1, within_ms)
 
     # ------------------------------------------------------------------ the emulator's insides
     def _insides(self, what: str):
@@ -442,6 +469,13 @@ class HilTester:
         for sender in self._periodic:
             sender.stop()
         self._periodic.clear()
+
+
+def config_value(reply: Received) -> float:
+    """The REAL32 value an SDO upload answer carries; AssertionError for any other answer."""
+    if str(reply["Scs"]) != "UPLOAD":
+        raise AssertionError(f"not an SDO upload answer: {reply.describe()}")
+    return objects.real32_value(int(reply["Data"]))
 
 
 def await_boot(tester: HilTester, status_messages: tuple[str, ...], within_ms: float,

@@ -13,7 +13,8 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-from mcu_emulator.protocol import CONFIG_PARAMETERS
+from dbc.objects import PARAMETER_BY_NAME
+from mcu_emulator.protocol import CONFIG_RESULTS
 
 ADC_CHANNEL_BITS = 12
 PWM_MAX_COUNTS = 1023  # 10-bit PWM (PIC18-class CCP at 19.53 kHz = 20 MHz / 1024; Microchip PIC18 data sheets, CCP PWM mode)
@@ -76,29 +77,30 @@ class Parameter:
         return False
 
 
-def _parameter(name: str, field_name: str, minimum: float, maximum: float, per_channel: bool = True,
-               safety: str = SAFETY_NONE) -> Parameter:
-    """A parameter at its index in the DBC's ConfigRequest.Parameter value table."""
-    return Parameter(CONFIG_PARAMETERS[name], name, field_name, minimum, maximum, per_channel, safety)
+def _parameter(name: str, field_name: str, safety: str = SAFETY_NONE) -> Parameter:
+    """The object dictionary's parameter ``name`` (dbc.objects: object 2000h + index, range,
+    per channel or node-wide) and the field and safety class the firmware gives it."""
+    p = PARAMETER_BY_NAME[name]
+    return Parameter(p.number, name, field_name, p.minimum, p.maximum, p.per_channel, safety)
 
 
 PARAMETERS: dict[int, Parameter] = {p.index: p for p in (
-    _parameter("POSITION_KP", "position_kp", 0.0, 1000.0),
-    _parameter("POSITION_KI", "position_ki", 0.0, 100000.0),
-    _parameter("POSITION_KD", "position_kd", 0.0, 100.0),
-    _parameter("INTEGRAL_LIMIT_PCT", "integral_limit_pct", 0.0, 100.0),
-    _parameter("DUTY_LIMIT_PCT", "duty_limit_pct", 0.0, 100.0),
-    _parameter("POSITION_MIN_DEG", "position_min_deg", -180.0, 180.0, safety=SAFETY_LOWER_WIDENS),
-    _parameter("POSITION_MAX_DEG", "position_max_deg", -180.0, 180.0, safety=SAFETY_HIGHER_WIDENS),
-    _parameter("CURRENT_LIMIT_A", "current_limit_a", 0.0, 10.0, safety=SAFETY_ANY_WRITE),
-    _parameter("CURRENT_KP", "current_kp", 0.0, 1000.0),
-    _parameter("CURRENT_KI", "current_ki", 0.0, 1.0e6),
-    _parameter("TORQUE_LIMIT_NM", "torque_limit_nm", 0.0, 60.0, safety=SAFETY_ANY_WRITE),
-    _parameter("POT_ZERO_COUNTS", "pot_zero_counts", 0.0, 4095.0),
-    _parameter("POT_DEG_PER_COUNT", "pot_deg_per_count", -1.0, 1.0),
-    _parameter("BACK_DRIVE_TORQUE_RATIO", "back_drive_torque_ratio", 0.01, 1.0),
-    _parameter("FRICTION_VELOCITY_DEG_S", "friction_velocity_deg_s", 0.1, 1000.0),
-    _parameter("WATCHDOG_MS", "watchdog_ms", 2.0, 60000.0, per_channel=False, safety=SAFETY_ANY_WRITE),
+    _parameter("POSITION_KP", "position_kp"),
+    _parameter("POSITION_KI", "position_ki"),
+    _parameter("POSITION_KD", "position_kd"),
+    _parameter("INTEGRAL_LIMIT_PCT", "integral_limit_pct"),
+    _parameter("DUTY_LIMIT_PCT", "duty_limit_pct"),
+    _parameter("POSITION_MIN_DEG", "position_min_deg", SAFETY_LOWER_WIDENS),
+    _parameter("POSITION_MAX_DEG", "position_max_deg", SAFETY_HIGHER_WIDENS),
+    _parameter("CURRENT_LIMIT_A", "current_limit_a", SAFETY_ANY_WRITE),
+    _parameter("CURRENT_KP", "current_kp"),
+    _parameter("CURRENT_KI", "current_ki"),
+    _parameter("TORQUE_LIMIT_NM", "torque_limit_nm", SAFETY_ANY_WRITE),
+    _parameter("POT_ZERO_COUNTS", "pot_zero_counts"),
+    _parameter("POT_DEG_PER_COUNT", "pot_deg_per_count"),
+    _parameter("BACK_DRIVE_TORQUE_RATIO", "back_drive_torque_ratio"),
+    _parameter("FRICTION_VELOCITY_DEG_S", "friction_velocity_deg_s"),
+    _parameter("WATCHDOG_MS", "watchdog_ms", SAFETY_ANY_WRITE),
 )}
 CHANNEL_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(ChannelTunables))
 
@@ -213,7 +215,7 @@ class FirmwareConfig:
             raise ValueError("control_period_ns must be a positive integer")
         if not isinstance(self.current_loop_divider, int) or self.current_loop_divider < 1:
             raise ValueError("current_loop_divider must be an integer >= 1")
-        wd = PARAMETERS[CONFIG_PARAMETERS["WATCHDOG_MS"]]
+        wd = PARAMETERS[PARAMETER_BY_NAME["WATCHDOG_MS"].number]
         if not wd.minimum <= self.watchdog_ms <= wd.maximum:
             raise ValueError(f"watchdog_ms must be in [{wd.minimum:g}, {wd.maximum:g}]")
         for name in ("adc_reference_v", "current_sense_resistor_ohm", "temperature_v_per_c",
@@ -255,16 +257,16 @@ class FirmwareConfig:
 
 
 def validate_value(param: Parameter, value: float, tunables: dict[str, float]) -> int:
-    """Result code (DBC ConfigResponse.Result) of writing ``value``: 0 OK, 3 OUT_OF_RANGE,
-    4 NOT_A_NUMBER, 5 INCONSISTENT. ``tunables`` are the channel's present values."""
+    """Result code (DBC Counters.LastConfigResult) of writing ``value``: OK, OUT_OF_RANGE,
+    NOT_A_NUMBER, INCONSISTENT. ``tunables`` are the channel's present values."""
     if not math.isfinite(value):
-        return 4
+        return CONFIG_RESULTS["NOT_A_NUMBER"]
     if not param.minimum <= value <= param.maximum:
-        return 3
+        return CONFIG_RESULTS["OUT_OF_RANGE"]
     if param.field == "position_min_deg" and value >= tunables["position_max_deg"]:
-        return 5
+        return CONFIG_RESULTS["INCONSISTENT"]
     if param.field == "position_max_deg" and value <= tunables["position_min_deg"]:
-        return 5
+        return CONFIG_RESULTS["INCONSISTENT"]
     if param.field == "pot_deg_per_count" and abs(value) < 1e-4:
-        return 5
-    return 0
+        return CONFIG_RESULTS["INCONSISTENT"]
+    return CONFIG_RESULTS["OK"]

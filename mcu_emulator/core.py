@@ -208,17 +208,16 @@ def _fault(r, bit, channel, state, F, I, RF, RI, FSM):
     RI[FAULTS, r] |= bit
     if channel >= 0:
         RI[FAULTED_CHANNELS, r] |= 1 << channel
-    if state == ST_PRE_OPERATIONAL or state == ST_OPERATIONAL:
-        new = FSM[state, EV_FAULT_DETECTED]
-        if new != state:
-            RI[REPORT, r] |= REPORT_FAULT_DETECTED
-            RI[SNAP_FAULTS, r] = RI[FAULTS, r]
-            RI[SNAP_CHANNELS, r] = RI[FAULTED_CHANNELS, r]
-            RI[SNAP_LIVE, r] = RI[LIVE, r]
-            RF[SNAP_TEMPERATURE, r] = RF[TEMPERATURE_C, r]
-            if new != ST_OPERATIONAL:
-                _brake_row(r, F, I, RI)
-            return new
+    new = FSM[state, EV_FAULT_DETECTED]     # the table says which states a fault leaves
+    if new != state:
+        RI[REPORT, r] |= REPORT_FAULT_DETECTED
+        RI[SNAP_FAULTS, r] = RI[FAULTS, r]
+        RI[SNAP_CHANNELS, r] = RI[FAULTED_CHANNELS, r]
+        RI[SNAP_LIVE, r] = RI[LIVE, r]
+        RF[SNAP_TEMPERATURE, r] = RF[TEMPERATURE_C, r]
+        if new != ST_OPERATIONAL:
+            _brake_row(r, F, I, RI)
+        return new
     return state
 
 

@@ -54,12 +54,19 @@ differential-pair mapping), TORQUE (joint torques -> per-actuator generalised to
 current via the config's torque-per-amp table at the present q -> PI current loop in
 ``current_isr`` on the sensed current).
 
+CANopen (CiA 301): NMT node control, SYNC (with or without its counter byte), the heartbeat at
+the producer heartbeat time 1017h (a BOOT_UP heartbeat after every reset), an EMCY on entering
+and leaving FAULT, and an expedited SDO server for the object dictionary of ``dbc.objects`` (the
+configuration parameters 2000h+k, store 1010h, restore 1011h, CLEAR_FAULT 2100h). In STOPPED only
+NMT and the heartbeat are served (no SDO, no robot frames).
+
 Never raises on frames: unknown IDs are ignored; a wrong length, bad mode or bad NMT command is
 counted (Counters.MalformedFrames) and flagged (Status.Event_MalformedFrame); out-of-range
-setpoints are clamped, counted and flagged; rejected configuration requests are answered with a
-Result code, counted and flagged. Safety parameters (``config.Parameter.safety``: watchdog, current
-and torque limits, soft limits moved outward) are written only in PRE-OPERATIONAL; elsewhere the
-write is refused with SAFETY_PRE_OPERATIONAL_ONLY (counted in RejectedConfig and in
+setpoints are clamped, counted and flagged; a refused SDO access is answered with its CiA 301
+abort code, counted (RejectedConfig, LastConfigResult the firmware's reason) and flagged. Safety
+parameters (``config.Parameter.safety``: watchdog, current and torque limits, soft limits moved
+outward) are written only in PRE-OPERATIONAL; elsewhere the write is refused with
+SAFETY_PRE_OPERATIONAL_ONLY (abort 08000022h, counted in RejectedConfig and in
 ``safety_refusals``), so a running drive cannot have its watchdog stretched or its limits opened.
 """
 from __future__ import annotations
@@ -68,6 +75,7 @@ import math
 import struct
 from pathlib import Path
 
+from dbc import objects
 from mcu_emulator import eeprom
 from mcu_emulator.config import (
     CHANNEL_FIELDS, PARAMETERS, FirmwareConfig, validate_value,
@@ -90,17 +98,27 @@ from mcu_emulator.core import (  # noqa: F401  (the Status bits and modes are th
     current_isr_rows, foot_rows, raise_fault,
 )
 from mcu_emulator.protocol import (
-    CONFIG_REQUEST, SETPOINT_RANGE, SETPOINT_SCALE, NodeProtocol, pack_config_response,
-    pack_corners, pack_counters, pack_joint_state, pack_status, pack_wrench,
+    CONFIG_RESULTS, EMCY_ERROR_CODES, EMCY_FAULT_FLAGS, NMT_COMMANDS, SDO_CLIENT_COMMANDS,
+    SETPOINT_RANGE, SETPOINT_SCALE, STATUS_FLAGS, NodeProtocol, pack_corners, pack_counters,
+    pack_emcy, pack_heartbeat, pack_joint_state, pack_sdo_abort, pack_sdo_download_ack,
+    pack_sdo_upload, pack_status, pack_wrench, unpack_estop, unpack_nmt, unpack_sdo_request,
 )
-from mcu_emulator.state_machine import Event, State, next_state
+from mcu_emulator.state_machine import NMT_STATE_OF, Event, State, next_state
 
-NMT_EVENTS = {1: Event.START, 2: Event.STOP, 128: Event.ENTER_PRE_OPERATIONAL,
-              129: Event.RESET_NODE, 130: Event.CLEAR_FAULT}
+NMT_EVENTS = {code: Event[name] for name, code in NMT_COMMANDS.items()}
+# The configuration operations behind the object dictionary (parameter objects, 1010h, 1011h).
 CMD_READ, CMD_WRITE, CMD_SAVE, CMD_RESTORE = 0, 1, 2, 3
 RESULT_OK, RESULT_UNKNOWN, RESULT_BAD_CHANNEL, RESULT_BAD_COMMAND, RESULT_WRONG_STATE, RESULT_EEPROM = (
-    0, 1, 2, 6, 7, 8)
-RESULT_SAFETY_PRE_OPERATIONAL_ONLY = 9   # a safety write outside PRE-OPERATIONAL (config.Parameter.safety)
+    CONFIG_RESULTS[k] for k in ("OK", "UNKNOWN_PARAMETER", "BAD_CHANNEL", "BAD_COMMAND",
+                                "WRONG_STATE", "EEPROM_ERROR"))
+RESULT_SAFETY_PRE_OPERATIONAL_ONLY = CONFIG_RESULTS["SAFETY_PRE_OPERATIONAL_ONLY"]
+_ABORT_OF_RESULT = {CONFIG_RESULTS[name]: code for name, code in objects.RESULT_ABORT.items()}
+_SDO_UPLOAD, _SDO_DOWNLOAD = SDO_CLIENT_COMMANDS["UPLOAD"], SDO_CLIENT_COMMANDS["DOWNLOAD"]
+_SDO_CLIENT_ABORT = SDO_CLIENT_COMMANDS["ABORT"]
+# EMCY (CiA 301 7.2.7): each fault's error code and error-register bits, bit i = EMCY_FAULT_FLAGS[i]
+_EMCY_OF_FAULT = tuple(objects.FAULT_EMCY[name] for name in EMCY_FAULT_FLAGS)
+_EMCY_ERROR_RESET = EMCY_ERROR_CODES["ERROR_RESET"]
+_FAULT_BITS_IN_STATUS = tuple(STATUS_FLAGS.index(name) for name in EMCY_FAULT_FLAGS)
 _F32 = struct.Struct("<f")
 
 
@@ -244,7 +262,7 @@ class Firmware:
         self._rx = {
             self.protocol.estop_id: self._rx_estop, self.protocol.nmt_id: self._rx_nmt,
             self.protocol.sync_id: self._rx_sync,
-            self.protocol.config_request_id: self._rx_config,
+            self.protocol.sdo_request_id: self._rx_sdo,
             **{fid: self._rx_setpoint for fid in self.protocol.setpoint_ids},
         }
         # Transmit only what this build has: joint pairs with channels, the foot if configured.
@@ -278,6 +296,8 @@ class Firmware:
         self._tx_due: list[int] | None = None
         self._next_tx_ns = 0                      # min(self._tx_due): poll_tx's early exit
         self._heartbeat = 0
+        self.heartbeat_ms = int(round(self.protocol.heartbeat_ms))   # 1017h, power-on value
+        self._hb_due: int | None = None               # next CANopen heartbeat (None: none due)
         self._torque_channels: tuple[int, ...] = ()
         # RAM of the row: duty (commanded by the control ISR, % signed), applied (what reached
         # the bridge after derating), integrals, filters, protection counters
@@ -353,13 +373,18 @@ class Firmware:
             self._torque_channels = ()
             self._integral[:] = 0.0
             self._current_integral[:] = 0.0
+        if new == State.FAULT:
+            self._queue(self.protocol.emcy_id, self._build_emcy(snapshot))
         if old == State.FAULT:
+            self._queue(self.protocol.emcy_id, pack_emcy(_EMCY_ERROR_RESET, 0, 0, 0, self.temperature_c))
             self._faults = 0
             self._faulted_channels = 0
             for counter in (self._oc_count, self._oc_hold, self._oc_seen, self._thermal_count,
                             self._rail_count, self._stuck_count):
                 counter[:] = 0
             self._oc_scale[:] = 1.0
+        if new == State.STOPPED:
+            return                    # CiA 301 7.3.2.2.3: in STOPPED only NMT and the heartbeat
         self._queue(self._status_id, self._build_status(snapshot))
 
     def _fault(self, bit: int, t_ns: int, channel: int = -1) -> None:
@@ -453,11 +478,11 @@ class Firmware:
     def _rx_estop(self, can_id, data, t_ns) -> None:
         if len(data) != 1:
             self._malformed()
-        elif data[0] & 1:
+        elif unpack_estop(data)[0]:
             self._fault(FAULT_ESTOP, t_ns)
 
     def _rx_sync(self, can_id, data, t_ns) -> None:
-        if len(data) != 1:
+        if len(data) > 1:             # CiA 301 7.2.5: DLC 0, or 1 with the counter
             self._malformed()
         else:
             self._last_feed_ns = t_ns
@@ -466,16 +491,32 @@ class Firmware:
         if len(data) != 2:
             self._malformed()
             return
-        command, node = data[0], data[1]
+        command, node = unpack_nmt(data)
         if node not in (0, self.protocol.node_id):
             return
         event = NMT_EVENTS.get(command)
         if event is None:
             self._malformed()
             return
-        if event == Event.CLEAR_FAULT:
-            self._eeprom_error = False    # acknowledged (in any state; the fault part needs FAULT)
+        if event == Event.RESET_COMMUNICATION:
+            self._reset_communication(t_ns)
+            return
         self._transition(event, t_ns)
+
+    def _reset_communication(self, t_ns: int) -> None:
+        """NMT RESET_COMMUNICATION (CiA 301 7.3.2.2.4): the communication objects (1017h) back to
+        their power-on values, then PRE-OPERATIONAL with a BOOT_UP heartbeat; the application
+        (tunables, latched faults, counters) stays as it is, so a node in FAULT stays in FAULT."""
+        if self.state == State.BOOT:
+            return                    # still initialising: it is about to boot up anyway
+        self.heartbeat_ms = int(round(self.protocol.heartbeat_ms))
+        self._transition(Event.RESET_COMMUNICATION, t_ns)
+        self._boot_up_heartbeat(t_ns)
+
+    def _clear_fault(self, t_ns: int) -> None:
+        """CLEAR_FAULT (object 2100h): acknowledges Warn_EepromError in any state and leaves FAULT."""
+        self._eeprom_error = False
+        self._transition(Event.CLEAR_FAULT, t_ns)
 
     def _rx_setpoint(self, can_id, data, t_ns) -> None:
         pair, joints = self.protocol.setpoint_ids[can_id]
@@ -520,19 +561,143 @@ class Firmware:
                 self._clamped()
             self._setpoint[c] = value
 
-    def _rx_config(self, can_id, data, t_ns) -> None:
-        if len(data) != CONFIG_REQUEST.size:
+    def _rx_sdo(self, can_id, data, t_ns) -> None:
+        """Expedited SDO server (CiA 301 7.2.4.3): one request, one answer (upload, download
+        acknowledgement or abort). Segmented and block transfers are answered with an abort."""
+        if len(data) != 8:
             self._malformed()
             return
-        head, index, value, sequence = CONFIG_REQUEST.unpack(data)
-        command, channel = head & 0x0F, head >> 4
-        result, reply_value = self._config(command, channel, index, value)
+        if self.state == State.STOPPED:
+            return                    # CiA 301 7.3.2.2.3: no SDO in STOPPED
+        ccs, size_indicated, expedited, empty, index, subindex, raw = unpack_sdo_request(data)
+        if ccs == _SDO_CLIENT_ABORT:
+            return                    # the client gave up a transfer: nothing is open here
+        if ccs == _SDO_UPLOAD:
+            result, value, size = self._sdo_read(index, subindex)
+            if result == RESULT_OK:
+                self._queue(self.protocol.sdo_response_id,
+                            pack_sdo_upload(1, 1, 4 - size, index, subindex, value))
+                return
+        elif ccs == _SDO_DOWNLOAD and expedited:
+            size = 4 - empty if size_indicated else None
+            result = self._sdo_write(index, subindex, raw, size, t_ns)
+            if result == RESULT_OK:
+                self._queue(self.protocol.sdo_response_id, pack_sdo_download_ack(index, subindex))
+                return
+        else:
+            result = RESULT_BAD_COMMAND
+        self._refused(result)
+        self._queue(self.protocol.sdo_response_id,
+                    pack_sdo_abort(index, subindex, _ABORT_OF_RESULT[result]))
+
+    def _refused(self, result: int) -> None:
         self.last_config_result = result
+        self.rejected_config += 1
+        self._events |= EVENT_CONFIG_REJECTED
+
+    def _parameter_at(self, index: int, subindex: int):
+        """(parameter, channel, result) of a configuration object's entry; channel -1 node-wide."""
+        described = objects.PARAMETER_BY_INDEX.get(index)
+        if described is None:
+            return None, -1, RESULT_UNKNOWN
+        param = PARAMETERS[described.number]
+        if not param.per_channel:
+            return param, -1, (RESULT_OK if subindex == 0 else RESULT_BAD_CHANNEL)
+        if not 1 <= subindex <= self.n:
+            return param, -1, RESULT_BAD_CHANNEL
+        return param, subindex - 1, RESULT_OK
+
+    def _sdo_read(self, index: int, subindex: int) -> tuple[int, int, int]:
+        """(result, value bits, size in bytes) of an upload."""
+        if self.state == State.BOOT:
+            return RESULT_WRONG_STATE, 0, 0
+        fixed = self._fixed_objects().get((index, subindex))
+        if fixed is not None:
+            return RESULT_OK, *fixed
+        if index == objects.CLEAR_FAULT and subindex == 0:
+            return CONFIG_RESULTS["WRITE_ONLY"], 0, 0
+        if index in objects.PARAMETER_BY_INDEX and subindex == 0 and objects.PARAMETER_BY_INDEX[index].per_channel:
+            return RESULT_OK, self.n, 1                     # number of entries: the channels
+        param, channel, result = self._parameter_at(index, subindex)
         if result != RESULT_OK:
-            self.rejected_config += 1
-            self._events |= EVENT_CONFIG_REJECTED
-        self._queue(self.protocol.config_response_id,
-                    pack_config_response(command, channel, index, reply_value, sequence, result))
+            return result, 0, 0
+        result, value = self._config(CMD_READ, max(channel, 0), param.index, 0.0)
+        return result, objects.real32_bits(value), 4
+
+    def _fixed_objects(self) -> dict[tuple[int, int], tuple[int, int]]:
+        """The communication objects that read as a number: (index, sub) -> (value, size)."""
+        return {
+            (objects.DEVICE_TYPE, 0): (0, 4),
+            (objects.ERROR_REGISTER, 0): (self.error_register(), 1),
+            (objects.STORE_PARAMETERS, 0): (1, 1), (objects.STORE_PARAMETERS, 1): (1, 4),
+            (objects.RESTORE_DEFAULTS, 0): (1, 1), (objects.RESTORE_DEFAULTS, 1): (1, 4),
+            (objects.COB_ID_EMCY, 0): (self.protocol.emcy_id, 4),
+            (objects.PRODUCER_HEARTBEAT_TIME, 0): (self.heartbeat_ms, 2),
+            (objects.IDENTITY, 0): (1, 1), (objects.IDENTITY, 1): (0, 4),
+        }
+
+    def _sdo_write(self, index: int, subindex: int, raw: int, size: int | None, t_ns: int) -> int:
+        """The result of a download of ``raw`` (``size`` bytes, None: not indicated)."""
+        if self.state == State.BOOT:
+            return RESULT_WRONG_STATE
+        fits = lambda n: size is None or size == n  # noqa: E731
+        if index == objects.PRODUCER_HEARTBEAT_TIME and subindex == 0:
+            if not fits(2):
+                return CONFIG_RESULTS["BAD_SIZE"]
+            self.heartbeat_ms = raw & 0xFFFF
+            self._hb_due = t_ns + self.heartbeat_ms * 1_000_000 if self.heartbeat_ms else None
+            return RESULT_OK
+        if index in (objects.STORE_PARAMETERS, objects.RESTORE_DEFAULTS) and subindex == 1:
+            store = index == objects.STORE_PARAMETERS
+            if not fits(4):
+                return CONFIG_RESULTS["BAD_SIZE"]
+            if raw != (objects.SIGNATURE_SAVE if store else objects.SIGNATURE_LOAD):
+                return CONFIG_RESULTS["BAD_SIGNATURE"]
+            return self._config(CMD_SAVE if store else CMD_RESTORE, 0, 0, 0.0)[0]
+        if index == objects.CLEAR_FAULT and subindex == 0:
+            if not fits(1):
+                return CONFIG_RESULTS["BAD_SIZE"]
+            if raw != objects.CLEAR_FAULT_VALUE:
+                return CONFIG_RESULTS["OUT_OF_RANGE"]
+            self._clear_fault(t_ns)
+            return RESULT_OK
+        if (index, subindex) in self._fixed_objects() or (
+                index in objects.PARAMETER_BY_INDEX and subindex == 0
+                and objects.PARAMETER_BY_INDEX[index].per_channel):
+            return CONFIG_RESULTS["READ_ONLY"]
+        param, channel, result = self._parameter_at(index, subindex)
+        if result != RESULT_OK:
+            return result
+        if not fits(4):
+            return CONFIG_RESULTS["BAD_SIZE"]
+        value = objects.real32_value(raw)
+        return self._config(CMD_WRITE, max(channel, 0), param.index, value)[0]
+
+    def error_register(self) -> int:
+        """Object 1001h (CiA 301 7.5.2.2): generic bit and each latched fault's class bit."""
+        return self._error_register(self._faults)
+
+    def _error_register(self, faults: int) -> int:
+        register = 0
+        for k, bit in enumerate(_FAULT_BITS_IN_STATUS):
+            if faults >> bit & 1:
+                register |= objects.ERROR_REGISTER_GENERIC | _EMCY_OF_FAULT[k][1]
+        return register
+
+    def _build_emcy(self, snapshot: bool) -> bytes:
+        """The EMCY of entering FAULT: the first latched fault's error code, the error register,
+        every latched fault flag, the faulted channels and the temperature (at the fault)."""
+        RI, r = self._RI, self._row
+        if snapshot:
+            faults, channels = int(RI[SNAP_FAULTS, r]), int(RI[SNAP_CHANNELS, r])
+            temperature = float(self._RF[SNAP_TEMPERATURE, r])
+        else:
+            faults, channels, temperature = self._faults, self._faulted_channels, self.temperature_c
+        mask = sum(1 << k for k, bit in enumerate(_FAULT_BITS_IN_STATUS) if faults >> bit & 1)
+        first = (mask & -mask).bit_length() - 1
+        code = _EMCY_OF_FAULT[first][0] if mask else objects.EMCY_GENERIC_ERROR
+        return pack_emcy(code, self._error_register(faults) or objects.ERROR_REGISTER_GENERIC,
+                         mask, channels, temperature)
 
     def _config(self, command: int, channel: int, index: int, value: float) -> tuple[int, float]:
         if self.state == State.BOOT:
@@ -604,6 +769,7 @@ class Firmware:
         PRE_OPERATIONAL, the boot-up Status, the periodic schedule; FAULT if a fault is latched)."""
         if self.state != State.BOOT:
             return
+        self._boot_up_heartbeat(t_ns)
         self._transition(Event.BOOT_COMPLETE, t_ns)
         self._tx_due = [t_ns] * len(self._periodic)
         status = self._periodic[self._status_index]   # boot-up Status already queued
@@ -612,6 +778,11 @@ class Firmware:
         if self._faults:
             self._transition(Event.FAULT_DETECTED, t_ns)
         # and on to the sampling: the frames sent at the boot tick carry readings
+
+    def _boot_up_heartbeat(self, t_ns: int) -> None:
+        """CiA 301 7.2.8.3.2.2: the BOOT_UP heartbeat, then one every 1017h ms."""
+        self._queue(self.protocol.heartbeat_id, pack_heartbeat(NMT_STATE_OF[State.BOOT]))
+        self._hb_due = t_ns + self.heartbeat_ms * 1_000_000 if self.heartbeat_ms else None
 
     # ------------------------------------------------------------------ current ISR (10 kHz)
     @property
@@ -629,11 +800,18 @@ class Firmware:
     def next_tx_due_ns(self) -> int | None:
         if self._tx_queue:
             return 0
-        return min(self._tx_due) if self._tx_due else None
+        due = min(self._tx_due) if self._tx_due else None
+        if self._hb_due is not None:
+            due = self._hb_due if due is None else min(due, self._hb_due)
+        return due
 
     def poll_tx(self, t_ns: int) -> list[tuple[int, bytes]]:
         frames, self._tx_queue = self._tx_queue, []
-        if self._tx_due is None or self.state == State.BOOT or t_ns < self._next_tx_ns:
+        if self._hb_due is not None and t_ns >= self._hb_due and self.state != State.BOOT:
+            period = self.heartbeat_ms * 1_000_000
+            self._hb_due += period * (1 + (t_ns - self._hb_due) // period)
+            frames.append((self.protocol.heartbeat_id, pack_heartbeat(NMT_STATE_OF[self.state])))
+        if self._tx_due is None or self.state in (State.BOOT, State.STOPPED) or t_ns < self._next_tx_ns:
             return frames
         for i, tx in enumerate(self._periodic):
             due = self._tx_due[i]

@@ -4,20 +4,19 @@ Nothing here writes a layout, scale or value down: the packers below are ``dbc.c
 compiled from ``robot.dbc``, and the constants are read from it. ``NodeProtocol.from_db`` finds the
 node's messages by the naming plan of ``dbc/build_robot_dbc.py``: ``<Prefix>_Setpoint<p>``
 (received), ``<Prefix>_JointState<p>``, ``<Foot>_Corners``, ``<Foot>_Wrench``, ``<Prefix>_Status``,
-``<Prefix>_Counters``, ``<Prefix>_ConfigResponse`` (sent), ``<Prefix>_ConfigRequest`` (received),
-and the broadcast ``EStop``, ``Nmt``, ``Sync``. Every message of a kind has the same layout (checked
+``<Prefix>_Counters``, ``<Prefix>_Heartbeat``, ``<Prefix>_Emcy``, ``<Prefix>_SdoResponse`` (sent),
+``<Prefix>_SdoRequest`` (received), and the broadcast ``EStop``, ``Nmt``, ``Sync``. Every message of a kind has the same layout (checked
 when this module loads), so the packers take no message argument.
 """
 from __future__ import annotations
 
 import re
-import struct
 from dataclasses import dataclass, field
 
 from dbc.codec import Span, robot
 
 _PAIR_RE = re.compile(r"_(Setpoint|JointState)(\d+)$")
-_KIND_RE = re.compile(r"_(Setpoint|JointState|Corners|Wrench|Status|Counters|ConfigRequest|ConfigResponse)\d*$")
+_KIND_RE = re.compile(r"_(Setpoint|JointState|Corners|Wrench|Status|Counters|Heartbeat|Emcy|SdoRequest|SdoResponse)\d*$")
 _CODEC = robot()
 
 
@@ -60,11 +59,17 @@ MODES: dict[str, int] = _SETPOINT_ANY.choices(_SETPOINT_ANY.multiplexer)        
 NMT_COMMANDS: dict[str, int] = _CODEC.choices("Command", "Nmt")                  # START, ...
 NMT_ALL_NODES: int = _CODEC.choices("NodeId", "Nmt")["ALL"]
 STATES: dict[str, int] = _CODEC.choices("State")                                 # BOOT, ...
-_CONFIG_REQUEST = _one_layout("ConfigRequest")[0]
-_CONFIG_RESPONSE = _one_layout("ConfigResponse")[0]
-CONFIG_COMMANDS: dict[str, int] = _CONFIG_REQUEST.choices("Command")
-CONFIG_PARAMETERS: dict[str, int] = _CONFIG_REQUEST.choices("Parameter")
-CONFIG_RESULTS: dict[str, int] = _CONFIG_RESPONSE.choices("Result")
+_SDO_REQUEST = _one_layout("SdoRequest")[0]
+_SDO_RESPONSE = _one_layout("SdoResponse")[0]
+SDO_CLIENT_COMMANDS: dict[str, int] = _SDO_REQUEST.choices(_SDO_REQUEST.multiplexer)     # UPLOAD, ...
+SDO_SERVER_COMMANDS: dict[str, int] = _SDO_RESPONSE.choices(_SDO_RESPONSE.multiplexer)
+SDO_ABORT_CODES: dict[str, int] = _SDO_RESPONSE.choices("AbortCode")
+_HEARTBEAT = _one_layout("Heartbeat")[0]
+NMT_STATES: dict[str, int] = _HEARTBEAT.choices("NmtState")                      # BOOT_UP, ...
+_EMCY = _one_layout("Emcy")[0]
+EMCY_ERROR_CODES: dict[str, int] = _EMCY.choices("ErrorCode")
+_COUNTERS = _one_layout("Counters")[0]
+CONFIG_RESULTS: dict[str, int] = _COUNTERS.choices("LastConfigResult")          # OK, ...
 
 # Setpoint scaling per Mode: raw -> value factor and the DBC's symmetric [min|max] span.
 SETPOINT_SCALE: dict[int, float] = {}
@@ -99,21 +104,36 @@ pack_status = _STATUS.packer(_STATUS_FIELDS, raw=("CanTec", "CanRec"),
 pack_status.__doc__ = ("Status frame from (state, heartbeat, flag bits (bit i = STATUS_FLAGS[i]), "
                        "temperature degC, TEC, REC, faulted-channel mask).")
 
-_COUNTERS = _one_layout("Counters")[0]
 pack_counters = _COUNTERS.packer(raw=tuple(_COUNTERS.signals))
 pack_counters.__doc__ = "Counters frame; every counter saturates at its field's maximum."
 
-pack_config_response = _CONFIG_RESPONSE.packer(
-    wrap=tuple(n for n, s in _CONFIG_RESPONSE.signals.items() if not s.is_float))
-pack_config_response.__doc__ = "ConfigResponse frame from (command, channel, parameter, value, sequence, result)."
+pack_heartbeat = _HEARTBEAT.packer(raw=("NmtState",))
+pack_heartbeat.__doc__ = "Heartbeat frame from (NMT state byte,)."
+EMCY_FAULT_FLAGS: tuple[str, ...] = tuple(n for n in _EMCY.signals if n.startswith("Fault_"))
+pack_emcy = _EMCY.packer(("ErrorCode", "ErrorRegister", Span(EMCY_FAULT_FLAGS), "FaultedChannels",
+                          "Temperature"), raw=("ErrorCode", "ErrorRegister"), wrap=("FaultedChannels",))
+pack_emcy.__doc__ = ("EMCY frame from (error code, error register, fault bits (bit i = "
+                     "EMCY_FAULT_FLAGS[i]), faulted-channel mask, temperature degC).")
 
-# The request as the firmware unpacks it: (command | channel << 4, parameter, value, sequence).
-CONFIG_REQUEST = struct.Struct(_CONFIG_REQUEST.struct_format())
+# SDO (CiA 301 7.2.4.3.3-7): the server's expedited upload answer, download acknowledgement, abort.
+_SDO_HEAD = ("SizeIndicated", "Expedited", "EmptyBytes")
+pack_sdo_upload = _SDO_RESPONSE.packer((*_SDO_HEAD, "Index", "SubIndex", "Data"),
+                                       raw=(*_SDO_HEAD, "Index", "SubIndex", "Data"),
+                                       mux=SDO_SERVER_COMMANDS["UPLOAD"])
+pack_sdo_upload.__doc__ = "SdoResponse UPLOAD from (1, 1, 4 - size, index, subindex, data bits)."
+pack_sdo_download_ack = _SDO_RESPONSE.packer(("Index", "SubIndex"), raw=("Index", "SubIndex"),
+                                             mux=SDO_SERVER_COMMANDS["DOWNLOAD"])
+pack_sdo_download_ack.__doc__ = "SdoResponse DOWNLOAD (the write acknowledged) from (index, subindex)."
+pack_sdo_abort = _SDO_RESPONSE.packer(("Index", "SubIndex", "AbortCode"),
+                                      raw=("Index", "SubIndex", "AbortCode"),
+                                      mux=SDO_SERVER_COMMANDS["ABORT"])
+pack_sdo_abort.__doc__ = "SdoResponse ABORT from (index, subindex, abort code)."
 
 # ---------------------------------------------------------------- unpackers of the received frames
-unpack_config_request = _CONFIG_REQUEST.unpacker(
-    raw=tuple(n for n, s in _CONFIG_REQUEST.signals.items() if not s.is_float))
-unpack_config_request.__doc__ = "ConfigRequest -> (command, channel, parameter, value, sequence)."
+_SDO_REQUEST_FIELDS = (_SDO_REQUEST.multiplexer, *_SDO_HEAD, "Index", "SubIndex", "Data")
+unpack_sdo_request = _SDO_REQUEST.unpacker(_SDO_REQUEST_FIELDS, raw=_SDO_REQUEST_FIELDS)
+unpack_sdo_request.__doc__ = ("SdoRequest -> (client command, size indicated, expedited, empty bytes, "
+                              "index, subindex, data bits).")
 unpack_nmt = _CODEC["Nmt"].unpacker(raw=_CODEC["Nmt"].signal_names())
 unpack_nmt.__doc__ = "Nmt -> (command, node id)."
 unpack_estop = _CODEC["EStop"].unpacker(raw=_CODEC["EStop"].signal_names())
@@ -156,16 +176,19 @@ class NodeProtocol:
     nmt_id: int
     sync_id: int
     setpoint_ids: dict[int, tuple[int, int]]       # frame id -> (pair, joints in frame)
-    config_request_id: int
-    config_response_id: int
+    sdo_request_id: int
+    sdo_response_id: int
     periodic: tuple[PeriodicTx, ...]
     joints_per_pair: dict[int, int] = field(default_factory=dict)
+    heartbeat_id: int = 0
+    heartbeat_ms: float = 0.0      # the producer heartbeat time at power-on (1017h; 0 = none)
+    emcy_id: int = 0
 
     @classmethod
     def from_db(cls, db, node_name: str, cycle_overrides_ms: dict | None = None) -> "NodeProtocol":
         """The node's frames; ``cycle_overrides_ms`` maps a message to its cycle time (ms) in place
         of the DBC's GenMsgCycleTime, or to None: not sent (a traffic profile that leaves it out;
-        the Status heartbeat cannot be left out)."""
+        the Status cannot be left out; a profile without the Heartbeat powers on with 1017h = 0)."""
         overrides = dict(cycle_overrides_ms or {})
         nodes = {n.name: n for n in db.nodes}
         if node_name not in nodes:
@@ -178,14 +201,15 @@ class NodeProtocol:
             if name not in by_name:
                 raise ValueError(f"tx_cycle_ms: unknown message {name!r}")
             if cycle is None and name.endswith("_Status"):
-                raise ValueError(f"tx_cycle_ms: {name!r} is the heartbeat and cannot be left out")
+                raise ValueError(f"tx_cycle_ms: {name!r} is the robot's status and cannot be left out")
             if cycle is not None and not (isinstance(cycle, (int, float)) and cycle > 0):
                 raise ValueError(f"tx_cycle_ms: cycle time of {name!r} must be > 0 ms, got {cycle!r}")
         for name in ("EStop", "Nmt", "Sync"):
             if name not in by_name:
                 raise ValueError(f"db: message {name!r} missing")
         setpoints, periodic, joints_per_pair = {}, [], {}
-        request = response = None
+        request = response = heartbeat = emcy = None
+        heartbeat_ms = 0.0
         for m in db.messages:
             sent = node_name in m.senders
             received = node_name in m.receivers or any(node_name in s.receivers for s in m.signals)
@@ -193,6 +217,9 @@ class NodeProtocol:
             cycle = overrides.get(m.name, m.cycle_time)
             if m.name in overrides and cycle is None:
                 continue                                   # left out of the traffic profile
+            if sent and m.name.endswith("_Heartbeat"):
+                heartbeat, heartbeat_ms = m.frame_id, float(cycle or 0.0)
+                continue
             if match and match.group(1) == "Setpoint" and received and not sent:
                 pair = int(match.group(2))
                 setpoints[m.frame_id] = (pair, _joints_in(m))
@@ -202,15 +229,23 @@ class NodeProtocol:
                 periodic.append(PeriodicTx(m.name, m.frame_id, cycle, "JointState", pair))
             elif sent and m.name.endswith(("_Corners", "_Wrench", "_Status", "_Counters")):
                 periodic.append(PeriodicTx(m.name, m.frame_id, cycle, m.name.rsplit("_", 1)[1]))
-            elif sent and m.name.endswith("_ConfigResponse"):
+            elif sent and m.name.endswith("_SdoResponse"):
                 response = m.frame_id
-            elif received and m.name.endswith("_ConfigRequest"):
+            elif received and m.name.endswith("_SdoRequest"):
                 request = m.frame_id
-        if request is None or response is None:
-            raise ValueError(f"db: no ConfigRequest/ConfigResponse for {node_name!r}")
+            elif sent and m.name.endswith("_Emcy"):
+                emcy = m.frame_id
+        if request is None or response is None or emcy is None:
+            raise ValueError(f"db: no SdoRequest/SdoResponse/Emcy for {node_name!r}")
+        if heartbeat is None:
+            heartbeat = next((m.frame_id for m in db.messages
+                              if node_name in m.senders and m.name.endswith("_Heartbeat")), None)
+        if heartbeat is None:
+            raise ValueError(f"db: no Heartbeat for {node_name!r}")
         for tx in periodic:
             if not tx.cycle_ms or tx.cycle_ms <= 0:
                 raise ValueError(f"db: periodic message {tx.name!r} has no cycle time")
         return cls(node_name, int(attr.value), by_name["EStop"].frame_id, by_name["Nmt"].frame_id,
                    by_name["Sync"].frame_id, setpoints, request, response,
-                   tuple(sorted(periodic, key=lambda t: t.frame_id)), joints_per_pair)
+                   tuple(sorted(periodic, key=lambda t: t.frame_id)), joints_per_pair,
+                   heartbeat, heartbeat_ms, emcy)

@@ -2,7 +2,7 @@
 an injectable clock, opening any python-can bus, response metrics and plots.
 
 - ``protocol``: ``Joint``/``joints(db)``/``find_joint``, frame builders (Nmt, Sync, Setpoint,
-  ConfigRequest), JointState/Status decoding. Pure: cantools only.
+  SDO), JointState/Status decoding. Pure: cantools only.
 - ``metrics``: step metrics (rise 10-90 %, overshoot, 2 % settling, steady-state error) and sine
   fitting for the frequency response. Pure: numpy only.
 - ``loop``: ``BenchLoop`` — "send the periodic frames due, then recv until the next send time",

@@ -13,17 +13,18 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
+from dbc import objects
 from dbc.codec import Codec, robot
 
 _TABLES = robot()
 _MODES = _TABLES.choices("Mode")                       # the same table in every Setpoint
 MODE_OFF, MODE_DUTY, MODE_POSITION, MODE_TORQUE = (_MODES[k] for k in ("OFF", "DUTY", "POSITION", "TORQUE"))
 _NMT = _TABLES.choices("Command", "Nmt")
-NMT_START, NMT_STOP, NMT_ENTER_PRE_OPERATIONAL, NMT_RESET_NODE, NMT_CLEAR_FAULT = (
-    _NMT[k] for k in ("START", "STOP", "ENTER_PRE_OPERATIONAL", "RESET_NODE", "CLEAR_FAULT"))
+NMT_START, NMT_STOP, NMT_ENTER_PRE_OPERATIONAL, NMT_RESET_NODE, NMT_RESET_COMMUNICATION = (
+    _NMT[k] for k in ("START", "STOP", "ENTER_PRE_OPERATIONAL", "RESET_NODE", "RESET_COMMUNICATION"))
 NMT_ALL_NODES = _TABLES.choices("NodeId", "Nmt")["ALL"]
 STATE_NAMES = {v: k for k, v in _TABLES.choices("State").items()}
-CONFIG_RESULTS = {v: k for k, v in _TABLES.choices("Result").items()}
+SDO_ABORT_NAMES = {code: name for code, name in objects.SDO_ABORT_CODES.items()}
 
 _SETPOINT_RE = re.compile(r"^(?P<prefix>\w+?)_Setpoint(?P<pair>\d+)$")
 
@@ -49,12 +50,12 @@ class Joint:
         return f"{self.prefix}_Status"
 
     @property
-    def config_request_message(self) -> str:
-        return f"{self.prefix}_ConfigRequest"
+    def sdo_request_message(self) -> str:
+        return f"{self.prefix}_SdoRequest"
 
     @property
-    def config_response_message(self) -> str:
-        return f"{self.prefix}_ConfigResponse"
+    def sdo_response_message(self) -> str:
+        return f"{self.prefix}_SdoResponse"
 
     @property
     def channels(self) -> tuple[int, ...]:
@@ -119,16 +120,16 @@ def nmt_frame(db, command: int, node_id: int = NMT_ALL_NODES) -> tuple[int, byte
 
 
 class SyncCounter:
-    """``Sync`` frames with ``Counter`` counting mod 256 (its raw range)."""
+    """``Sync`` frames with ``Counter`` counting 1..240 (its DBC range, CiA 301 7.2.5)."""
 
     def __init__(self, db):
         self._msg = Codec.of(db)["Sync"]
         self._pack = self._msg.packer(("Counter",), raw=("Counter",))
-        self._wrap = self._msg.signal("Counter").raw_max + 1
+        self._max = int(self._msg.signal("Counter").maximum)
         self.count = 0
 
     def next_frame(self) -> tuple[int, bytes]:
-        data = self._pack(self.count % self._wrap)
+        data = self._pack(self.count % self._max + 1)
         self.count += 1
         return self._msg.frame_id, data
 
@@ -148,15 +149,54 @@ def setpoint_frame(db, joint: Joint, mode: int, values: dict[str, float] | None 
     return msg.frame_id, pack(*(float(values.get(f[:-len(suffix)], 0.0)) for f in fields))
 
 
-def config_write_frame(db, joint: Joint, channel: int, parameter: str, value: float,
-                       sequence: int) -> tuple[int, bytes]:
-    msg = Codec.of(db)[joint.config_request_message]
-    table = msg.choices("Parameter")
-    if parameter not in table:
+def sdo_download_frame(db, prefix: str, index: int, subindex: int, bits: int, size: int) -> tuple[int, bytes]:
+    """``<prefix>_SdoRequest``: an expedited download (write) of ``size`` (1..4) bytes ``bits``
+    to object ``index``:``subindex`` (CiA 301 7.2.4.3.3)."""
+    msg = Codec.of(db)[f"{prefix}_SdoRequest"]
+    pack = msg.packer(("SizeIndicated", "Expedited", "EmptyBytes", "Index", "SubIndex", "Data"),
+                      raw=("SizeIndicated", "Expedited", "EmptyBytes", "Index", "SubIndex", "Data"),
+                      mux=msg.choices(msg.multiplexer)["DOWNLOAD"])
+    return msg.frame_id, pack(1, 1, 4 - size, index, subindex, bits)
+
+
+def sdo_upload_frame(db, prefix: str, index: int, subindex: int) -> tuple[int, bytes]:
+    """``<prefix>_SdoRequest``: an upload (read) of object ``index``:``subindex``."""
+    msg = Codec.of(db)[f"{prefix}_SdoRequest"]
+    pack = msg.packer(("Index", "SubIndex"), raw=("Index", "SubIndex"),
+                      mux=msg.choices(msg.multiplexer)["UPLOAD"])
+    return msg.frame_id, pack(index, subindex)
+
+
+def parameter_write_frame(db, prefix: str, parameter: str, channel: int, value: float) -> tuple[int, bytes]:
+    """The SDO write of configuration parameter ``parameter`` (a ``dbc.objects`` name) of
+    ``channel`` (ignored for a node-wide one): object 2000h + k, subindex channel + 1."""
+    described = objects.PARAMETER_BY_NAME.get(parameter)
+    if described is None:
         raise ValueError(f"unknown config parameter {parameter!r}")
-    pack = msg.packer(("Command", "Channel", "Parameter", "Value", "Sequence"), check=True)
-    return msg.frame_id, pack(msg.choices("Command")["WRITE"], channel, table[parameter], float(value),
-                              sequence % (msg.signal("Sequence").raw_max + 1))
+    subindex = channel + 1 if described.per_channel else 0
+    return sdo_download_frame(db, prefix, described.index, subindex, objects.real32_bits(float(value)), 4)
+
+
+def clear_fault_frame(db, prefix: str) -> tuple[int, bytes]:
+    """The SDO write of CLEAR_FAULT (2100h = 1): FAULT -> PRE_OPERATIONAL, Warn_EepromError
+    acknowledged."""
+    return sdo_download_frame(db, prefix, objects.CLEAR_FAULT, 0, objects.CLEAR_FAULT_VALUE, 1)
+
+
+def decode_sdo_response(db, prefix: str, data: bytes) -> dict:
+    """``<prefix>_SdoResponse`` -> {"kind": UPLOAD/DOWNLOAD/ABORT, "index", "subindex", "data" or
+    "abort_code" and "abort"}."""
+    msg = Codec.of(db)[f"{prefix}_SdoResponse"]
+    kinds = {v: k for k, v in msg.choices(msg.multiplexer).items()}
+    scs, index, subindex, bits = msg.unpacker((msg.multiplexer, "Index", "SubIndex", "Data"),
+                                              raw=(msg.multiplexer, "Index", "SubIndex", "Data"))(bytes(data))
+    out = {"kind": kinds.get(scs, str(scs)), "index": index, "subindex": subindex}
+    if out["kind"] == "ABORT":
+        out["abort_code"] = bits
+        out["abort"] = SDO_ABORT_NAMES.get(bits, f"0x{bits:08X}")
+    else:
+        out["data"] = bits
+    return out
 
 
 # -------------------------------------------------------------------------------------- decoding

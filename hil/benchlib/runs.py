@@ -10,9 +10,9 @@ and every MCU reboots — then listen until each MCU heard says PRE_OPERATIONAL.
 
 Step and sweep (POSITION mode on the joint's pair):
 1. wait for the pair's JointState and take the present angles of both joints as the hold point;
-2. (``clear_fault``: Nmt CLEAR_FAULT) Nmt START to the joint's MCU, then Sync + Setpoint(POSITION,
+2. (``clear_fault``: the SDO write CLEAR_FAULT, 2100h = 1) Nmt START to the joint's MCU, then Sync + Setpoint(POSITION,
    hold point) every period until its Status says OPERATIONAL (it is sent at once on a change);
-3. optional gain writes (ConfigRequest WRITE to both channels of the pair, each acknowledged);
+3. optional gain writes (SDO downloads of 2000h+k to both channels of the pair, each acknowledged);
 4. ``pre_s`` of holding, then the excitation on the joint while the pair's other joint holds;
 5. Setpoint OFF and Nmt ENTER_PRE_OPERATIONAL, so the MCU's watchdog does not trip afterwards.
 """
@@ -21,12 +21,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from dbc import objects
+
 from hil.benchlib import metrics
 from hil.benchlib.loop import BenchLoop, NS_PER_S
 from hil.benchlib.protocol import (
-    MODE_OFF, MODE_POSITION, NMT_ALL_NODES, NMT_CLEAR_FAULT, NMT_ENTER_PRE_OPERATIONAL, NMT_RESET_NODE,
+    MODE_OFF, MODE_POSITION, NMT_ALL_NODES, NMT_ENTER_PRE_OPERATIONAL, NMT_RESET_NODE,
     NMT_START,
-    STATE_NAMES, CONFIG_RESULTS, Joint, StatusMessages, SyncCounter, config_write_frame,
+    STATE_NAMES, Joint, StatusMessages, SyncCounter, clear_fault_frame, decode_sdo_response,
+    parameter_write_frame,
     decode_joint_state, decode_signals, nmt_frame, node_ids, setpoint_frame, summarize_status,
 )
 
@@ -68,13 +71,13 @@ class PairSession:
         self._sync = SyncCounter(db)
         self._js_id = db.get_message_by_name(joint.joint_state_message).frame_id
         self._status_id = db.get_message_by_name(joint.status_message).frame_id
-        self._cfg_resp_id = db.get_message_by_name(joint.config_response_message).frame_id
+        self._sdo_resp_id = db.get_message_by_name(joint.sdo_response_message).frame_id
         self.latest: dict | None = None
         self.latest_t: float | None = None
         self.state: str | None = None
         self.last_status: dict | None = None
         self.recording: Trace | None = None
-        self.config_replies: list[dict] = []
+        self.sdo_replies: list[dict] = []
         self.flags_seen: set[str] = set()   # Status faults/warnings/events seen while recording
         self.setpoints: dict[str, float] = {}
         self.pending: list = []     # one-shot frames to send with the next tick
@@ -101,10 +104,8 @@ class PairSession:
                     self.flags_seen.update(f"{key[:-1].capitalize()}_{f}" for f in self.last_status[key])
                 if self.state != "OPERATIONAL" and self.recording is not None:
                     self.flags_seen.add(f"State_{self.state}")
-        elif fid == self._cfg_resp_id:
-            raw = _decode_raw(self.db, fid, msg.data)
-            if raw is not None:
-                self.config_replies.append(raw)
+        elif fid == self._sdo_resp_id and len(msg.data) == 8:
+            self.sdo_replies.append(decode_sdo_response(self.db, self.joint.prefix, bytes(msg.data)))
 
     # -- transmit
     def tick(self, t_ns: int) -> list:
@@ -138,7 +139,7 @@ class PairSession:
     def start(self, hold_deg: dict[str, float], clear_fault: bool = False) -> None:
         node = self.joint.node_id
         if clear_fault:
-            self.pending.append(nmt_frame(self.db, NMT_CLEAR_FAULT, node))
+            self.pending.append(clear_fault_frame(self.db, self.joint.prefix))   # SDO 2100h
         self.pending.append(nmt_frame(self.db, NMT_START, node))
         self.setpoints = dict(hold_deg)
         self.state = None
@@ -156,18 +157,23 @@ class PairSession:
         for key, value in gains.items():
             parameter = GAIN_PARAMETERS[key]
             for channel in self.joint.channels:
-                seq = (len(written) + 1) & 0xFF
-                self.pending.append(config_write_frame(self.db, self.joint, channel, parameter, value, seq))
-                self.config_replies = []
-                self.run(self.start_timeout_s, until=lambda: any(r["Sequence"] == seq for r in self.config_replies))
-                reply = next((r for r in self.config_replies if r["Sequence"] == seq), None)
+                frame = parameter_write_frame(self.db, self.joint.prefix, parameter, channel, value)
+                target = (objects.PARAMETER_BY_NAME[parameter].index, channel + 1)
+                self.pending.append(frame)
+                self.sdo_replies = []
+                # one SDO transfer at a time per node (CiA 301 7.2.4.1): the reply names its object
+                matches = lambda: [r for r in self.sdo_replies if (r["index"], r["subindex"]) == target]  # noqa: E731
+                self.run(self.start_timeout_s, until=lambda: bool(matches()))
+                reply = next(iter(matches()), None)
                 if reply is None:
-                    raise BenchError(f"no {self.joint.config_response_message} to the {parameter} write "
+                    raise BenchError(f"no {self.joint.sdo_response_message} to the {parameter} write "
                                      f"on channel {channel} within {self.start_timeout_s:g} s")
-                if int(reply["Result"]) != 0:
-                    result = CONFIG_RESULTS.get(int(reply["Result"]), str(reply["Result"]))
-                    raise BenchError(f"{self.joint.node} refused {parameter}={value:g} on channel {channel}: {result}")
-                written.append({"channel": channel, "parameter": parameter, "value": float(reply["Value"])})
+                if reply["kind"] != "DOWNLOAD":
+                    raise BenchError(f"{self.joint.node} refused {parameter}={value:g} on channel {channel}: "
+                                     f"{reply.get('abort', reply['kind'])}")
+                # acknowledged: the value in effect is the REAL32 that was written
+                written.append({"channel": channel, "parameter": parameter,
+                                "value": objects.real32_value(objects.real32_bits(float(value)))})
         return written
 
     def stop(self) -> None:

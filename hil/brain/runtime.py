@@ -6,7 +6,8 @@ socketcand, on vcan0, or against the real robot's adapter.
 
 Loop (event-driven on the foot sensor, as the paper's controller reads only the corner forces):
 
-- at start: NMT START to the ankle MCU (after an NMT CLEAR_FAULT with ``start(clear_fault=True)``);
+- at start: NMT START to the ankle MCU (after the SDO write CLEAR_FAULT, 2100h = 1, with
+  ``start(clear_fault=True)``);
 - each ``<Foot>_Corners`` frame -> one controller step of ``period_s`` -> a ``Sync`` and a TORQUE
   ``<Leg>_Setpoint0`` (ankle pitch = tau_y, ankle roll = tau_x) sent at once; a controller that
   also reads the ankle angles gets the latest ``<Leg>_JointState0`` pot readings (they follow the
@@ -29,6 +30,7 @@ import can
 import numpy as np
 
 from dbc.codec import Codec
+from hil.benchlib.protocol import clear_fault_frame
 from mcu_emulator import State
 # Clock readings this close count as equal: a simulated clock in integer ns read as float seconds
 # cannot advance by less than 1 ns, so waiting for a smaller remainder would never end.
@@ -76,6 +78,8 @@ class PostureBrain:
         self._nmt_commands = nmt.choices("Command")
         self._pack_nmt = nmt.packer(("Command", "NodeId"), raw=("Command", "NodeId"))
         self._pack_sync = sync.packer(("Counter",), raw=("Counter",))
+        self._sync_counter_max = int(sync.signal("Counter").maximum)     # CiA 301: 1..240
+        self._leg = leg
         setpoint = codec[f"{leg}_Setpoint0"]
         self._setpoint_id = setpoint.frame_id
         torque_mode = setpoint.choices(setpoint.multiplexer)["TORQUE"]
@@ -101,7 +105,7 @@ class PostureBrain:
         self._have_ankle = False
         self.forces_n = self.inputs[:, :4]
         self.torques_nm = np.zeros(2)      # (tau_x, tau_y) last sent
-        self._sync_counter = 0
+        self._sync_counter = 1
         self._last_corner_t: float | None = None
 
     # --------------------------------------------------------------- frames
@@ -112,13 +116,14 @@ class PostureBrain:
             self.stats.send_errors += 1     # a full queue or a bus-off adapter: try again next step
 
     def start(self, clear_fault: bool = False) -> None:
-        """NMT START to the ankle MCU; with ``clear_fault`` an NMT CLEAR_FAULT first (a faulted
-        MCU, e.g. whose watchdog tripped when a previous Brain stopped, leaves FAULT only so;
-        ignored by an MCU that is not in FAULT)."""
+        """NMT START to the ankle MCU; with ``clear_fault`` the SDO write CLEAR_FAULT first (a
+        faulted MCU, e.g. whose watchdog tripped when a previous Brain stopped, leaves FAULT only
+        so; an MCU not in FAULT acknowledges it and stays as it is). The two frames leave in that
+        order (one transmit queue); the SDO answer is not awaited."""
         self.controller.reset(1)
         commands = self._nmt_commands
         if clear_fault:
-            self._send(self._nmt_id, self._pack_nmt(commands["CLEAR_FAULT"], self.node_id))
+            self._send(*clear_fault_frame(self.db, self._leg))
         self._send(self._nmt_id, self._pack_nmt(commands["START"], self.node_id))
 
     # --------------------------------------------------------------- control
@@ -127,7 +132,7 @@ class PostureBrain:
         tau_x, tau_y = float(out[0, 0]), float(out[0, 1])
         self.torques_nm[0], self.torques_nm[1] = tau_x, tau_y
         self._send(self._sync_id, self._pack_sync(self._sync_counter))
-        self._sync_counter = (self._sync_counter + 1) & 0xFF     # Sync.Counter wraps at 256
+        self._sync_counter = self._sync_counter % self._sync_counter_max + 1   # 1..240, CiA 301 7.2.5
         self._send(self._setpoint_id, self._pack_setpoint(tau_y, tau_x))
         self.stats.setpoints_sent += 1
         self.stats.steps += 1

@@ -54,12 +54,12 @@ def add_subparser(subparsers) -> None:
 
     def drive(q):
         q.add_argument("--joint", required=True, metavar="NAME", help="DBC joint name, e.g. LeftLeg_AnklePitch")
-        q.add_argument("--clear-fault", action="store_true", help="send Nmt CLEAR_FAULT before START")
+        q.add_argument("--clear-fault", action="store_true", help="write CLEAR_FAULT (SDO 2100h = 1) before NMT START")
         q.add_argument("--reset", action="store_true",
                        help="first put the robot back on its stand and reboot its MCUs (hil bench reset)")
         for key in ("kp", "ki", "kd"):
             q.add_argument(f"--{key}", type=float, metavar="GAIN",
-                           help=f"write POSITION_{key.upper()} to both channels of the pair first (ConfigRequest; not saved)")
+                           help=f"write POSITION_{key.upper()} to both channels of the pair first (SDO write; not saved)")
         q.add_argument("--plot", metavar="PNG", help="write a plot")
         common(q)
 

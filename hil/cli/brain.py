@@ -27,7 +27,7 @@ def add_subparser(subparsers) -> None:
     p.add_argument("--duration", metavar="S", type=float, default=10.0, help="seconds to run (default 10)")
     p.add_argument("--json", action="store_true", help="print the Brain's statistics as JSON")
     p.add_argument("--clear-fault", action="store_true",
-                   help="send NMT CLEAR_FAULT before START (an MCU left in FAULT, e.g. by the watchdog "
+                   help="write CLEAR_FAULT (SDO 2100h = 1) before NMT START (an MCU left in FAULT, e.g. by the watchdog "
                         "when a previous Brain stopped, ignores setpoints until then)")
     add_bus_arguments(p)
     p.set_defaults(func=_do_brain)

@@ -7,8 +7,10 @@ puts the plant back on the stand in its initial posture (plant time 0, the drive
 holds it there. The same frame with node id 0 also reboots every MCU (their own firmware handles
 it: BOOT, then PRE_OPERATIONAL at the next control tick), so one frame resets the whole bench:
 
-    ID 0x001 data 81 7F     the stand alone       (Nmt: Command 0x81 = RESET_NODE, NodeId 0x7F)
-    ID 0x001 data 81 00     the stand and every MCU
+    ID 0x000 data 81 7F     the stand alone       (Nmt: Command 0x81 = RESET_NODE, NodeId 0x7F)
+    ID 0x000 data 81 00     the stand and every MCU
+
+The stand sends nothing (no heartbeat): it is a listener, not a CANopen device a master manages.
 
 A held plant is released at the first control tick at which every MCU is OPERATIONAL (a Brain's
 NMT START). The stand keeps when it was released and whether the plant fell since, per reset.
@@ -20,20 +22,21 @@ from hil.clock import NS_PER_S
 # CANopen node ids are 1..127 (CiA 301); the robot's MCUs have theirs in the DBC (NodeId
 # attribute, 1..3). The stand takes the highest, clear of any MCU a robot file may add.
 STAND_NODE_ID = 0x7F
-NMT_RESET_NODE = 129    # dbc/robot.dbc: VAL_ 1 Command 129 "RESET_NODE"
-NMT_ALL_NODES = 0
 
 
 class Stand:
     """The stand of ``robot``: a listen-only node on its bus (``held``: the plant starts on it)."""
 
     def __init__(self, robot, node_id: int = STAND_NODE_ID, held: bool = False, name: str = "stand"):
-        import dbc
+        from mcu_emulator.protocol import NMT_ALL_NODES, NMT_COMMANDS, unpack_nmt
         if not 1 <= node_id <= 127:
             raise ValueError(f"node_id must be a CANopen node id 1..127, got {node_id}")
         self.robot = robot
         self.node_id = node_id
-        self._nmt_id = dbc.load().get_message_by_name("Nmt").frame_id
+        from dbc.codec import robot as robot_codec
+        self._nmt_id = robot_codec()["Nmt"].frame_id
+        self._unpack_nmt, self._reset_node = unpack_nmt, NMT_COMMANDS["RESET_NODE"]
+        self._addressed = (NMT_ALL_NODES, node_id)
         self.node = robot.world.bus.attach(name, queue_size=1)
         self.node.listeners.append(self._on_frame)
         robot.on_step.append(self._watch)
@@ -49,9 +52,10 @@ class Stand:
     def _on_frame(self, frame, t_ns: int) -> None:
         data = frame.data
         if (frame.can_id == self._nmt_id and not frame.is_extended
-                and not frame.is_remote and len(data) == 2
-                and data[0] == NMT_RESET_NODE and data[1] in (NMT_ALL_NODES, self.node_id)):
-            self.reset(t_ns)
+                and not frame.is_remote and len(data) == 2):
+            command, node = self._unpack_nmt(bytes(data))
+            if command == self._reset_node and node in self._addressed:
+                self.reset(t_ns)
 
     def reset(self, t_ns: int) -> None:
         """Back on the stand in the initial posture, held (what RESET_NODE does, at its frame's end)."""

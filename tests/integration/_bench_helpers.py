@@ -33,18 +33,21 @@ class FirstOrderMcu:
         self._js = self.db.get_message_by_name("LeftLeg_JointState0")
         self._status = self.db.get_message_by_name("LeftLeg_Status")
         self._sp = self.db.get_message_by_name("LeftLeg_Setpoint0")
+        self._sync_id = self.db.get_message_by_name("Sync").frame_id
+        self._nmt = self.db.get_message_by_name("Nmt")
         self._sched = world.scheduler
         self._sched.every(period_ns, self._tick, priority=PRIORITY_HARDWARE)
         self._sched.every(100 * NS_PER_MS, lambda t: self._send_status(), priority=PRIORITY_HARDWARE)
 
     def _on_frame(self, frame: Frame, t_ns: int) -> None:
-        if frame.can_id == 0x010:
+        if frame.can_id == self._sync_id:
             self.sync_times_ns.append(t_ns)
-        elif frame.can_id == 0x001:
-            command, node = frame.data[0], frame.data[1]
+        elif frame.can_id == self._nmt.frame_id:
+            values = self._nmt.decode(frame.data, decode_choices=False)
+            command, node = values["Command"], values["NodeId"]
             self.nmt_seen.append((t_ns, command, node))
             if node in (0, 1):
-                new = {1: 2, 2: 1, 128: 1}.get(command, self.state)
+                new = {1: 2, 128: 1}.get(command, self.state)      # START, ENTER_PRE_OPERATIONAL
                 if new != self.state:
                     self.state = new
                     self._send_status()

@@ -7,7 +7,9 @@ import pytest
 
 from hil.serving import Service, ThreadedService
 
-HEARTBEAT_ID = 0x501  # LeftLeg_Status in dbc/robot.dbc, sent every 100 ms by the heartbeat node
+import dbc
+
+HEARTBEAT_ID = dbc.load().get_message_by_name("LeftLeg_Status").frame_id  # sent every 100 ms by the heartbeat node
 
 
 @contextlib.contextmanager

@@ -11,7 +11,7 @@ pytestmark = pytest.mark.slow
 # Issue acceptance for a 5 deg ankle step: settles (2 %) within 100 ms, < 10 % overshoot,
 # < 0.2 deg steady-state error.
 SETTLE_S, OVERSHOOT_PCT, SSE_DEG = 0.100, 10.0, 0.2
-# Gains found with `hil bench step ... --kp/--ki/--kd` (written over CAN, ConfigRequest WRITE):
+# Gains found with `hil bench step ... --kp/--ki/--kd` (written over CAN, SDO downloads):
 TUNED = ["--kp", "200", "--ki", "400", "--kd", "0.8"]
 
 
@@ -75,7 +75,10 @@ def test_a_faulted_mcu_is_reported_and_cleared_with_clear_fault(capsys):
 
     build_robot(get_world("fault0"), "posture_leg", seed=0)
     other = can.Bus(interface="hilsim", channel="fault0")
-    other.send(can.Message(arbitration_id=0x001, data=[1, 1], is_extended_id=False))   # START, then silence
+    import dbc
+    nmt = dbc.load().get_message_by_name("Nmt")
+    other.send(can.Message(arbitration_id=nmt.frame_id, data=nmt.encode({"Command": "START", "NodeId": 1}),
+                           is_extended_id=False))                                      # START, then silence
     while other.sim_time_s < 0.1:                                                       # > 50 ms watchdog
         other.recv(0.1 - other.sim_time_s)
     other.shutdown()

@@ -37,7 +37,8 @@ def test_bench_reset_stands_a_fallen_leg_up_and_reboots_its_mcu(capsys):
         r = json.loads(out)
         assert r["reset_sent_at_s"] == 3.0
         (t_reset,) = robot.stand.resets
-        nmt = [(t, data) for t, sender, fid, data in on_wire if fid == 0x001 and sender != "starter"]
+        nmt_id = dbc.load().get_message_by_name("Nmt").frame_id
+        nmt = [(t, data) for t, sender, fid, data in on_wire if fid == nmt_id and sender != "starter"]
         assert nmt == [(t_reset, bytes([129, 0]))]                # at the frame's end of frame
         mcu = r["nodes"]["MCU_LEFT_LEG"]
         assert [s["state"] for s in mcu["states"]] == ["PRE_OPERATIONAL"]   # no stale FAULT after it

@@ -11,7 +11,7 @@ def test_bus_load_json_full_robot(capsys):
     assert abs(out["total_percent"] - sum(m["percent"] for m in out["messages"])) < 1e-9
     assert out["total_percent"] <= 50.0
     names = [m["name"] for m in out["messages"]]
-    assert "Sync" in names and "EStop" not in names and "LeftLeg_ConfigRequest" not in names
+    assert "Sync" in names and "EStop" not in names and "LeftLeg_SdoRequest" not in names
 
 
 def test_bus_load_profile_text(capsys):

@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 
 import dbc
+from hil.benchlib.protocol import NMT_START, nmt_frame
 from hil.brain import driven_plant as dp
 from hil.robot import load_robot_spec
 from hil.robot.wiring import _firmware_config
@@ -102,7 +103,7 @@ def run_both(kind):
     angles, command, junction, sense = scripts(kind)
     for face in faces:
         face.begin_control_tick(0)
-        face.on_frame(0x001, bytes([1, 0]), 0)       # NMT START
+        face.on_frame(*nmt_frame(db, NMT_START), 0)       # NMT START
         assert face.state == State.OPERATIONAL
     mismatches, seen = [], {"faults": 0, "flags": 0, "clamped": 0}
     for k in range(1, TICKS):

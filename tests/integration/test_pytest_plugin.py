@@ -68,7 +68,7 @@ def test_a_failed_expect_says_which_frame_was_last_seen_and_when(hil):
     text = str(failure.value)
     assert "no LeftLeg_Status with State='OPERATIONAL' within 20 ms" in text
     assert "exact simulated time" in text
-    assert "last LeftLeg_Status at 0.120 ms: State=PRE_OPERATIONAL" in text
+    assert "last LeftLeg_Status at 0.178 ms: State=PRE_OPERATIONAL" in text   # after the boot-up heartbeat
     assert "differs in: State=PRE_OPERATIONAL (wanted 'OPERATIONAL')" in text
 
 
@@ -77,10 +77,10 @@ def test_expect_matches_value_names_numbers_and_predicates_and_reports_the_delay
     called_ms = hil.now_ms()
     status = hil.expect("LeftLeg_Status", State=2, Fault_Watchdog="CLEAR",
                         Temperature=lambda c: 20 <= c <= 30, within_ms=2)
-    assert status.after_ms == status.t_ms - called_ms and status.t_ms == hil.now_ms()
+    assert status.after_ms == pytest.approx(status.t_ms - called_ms, abs=1e-9) and status.t_ms == hil.now_ms()
     assert 0 < status.after_ms <= 1.2     # the next 1 kHz control tick, then one frame time
     reply = hil.configure("LeftLeg", "POSITION_KP", 123.5)
-    assert str(reply["Result"]) == "OK" and reply["Value"] == 123.5
+    assert str(reply["Scs"]) == "DOWNLOAD" and hil.read_config("LeftLeg", "POSITION_KP") == 123.5
     assert hil.robot.mcu("MCU_LEFT_LEG").firmware.tunables(0)["position_kp"] == 123.5
 
 
@@ -92,7 +92,7 @@ def test_expect_none_fails_when_the_frame_comes(hil):
 
 def test_signal_and_periodic_senders_run_on_simulated_time(hil):
     hil.send("Nmt", Command="START", NodeId="ALL")
-    feed = hil.periodic("Sync", period_ms=10, Counter=0)
+    feed = hil.periodic("Sync", period_ms=10, Counter=1)
     hil.wait_ms(200)                       # fed: no watchdog trip (50 ms) in 200 ms
     assert str(hil.last("LeftLeg_Status")["State"]) == "OPERATIONAL"
     angle = hil.signal("LeftLeg_JointState0", "AnklePitch_Position")

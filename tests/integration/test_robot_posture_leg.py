@@ -117,17 +117,17 @@ def test_same_seed_same_frames_byte_for_byte():
 
 
 def test_configuration_survives_a_restart(tmp_path):
-    from mcu_emulator.config import PARAMETERS
+    from dbc import objects
+    from hil.benchlib.protocol import parameter_write_frame, sdo_download_frame
     db = dbc.load()
-    req = next(m for m in db.messages if m.frame_id == 0x601)      # MCU 1's ConfigRequest
-    kp = next(p.index for p in PARAMETERS.values() if p.field == "position_kp")
     world = get_world("cfg", 1_000_000, 0)
     robot = build_robot(world, "posture_leg", seed=0, eeprom_dir=tmp_path)
     brain = world.bus.attach("brain")
     world.scheduler.run_for(2 * MS)
-    for seq, command, value in ((1, 1, 55.0), (2, 2, 0.0)):       # WRITE, then SAVE (pre-operational)
-        brain.send(Frame(req.frame_id, req.encode({"Command": command, "Channel": 0, "Parameter": kp,
-                                                    "Value": value, "Sequence": seq})))
+    # SDO: write POSITION_KP of channel 0, then store (1010h:01 = "save", pre-operational)
+    for frame in (parameter_write_frame(db, "LeftLeg", "POSITION_KP", 0, 55.0),
+                  sdo_download_frame(db, "LeftLeg", objects.STORE_PARAMETERS, 1, objects.SIGNATURE_SAVE, 4)):
+        brain.send(Frame(*frame))
         world.scheduler.run_for(2 * MS)
     assert robot.mcus[0].firmware.tunables(0)["position_kp"] == pytest.approx(55.0)
     again = build_robot(get_world("cfg2", 1_000_000, 0), "posture_leg", seed=0, eeprom_dir=tmp_path)

@@ -10,7 +10,6 @@ import dbc
 from hil.bus import Frame
 from hil.robot import build_robot, parse_robot, robot_path
 from hil.world import get_world
-from mcu_emulator.config import PARAMETERS
 from mcu_emulator.firmware import FAULT_OVERCURRENT, FAULT_THERMAL
 from mcu_emulator.state_machine import State
 
@@ -25,11 +24,9 @@ def _stalled_rig(channel, spec="posture_leg", current_limit_a=None):
     db = dbc.load()
     brain = world.bus.attach("brain")
     if current_limit_a is not None:
-        req = next(m for m in db.messages if m.frame_id == 0x601)
-        index = next(p.index for p in PARAMETERS.values() if p.field == "current_limit_a")
-        for ch in (0, 1):
-            brain.send(Frame(req.frame_id, req.encode({"Command": 1, "Channel": ch, "Parameter": index,
-                                                        "Value": current_limit_a, "Sequence": ch})))
+        from hil.benchlib.protocol import parameter_write_frame
+        for ch in (0, 1):                            # SDO writes of CURRENT_LIMIT_A (pre-operational)
+            brain.send(Frame(*parameter_write_frame(db, "LeftLeg", "CURRENT_LIMIT_A", ch, current_limit_a)))
             world.scheduler.run_for(MS)
     nmt = db.get_message_by_name("Nmt")
     brain.send(Frame(nmt.frame_id, nmt.encode({"Command": 1, "NodeId": 0})))

@@ -2,9 +2,13 @@
 here by hand on the service's scheduler: nothing binds until ``run``)."""
 import numpy as np
 
+import dbc
+from hil.benchlib.protocol import NMT_RESET_NODE, NMT_START, nmt_frame
 from hil.bus import Frame
 from hil.cli.serve import format_summary
 from hil.serving import Service
+
+DB = dbc.load()
 
 MS = 1_000_000
 
@@ -20,7 +24,7 @@ def test_the_served_leg_is_held_until_nmt_start_then_released():
     assert status["released_at_s"] is None and not status["fallen"]
     assert status["mcus"]["MCU_LEFT_LEG"]["state"] == "PRE_OPERATIONAL"
 
-    service.world.bus.attach("brain").send(Frame(0x001, bytes([1, 0])))   # NMT START, all nodes
+    service.world.bus.attach("brain").send(Frame(*nmt_frame(DB, NMT_START)))   # NMT START, all nodes
     scheduler.run_until(3_000 * MS)                   # and then nothing: the watchdog trips at 50 ms
     status = service.summary()["robot"]
     assert 0.500 < status["released_at_s"] <= 0.502   # the first tick after the START frame
@@ -33,14 +37,14 @@ def test_the_served_leg_is_held_until_nmt_start_then_released():
 
 
 def test_served_robot_saves_its_configuration_in_the_eeprom_dir(tmp_path):
-    import dbc
-    db = dbc.load()
-    request = db.get_message_by_name("LeftLeg_ConfigRequest")
+    db = DB
+    from dbc import objects
+    from hil.benchlib.protocol import parameter_write_frame, sdo_download_frame
     service = Service(robot="posture_leg", port=0, eeprom_dir=tmp_path)
     brain = service.world.bus.attach("brain")
-    for values in ({"Command": "WRITE", "Channel": 1, "Parameter": "POSITION_KP", "Value": 12.5, "Sequence": 1},
-                   {"Command": "SAVE", "Channel": 0, "Parameter": 0, "Value": 0.0, "Sequence": 2}):
-        brain.send(Frame(request.frame_id, request.encode(values)))
+    for frame in (parameter_write_frame(db, "LeftLeg", "POSITION_KP", 1, 12.5),     # SDO write, then store
+                  sdo_download_frame(db, "LeftLeg", objects.STORE_PARAMETERS, 1, objects.SIGNATURE_SAVE, 4)):
+        brain.send(Frame(*frame))
     service.world.scheduler.run_until(20 * MS)
     assert (tmp_path / "MCU_LEFT_LEG.eeprom").is_file()
     assert not service.summary()["robot"]["mcus"]["MCU_LEFT_LEG"]["eeprom_error"]
@@ -60,10 +64,10 @@ def test_the_served_leg_stands_again_after_a_reset_over_the_bus():
     plant, scheduler = service.robot.plant, service.world.scheduler
     start = plant.joint_angles_rad.copy()
     brain = service.world.bus.attach("brain")
-    brain.send(Frame(0x001, bytes([1, 0])))          # NMT START, no Sync after: watchdog, fall
+    brain.send(Frame(*nmt_frame(DB, NMT_START)))     # NMT START, no Sync after: watchdog, fall
     scheduler.run_until(3_000 * MS)
     assert service.summary()["robot"]["fallen"]
-    brain.send(Frame(0x001, bytes([129, 0])))        # NMT RESET_NODE, every node
+    brain.send(Frame(*nmt_frame(DB, NMT_RESET_NODE)))   # NMT RESET_NODE, every node
     scheduler.run_until(3_010 * MS)
     status = service.summary()["robot"]
     np.testing.assert_array_equal(plant.joint_angles_rad, start)

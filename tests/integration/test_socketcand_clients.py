@@ -73,7 +73,7 @@ def test_a_client_does_not_get_its_own_frames_back():
                 break
             seen.append(element)
         # give the frame time to cross the wire, then probe again
-        _ = raw.until(lambda e: e.startswith("< frame 501"), timeout_s=3)
+        _ = raw.until(lambda e: e.startswith(f"< frame {HEARTBEAT_ID:X}"), timeout_s=3)
         raw.send(b"< echo >")
         while (element := raw.element()) != "< echo >":
             seen.append(element)
@@ -87,9 +87,9 @@ def test_raw_socket_reader_sees_well_formed_frames_with_simulated_timestamps():
     with served(server_options={"timestamps": "sim"}) as ts:
         raw = RawClient(ts.port)
         raw.handshake()
-        beats = [raw.until(lambda e: e.startswith("< frame 501 ")) for _ in range(3)]
+        beats = [raw.until(lambda e: e.startswith(f"< frame {HEARTBEAT_ID:X} ")) for _ in range(3)]
         raw.close()
-    pattern = re.compile(r"^< frame 501 (\d+)\.(\d{6}) ([0-9A-F]{16}) >$")
+    pattern = re.compile(rf"^< frame {HEARTBEAT_ID:X} (\d+)\.(\d{{6}}) ([0-9A-F]{{16}}) >$")
     starts = []
     for element in beats:
         m = pattern.match(element)
@@ -121,14 +121,14 @@ def test_can_logger_records_through_the_server(tmp_path):
                 clients = ts.service.server.status()["clients"]
                 return sum(c["frames_out"] for c in clients if c["peer"] != me)
             for _ in range(200):
-                raw.until(lambda e: e.startswith("< frame 501"), timeout_s=3)
+                raw.until(lambda e: e.startswith(f"< frame {HEARTBEAT_ID:X}"), timeout_s=3)
                 if ts.call(logger_frames) >= 3:
                     break
             else:
                 raise AssertionError("can.logger never joined the server")
             raw.send(b"< send 0AB 2 DE AD >")
-            raw.until(lambda e: e.startswith("< frame 501"), timeout_s=3)
-            raw.until(lambda e: e.startswith("< frame 501"), timeout_s=3)
+            raw.until(lambda e: e.startswith(f"< frame {HEARTBEAT_ID:X}"), timeout_s=3)
+            raw.until(lambda e: e.startswith(f"< frame {HEARTBEAT_ID:X}"), timeout_s=3)
             raw.close()
         finally:
             proc.send_signal(signal.SIGINT)

@@ -119,13 +119,14 @@ def test_span_packs_adjacent_flags_as_one_mask_and_wrap_keeps_low_bits(flags, he
 def test_layouts_become_struct_formats():
     assert CODEC["LeftFoot_Corners"].struct_format() == "<hhhh"
     assert CODEC["LeftLeg_JointState0"].struct_format() == "<II"
-    assert CODEC["LeftLeg_ConfigRequest"].struct_format() == "<BBfB"
+    assert CODEC["LeftLeg_SdoRequest"].struct_format(
+        ("SizeIndicated", "Expedited", "EmptyBytes", "Ccs", "Index", "SubIndex", "Data")) == "<BHBI"
     with pytest.raises(struct.error):
         CODEC["LeftFoot_Corners"].unpacker()(bytes(7))
 
 
 def test_value_tables_come_from_the_dbc():
-    assert CODEC.choices("Command", "Nmt")["CLEAR_FAULT"] == 130
+    assert CODEC.choices("Command", "Nmt")["RESET_COMMUNICATION"] == 130      # CiA 301
     assert CODEC.choices("Mode") == {"OFF": 0, "DUTY": 1, "POSITION": 2, "TORQUE": 3}
     with pytest.raises(ValueError, match="name the message"):
-        CODEC.choices("Command")          # Nmt and ConfigRequest tables differ
+        CODEC.choices("Data")             # no message has a value table for it

@@ -45,14 +45,17 @@ def test_setpoint_frame_bytes(db):
 
 
 def test_nmt_sync_and_config_frames(db):
-    assert protocol.nmt_frame(db, protocol.NMT_START, 1) == (0x001, bytes([1, 1]))
+    assert protocol.nmt_frame(db, protocol.NMT_START, 1) == (0x000, bytes([1, 1]))     # CiA 301 NMT
     sync = protocol.SyncCounter(db)
-    assert [sync.next_frame() for _ in range(2)] == [(0x010, b"\x00"), (0x010, b"\x01")]
-    j = protocol.find_joint(db, "LeftLeg_AnkleRoll")
-    fid, data = protocol.config_write_frame(db, j, 1, "POSITION_KD", 0.5, 7)
-    assert fid == 0x601 and len(data) == 7
-    # head = WRITE | channel << 4, parameter index 2, float32 0.5 LE, sequence
-    assert data == bytes([0x11, 0x02]) + bytes.fromhex("0000003f") + bytes([7])
+    frames = [sync.next_frame() for _ in range(241)]
+    assert frames[:2] == [(0x080, b"\x01"), (0x080, b"\x02")] and frames[239:] == [(0x080, b"\xf0"), (0x080, b"\x01")]
+    fid, data = protocol.parameter_write_frame(db, "LeftLeg", "POSITION_KD", 1, 0.5)
+    # CiA 301 expedited download of 4 bytes (23h), object 2002h, subindex channel + 1, REAL32 0.5
+    assert (fid, data) == (0x601, bytes.fromhex("23022002" "0000003f"))
+    assert protocol.clear_fault_frame(db, "Spine") == (0x603, bytes.fromhex("2f002100" "01000000"))
+    assert protocol.sdo_upload_frame(db, "LeftLeg", 0x1017, 0) == (0x601, bytes.fromhex("40171000" "00000000"))
+    assert protocol.decode_sdo_response(db, "LeftLeg", bytes.fromhex("80042002" "30000906")) == {
+        "kind": "ABORT", "index": 0x2004, "subindex": 2, "abort_code": 0x06090030, "abort": "VALUE_OUT_OF_RANGE"}
 
 
 def test_decode_joint_state_and_status(db):
@@ -71,13 +74,13 @@ def test_decode_joint_state_and_status(db):
     assert (s["state"], s["faults"], s["warnings"], s["events"]) == ("FAULT", ["Watchdog"], ["SoftLimit"], [])
     assert (s["temperature_c"], s["can_tec"], s["can_rec"]) == (-5.0, 130, 2)
     src = protocol.StatusMessages.from_db(db).by_id
-    assert src[0x501] == ("MCU_LEFT_LEG", "Status") and src[0x513] == ("MCU_SPINE", "Counters")
+    assert src[0x6E1] == ("MCU_LEFT_LEG", "Status") and src[0x6F3] == ("MCU_SPINE", "Counters")
 
 
 def test_decode_signals_unknown_and_malformed(db):
     assert protocol.decode_signals(db, 0x7FF, b"\x00") == (None, None)
-    assert protocol.decode_signals(db, 0x501, b"\x00") == ("LeftLeg_Status", None)
-    name, sigs = protocol.decode_signals(db, 0x001, bytes([1, 0]))
+    assert protocol.decode_signals(db, 0x6E1, b"\x00") == ("LeftLeg_Status", None)
+    name, sigs = protocol.decode_signals(db, 0x000, bytes([1, 0]))
     assert (name, sigs) == ("Nmt", {"Command": "START", "NodeId": "ALL"})
 
 

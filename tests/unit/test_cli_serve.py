@@ -5,6 +5,7 @@ import socket
 import can
 import pytest
 
+import dbc
 from hil.cli import main
 from hil.cli.serve import parse_host_port
 
@@ -57,7 +58,7 @@ def test_short_serve_writes_a_summary_and_a_log(capsys, tmp_path):
     assert summary["realtime"]["rate"] == 2.0
     assert summary["log"]["frames"] == 4          # heartbeats at 0, 0.1, 0.2, 0.3 s
     frames = list(can.LogReader(str(log)))
-    assert [m.arbitration_id for m in frames] == [0x501] * 4
+    assert [m.arbitration_id for m in frames] == [dbc.load().get_message_by_name("LeftLeg_Status").frame_id] * 4
 
 
 @pytest.mark.realtime

@@ -33,7 +33,7 @@ def test_full_robot_load_at_200_hz_is_at_most_half_the_bus():
     db = dbc.load()
     load = bus_load(db)
     assert all(m.cycle_time_ms <= 5 for m in load.messages if "JointState" in m.name or "Setpoint" in m.name)
-    assert load.total_percent == pytest.approx(46.69, abs=0.01)
+    assert load.total_percent == pytest.approx(46.88, abs=0.01)   # heartbeats: +0.19 %
     assert load.total_percent <= 50.0
 
 
@@ -44,8 +44,9 @@ def test_posture_bench_at_1_khz_is_at_most_half_the_bus():
     assert {m.name for m in load.messages} == set(bench)
     one_khz = {m.name for m in load.messages if m.cycle_time_ms == 1}
     assert one_khz == {"Sync", "LeftLeg_Setpoint0", "LeftLeg_JointState0", "LeftFoot_Corners"}
-    # by hand: (65 + 105 + 135 + 135) bit/ms + 115/10 ms + 135/100 ms + 135/500 ms
-    expected = (65 + 105 + 135 + 135) * 1000 + 115 * 100 + 135 * 10 + 135 * 2
+    # by hand: (65 + 105 + 135 + 135) bit/ms + 115/10 ms + 135/100 ms + 135/500 ms + the 1-byte
+    # heartbeat 65/100 ms
+    expected = (65 + 105 + 135 + 135) * 1000 + 115 * 100 + 135 * 10 + 135 * 2 + 65 * 10
     assert load.total_bits_per_s == pytest.approx(expected)
     assert load.total_percent <= 50.0
 

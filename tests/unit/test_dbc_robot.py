@@ -8,7 +8,7 @@ import dbc
 from dbc import build_robot_dbc
 
 DB = dbc.load(strict=True)
-PERIODIC_KINDS = ("Sync", "Setpoint", "Corners", "Wrench", "JointState", "Status", "Counters")
+PERIODIC_KINDS = ("Sync", "Setpoint", "Corners", "Wrench", "JointState", "Status", "Counters", "Heartbeat")
 
 
 def kind(name: str) -> str:
@@ -52,7 +52,9 @@ def test_signals_have_ranges_and_physical_ones_units():
     unitless_ok = ("Mode", "Counter", "Command", "NodeId", "Engage", "State", "HeartbeatCounter",
                    "CanTec", "CanRec", "FaultedChannels", "Channel", "Parameter", "Value",
                    "Sequence", "Result", "MalformedFrames", "ClampedSetpoints", "RejectedConfig",
-                   "WatchdogTrips", "LastConfigResult", "BusOffEvents")
+                   "WatchdogTrips", "LastConfigResult", "BusOffEvents", "NmtState", "ErrorCode",
+                   "ErrorRegister", "SizeIndicated", "Expedited", "EmptyBytes", "Ccs", "Scs", "Index",
+                   "SubIndex", "Data", "AbortCode")
     for m in DB.messages:
         for s in m.signals:
             assert s.minimum is not None and s.maximum is not None and s.minimum < s.maximum, (m.name, s.name)
@@ -73,12 +75,30 @@ def test_states_and_faults_have_value_tables():
 def test_priority_order_of_the_id_plan():
     def ids(k):
         return [m.frame_id for m in DB.messages if kind(m.name) == k or m.name == k]
-    order = [ids("EStop"), ids("Nmt"), ids("Sync"), ids("Setpoint"), ids("Corners") + ids("Wrench"),
-             ids("JointState"), ids("Status") + ids("Counters"),
-             ids("ConfigResponse") + ids("ConfigRequest")]
+    order = [ids("Nmt"), ids("EStop"), ids("Setpoint"), ids("Corners") + ids("Wrench"), ids("Sync"),
+             ids("Emcy"), ids("JointState"), ids("SdoResponse"), ids("SdoRequest"), ids("Status"),
+             ids("Counters"), ids("Heartbeat")]
     for lower, higher in zip(order, order[1:]):
         assert max(lower) < min(higher)
     assert all(not m.is_extended_frame for m in DB.messages)
+
+
+def test_the_canopen_services_sit_at_their_cia_301_ids():
+    """CiA 301 predefined connection set: function code << 7 | node id."""
+    nodes = {n.name: n.dbc.attributes["NodeId"].value for n in DB.nodes[1:]}
+    by_name = {m.name: m for m in DB.messages}
+    assert by_name["Nmt"].frame_id == 0x000 and by_name["Sync"].frame_id == 0x080
+    for prefix, node in (("LeftLeg", "MCU_LEFT_LEG"), ("RightLeg", "MCU_RIGHT_LEG"), ("Spine", "MCU_SPINE")):
+        n = nodes[node]
+        assert [by_name[f"{prefix}_{k}"].frame_id for k in ("Emcy", "SdoResponse", "SdoRequest", "Heartbeat")] \
+            == [0x080 + n, 0x580 + n, 0x600 + n, 0x700 + n]
+    # every other frame lies in a range CiA 301 assigns to no service (0x001-0x07F but SYNC/EMCY,
+    # 0x101-0x17F, 0x6E0-0x6FF): a CANopen tool sees none of them as a PDO or service of a node
+    services = {"Nmt", "Sync"} | {m for m in by_name if m.endswith(("_Emcy", "_SdoResponse", "_SdoRequest", "_Heartbeat"))}
+    for name, m in by_name.items():
+        if name not in services:
+            fid = m.frame_id
+            assert 0x001 <= fid <= 0x07F or 0x101 <= fid <= 0x17F or 0x6E0 <= fid <= 0x6FF, name
 
 
 def test_setpoint_round_trips_with_mode_multiplexing():
@@ -89,11 +109,12 @@ def test_setpoint_round_trips_with_mode_multiplexing():
     assert m.decode(data)["AnklePitch_Position"] == pytest.approx(10.0)
 
 
-def test_config_value_is_float32():
-    m = DB.get_message_by_name("Spine_ConfigRequest")
-    data = m.encode({"Command": "WRITE", "Channel": 2, "Parameter": "POSITION_KP", "Value": 0.125,
-                     "Sequence": 7})
-    assert len(data) == 7 and m.decode(data)["Value"] == 0.125
+def test_an_expedited_sdo_download_is_cia_301s_layout():
+    m = DB.get_message_by_name("Spine_SdoRequest")
+    data = m.encode({"Ccs": "DOWNLOAD", "SizeIndicated": 1, "Expedited": 1, "EmptyBytes": 0,
+                     "Index": "POSITION_KP", "SubIndex": 3, "Data": 0x3E000000})   # 0.125 as REAL32
+    assert data == bytes.fromhex("230020030000003e")      # 23h, index LSB first, sub, data
+    assert m.decode(data)["Index"] == "POSITION_KP"
 
 
 def test_bad_dbc_gives_one_line_error_with_file_and_line(tmp_path: Path):

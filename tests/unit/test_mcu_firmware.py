@@ -8,6 +8,8 @@ from mcu_emulator import (
     PWM_MAX_COUNTS, ChannelTunables, DifferentialPair, Firmware, FirmwareConfig, FootSensorConfig,
     Inputs, State, TorquePerAmp,
 )
+from dbc import objects
+from dbc.codec import robot
 from mcu_emulator import firmware as fwm
 
 DB = dbc.load()
@@ -42,7 +44,7 @@ class Rig:
         for _ in range(n):
             self.t += MS
             if feed:
-                self.fw.on_frame(0x10, bytes([0]), self.t)
+                self.fw.on_frame(*enc("Sync", Counter=1), self.t)
             out = self.fw.control_isr(self.t, self.inputs)
             for j in range(self.config.current_loop_divider):
                 self.fw.current_isr(self.t + j * self.config.current_period_ns, self.inputs)
@@ -55,11 +57,51 @@ class Rig:
         self.send("Nmt", Command="START", NodeId=0)
         assert self.fw.state == State.OPERATIONAL
 
-    def request(self, command, parameter=0, value=0.0, channel=0, seq=1):
-        self.send("LeftLeg_ConfigRequest", Command=command, Channel=channel, Parameter=parameter,
-                  Value=value, Sequence=seq)
-        (resp,) = dec(self.fw.poll_tx(self.t), "LeftLeg_ConfigResponse")
+    def sdo(self, ccs, index, subindex, data=None, size=4):
+        """One SDO request to the firmware and its (decoded, raw) answer."""
+        head = dict(Ccs=ccs, Index=index, SubIndex=subindex, SizeIndicated=0, Expedited=0, EmptyBytes=0)
+        if data is not None:
+            head.update(SizeIndicated=1, Expedited=1, EmptyBytes=4 - size, Data=data)
+        self.send("LeftLeg_SdoRequest", **head)
+        (resp,) = dec(self.fw.poll_tx(self.t), "LeftLeg_SdoResponse")
         return resp
+
+    def clear_fault(self, prefix="LeftLeg"):
+        """The SDO write CLEAR_FAULT (2100h = 1) to the node of ``prefix``."""
+        self.send(f"{prefix}_SdoRequest", Ccs=1, Index=objects.CLEAR_FAULT, SubIndex=0, SizeIndicated=1,
+                  Expedited=1, EmptyBytes=3, Data=objects.CLEAR_FAULT_VALUE)
+        self.frames += self.fw.poll_tx(self.t)
+
+    def request(self, command, parameter=0, value=0.0, channel=0):
+        """The configuration operations by SDO: READ/WRITE a parameter (a dbc.objects name or its
+        number k of object 2000h + k), SAVE (1010h), RESTORE_DEFAULTS (1011h), or another client
+        command specifier. -> {"Result": 0 or the firmware's reason of the abort, "Abort": the
+        abort code or None, "Value": the parameter's value in effect afterwards (read back)}."""
+        described = (objects.PARAMETER_BY_NAME.get(parameter) if isinstance(parameter, str)
+                     else objects.PARAMETER_BY_INDEX.get(objects.PARAMETER_BASE_INDEX + parameter))
+        index = described.index if described else objects.PARAMETER_BASE_INDEX + parameter
+        subindex = channel + 1 if described is None or described.per_channel else 0
+        if command in ("SAVE", "RESTORE_DEFAULTS"):
+            save = command == "SAVE"
+            resp = self.sdo(1, objects.STORE_PARAMETERS if save else objects.RESTORE_DEFAULTS, 1,
+                            objects.SIGNATURE_SAVE if save else objects.SIGNATURE_LOAD)
+        elif command == "READ":
+            resp = self.sdo(2, index, subindex)
+        elif command == "WRITE":
+            resp = self.sdo(1, index, subindex, objects.real32_bits(value))
+        else:                       # another client command specifier, e.g. 6: block download
+            request = robot()["LeftLeg_SdoRequest"]
+            self.fw.on_frame(request.frame_id, request.packer(("Index", "SubIndex"), raw=("Index", "SubIndex"),
+                                                              mux=command)(index, subindex), self.t)
+            (resp,) = dec(self.fw.poll_tx(self.t), "LeftLeg_SdoResponse")
+        aborted = resp["Scs"] == 4
+        out = {"Result": self.fw.last_config_result if aborted else 0,
+               "Abort": resp["AbortCode"] if aborted else None, "Value": None}
+        if described is not None and command in ("READ", "WRITE") and (channel < self.fw.n or not described.per_channel):
+            back = resp if command == "READ" else self.sdo(2, index, subindex)
+            if back["Scs"] == 2:
+                out["Value"] = objects.real32_value(back["Data"])
+        return out
 
 
 def test_boot_sends_bootup_status_then_periodic_frames_at_dbc_cycle_times():
@@ -70,16 +112,20 @@ def test_boot_sends_bootup_status_then_periodic_frames_at_dbc_cycle_times():
     first = rig.fw.poll_tx(0)
     assert rig.fw.state == State.PRE_OPERATIONAL
     assert dec(first, "LeftLeg_Status")[0]["State"] == 1
+    assert first[0] == (0x701, b"\x00")       # CiA 301 boot-up: the heartbeat with state 0, first
     ids = {fid for fid, _ in first}
     # a 2-channel build sends only its own pair and its foot
-    assert ids == {0x501, 0x41, 0x49, 0x110, 0x511}
+    assert ids == {0x701, 0x6E1, 0x41, 0x49, 0x110, 0x6F1}
     for k in range(1, 101):
         rig.fw.control_isr(k * MS, rig.inputs)
         rig.frames += [(k, fid) for fid, _ in rig.fw.poll_tx(k * MS)]
     times = lambda fid: [k for k, f in rig.frames if f == fid]  # noqa: E731
     assert times(0x110) == list(range(5, 101, 5))
     assert times(0x49) == list(range(10, 101, 10))
-    assert times(0x501) == [100]
+    assert times(0x6E1) == [100]
+    assert times(0x701) == [100]                   # heartbeat at 1017h = the profile's 100 ms
+    assert dec([(0x701, d) for k, (f, d) in enumerate(rig.fw.poll_tx(200 * MS)) if f == 0x701],
+               "LeftLeg_Heartbeat") == [{"NmtState": 0x7F}]     # PRE_OPERATIONAL
 
 
 def test_tx_cycle_override_from_config():
@@ -130,9 +176,9 @@ def test_fault_needs_explicit_clear_and_start_does_not_leave_it():
     rig.send("Nmt", Command="START", NodeId=1)
     rig.tick(5)
     assert rig.fw.state == State.FAULT
-    rig.send("Nmt", Command="CLEAR_FAULT", NodeId=2)      # another node: ignored
+    rig.clear_fault("RightLeg")                           # another node: ignored
     assert rig.fw.state == State.FAULT
-    rig.send("Nmt", Command="CLEAR_FAULT", NodeId=1)
+    rig.clear_fault()
     assert rig.fw.state == State.PRE_OPERATIONAL and rig.fw.faults == 0
     rig.send("Nmt", Command="START", NodeId=1)
     assert rig.fw.state == State.OPERATIONAL
@@ -148,7 +194,7 @@ def test_estop_during_boot_faults_when_boot_completes():
 def test_reset_node_reboots_and_clears_counters():
     rig = Rig()
     rig.boot_and_start()
-    rig.fw.on_frame(0x10, b"\x00\x00", rig.t)   # malformed SYNC
+    rig.fw.on_frame(0x80, b"\x00\x00", rig.t)   # malformed SYNC
     assert rig.fw.malformed_frames == 1
     rig.send("Nmt", Command="RESET_NODE", NodeId=0)
     assert rig.fw.state == State.BOOT and rig.fw.malformed_frames == 0
@@ -181,7 +227,7 @@ def test_out_of_range_setpoints_are_clamped_counted_and_flagged():
     out = rig.tick()
     assert out.pwm_counts == [round(40 * 10.23)] * 2
     assert rig.fw.status_flags() & fwm.EVENT_CLAMPED
-    (c,) = dec([f for f in rig.fw.poll_tx(rig.t + 500 * MS) if f[0] == 0x511], "LeftLeg_Counters")
+    (c,) = dec([f for f in rig.fw.poll_tx(rig.t + 500 * MS) if f[0] == DB.get_message_by_name("LeftLeg_Counters").frame_id], "LeftLeg_Counters")
     assert c["ClampedSetpoints"] == 3
 
 
@@ -190,8 +236,8 @@ def test_malformed_frames_counted_unknown_ids_ignored():
     rig.boot_and_start()
     rig.fw.on_frame(0x20, b"\x02\x00", rig.t)            # wrong length
     rig.fw.on_frame(0x20, b"\x07\x00\x00\x00\x00", rig.t)  # mode 7 does not exist
-    rig.fw.on_frame(0x001, b"\x55\x00", rig.t)           # unknown NMT command
-    rig.fw.on_frame(0x601, b"\x00" * 8, rig.t)           # config request of 8 bytes
+    rig.fw.on_frame(0x000, b"\x55\x00", rig.t)           # unknown NMT command
+    rig.fw.on_frame(0x601, b"\x00" * 7, rig.t)           # SDO request of 7 bytes
     rig.fw.on_frame(0x20, "not bytes", rig.t)
     rig.fw.on_frame(0x7FF, b"\x00" * 8, rig.t)           # unknown id
     rig.fw.on_frame(0x28, b"\x01" * 5, rig.t)            # right leg's setpoint: not ours
@@ -223,7 +269,7 @@ def test_torque_mode_current_loop_tracks_current_through_the_table():
     apc = rig.config.amps_per_current_count
     for _ in range(50):
         rig.t += MS
-        rig.send("Sync", Counter=0)
+        rig.send("Sync", Counter=1)
         rig.fw.control_isr(rig.t, rig.inputs)
         for j in range(10):
             amps = [abs(d) / 100 * 24 / 4.0 for d in rig.fw.duty_pct()]
@@ -270,7 +316,7 @@ def test_overcurrent_derates_cycle_by_cycle_then_faults():
     rig.tick()     # the 5th such period
     assert rig.fw.state == State.FAULT and rig.fw.faults == fwm.FAULT_OVERCURRENT
     rig.inputs.current_counts = [0, 0]
-    rig.send("Nmt", Command="CLEAR_FAULT", NodeId=0)
+    rig.clear_fault()
     rig.send("Nmt", Command="START", NodeId=0)
     rig.send("LeftLeg_Setpoint0", Mode="DUTY", AnklePitch_Duty=60, AnkleRoll_Duty=20)
     rig.tick(3)
@@ -336,7 +382,7 @@ def test_invalid_config_requests_are_rejected_counted_and_flagged(tmp_path):
         rig.request("WRITE", "POSITION_MIN_DEG", 70.0)["Result"],         # INCONSISTENT (max is 60)
         rig.request("WRITE", "POSITION_KP", 1.0, channel=9)["Result"],     # BAD_CHANNEL
         rig.request("WRITE", 77, 1.0)["Result"],                           # UNKNOWN_PARAMETER
-        rig.request(9, "POSITION_KP", 1.0)["Result"],                      # BAD_COMMAND
+        rig.request(6, "POSITION_KP", 1.0)["Result"],                      # BAD_COMMAND (block download)
     ]
     assert results == [3, 4, 5, 2, 1, 6]
     assert rig.fw.rejected_config == 6 and rig.fw.last_config_result == 6
@@ -471,7 +517,7 @@ def test_spine_build_with_a_one_joint_pair_and_no_foot():
     inputs = Inputs(3)
     fw.control_isr(0, inputs)
     ids = {fid for fid, _ in fw.poll_tx(0)}
-    assert ids == {0x503, 0x130, 0x131, 0x513}
+    assert ids == {0x703, 0x6E3, 0x130, 0x131, 0x6F3}
     fw.on_frame(*enc("Nmt", Command="START", NodeId="MCU_SPINE"), 0)
     assert fw.state == State.OPERATIONAL
     fw.on_frame(*enc("Spine_Setpoint1", Mode="DUTY", SpineYaw_Duty=25.0), 0)
@@ -571,18 +617,19 @@ def test_safety_parameters_are_written_only_in_pre_operational():
     rig.boot_and_start()
     rig.tick()
     refused = fwm.RESULT_SAFETY_PRE_OPERATIONAL_ONLY
-    assert DB.get_message_by_name("LeftLeg_ConfigResponse").get_signal_by_name("Result").choices[refused] \
+    assert DB.get_message_by_name("LeftLeg_Counters").get_signal_by_name("LastConfigResult").choices[refused] \
         == "SAFETY_PRE_OPERATIONAL_ONLY"
     # the watchdog cannot be stretched while driving: the old deadline still trips the MCU
     resp = rig.request("WRITE", "WATCHDOG_MS", 60000.0)
     assert resp["Result"] == refused and resp["Value"] == 50.0 and rig.fw.watchdog_ms == 50.0
+    assert resp["Abort"] == 0x08000022              # CiA 301: data cannot be transferred in this state
     assert rig.request("WRITE", "CURRENT_LIMIT_A", 9.0)["Result"] == refused
     assert rig.request("WRITE", "CURRENT_LIMIT_A", 1.0)["Result"] == refused   # every write of a limit
     assert rig.request("WRITE", "TORQUE_LIMIT_NM", 50.0, channel=1)["Result"] == refused
     assert rig.request("WRITE", "POSITION_MAX_DEG", 70.0)["Result"] == refused   # widened
     assert rig.request("WRITE", "POSITION_MIN_DEG", -70.0)["Result"] == refused  # widened
     assert rig.fw.last_config_result == refused and rig.fw.status_flags() & fwm.EVENT_CONFIG_REJECTED
-    (counters,) = dec([f for f in rig.fw.poll_tx(500 * MS) if f[0] == 0x511], "LeftLeg_Counters")
+    (counters,) = dec([f for f in rig.fw.poll_tx(500 * MS) if f[0] == DB.get_message_by_name("LeftLeg_Counters").frame_id], "LeftLeg_Counters")
     assert counters["RejectedConfig"] == 6 and counters["LastConfigResult"] == refused
     assert rig.request("WRITE", "POSITION_MAX_DEG", 50.0)["Result"] == 0         # narrowed: safe
     assert rig.request("WRITE", "POSITION_MIN_DEG", -50.0)["Result"] == 0
@@ -594,7 +641,7 @@ def test_safety_parameters_are_written_only_in_pre_operational():
     assert rig.fw.state == State.FAULT and rig.fw.faults & fwm.FAULT_WATCHDOG
     assert rig.request("WRITE", "WATCHDOG_MS", 60000.0)["Result"] == refused   # nor in FAULT
     assert rig.request("RESTORE_DEFAULTS")["Result"] == refused                # it writes them too
-    rig.send("Nmt", Command="CLEAR_FAULT", NodeId=1)
+    rig.clear_fault()
     assert rig.fw.state == State.PRE_OPERATIONAL
     assert rig.request("WRITE", "WATCHDOG_MS", 60000.0)["Result"] == 0
     assert rig.request("WRITE", "POSITION_MAX_DEG", 70.0)["Result"] == 0
@@ -610,9 +657,9 @@ def test_defaults_after_an_eeprom_error_stay_flagged_for_a_late_brain(tmp_path):
     statuses = dec(rig.frames, "LeftLeg_Status")
     assert len(statuses) == 11 and all(s["Warn_EepromError"] == 1 for s in statuses)
     rig.send("Nmt", Command="START", NodeId=1)         # START does not clear it
-    rig.send("Nmt", Command="STOP", NodeId=1)
+    rig.send("Nmt", Command="ENTER_PRE_OPERATIONAL", NodeId=1)
     assert rig.fw.status_flags() & fwm.WARN_EEPROM_ERROR
-    rig.send("Nmt", Command="CLEAR_FAULT", NodeId=1)   # the acknowledgement, in PRE_OPERATIONAL too
+    rig.clear_fault()   # the acknowledgement, in PRE_OPERATIONAL too
     assert not rig.fw.status_flags() & fwm.WARN_EEPROM_ERROR
     assert rig.fw.state == State.PRE_OPERATIONAL
     rig.send("Nmt", Command="RESET_NODE", NodeId=1)    # the image is still bad: flagged again

@@ -17,9 +17,12 @@ def msg(name):
 
 def test_node_protocol_finds_each_nodes_messages():
     left = p.NodeProtocol.from_db(DB, "MCU_LEFT_LEG")
-    assert left.node_id == 1 and left.estop_id == 0 and left.nmt_id == 1 and left.sync_id == 0x10
+    # CiA 301 predefined connection set: NMT 0, SYNC 80h, EMCY 80h + n, SDO 600h/580h + n,
+    # heartbeat 700h + n; the E-stop is the robot's own frame right after NMT
+    assert left.node_id == 1 and left.estop_id == 1 and left.nmt_id == 0 and left.sync_id == 0x80
     assert left.setpoint_ids == {0x20: (0, 2), 0x21: (1, 2), 0x22: (2, 2)}
-    assert left.config_request_id == 0x601 and left.config_response_id == 0x581
+    assert left.sdo_request_id == 0x601 and left.sdo_response_id == 0x581
+    assert left.emcy_id == 0x81 and left.heartbeat_id == 0x701 and left.heartbeat_ms == 100
     assert {t.name: t.cycle_ms for t in left.periodic} == {
         "LeftFoot_Corners": 5, "LeftFoot_Wrench": 10, "LeftLeg_JointState0": 5,
         "LeftLeg_JointState1": 5, "LeftLeg_JointState2": 5, "LeftLeg_Status": 100,
@@ -86,7 +89,7 @@ def test_status_matches_cantools(state, hb, flags, temp, tec, rec, mask):
         temp, tec, rec, mask)
 
 
-def test_counters_and_config_response_match_cantools():
+def test_counters_sdo_emcy_and_heartbeat_match_cantools():
     c = msg("LeftLeg_Counters").decode(p.pack_counters(70000, 3, 2, 300, 3, 0), decode_choices=False)
     assert c == {"MalformedFrames": 65535, "ClampedSetpoints": 3, "RejectedConfig": 2,
                  "WatchdogTrips": 255, "LastConfigResult": 3, "BusOffEvents": 0}
@@ -94,17 +97,18 @@ def test_counters_and_config_response_match_cantools():
     assert (c["LastConfigResult"], c["BusOffEvents"]) == (9, 4)
     c = msg("LeftLeg_Counters").decode(p.pack_counters(0, 0, 0, 0, 9, 300), decode_choices=False)
     assert (c["LastConfigResult"], c["BusOffEvents"]) == (9, 15)   # saturates
-    r = msg("LeftLeg_ConfigResponse").decode(p.pack_config_response(1, 5, 32, 75.5, 9, 0),
-                                             decode_choices=False)
-    assert r == {"Command": 1, "Channel": 5, "Parameter": 32, "Value": 75.5, "Sequence": 9, "Result": 0}
-
-
-def test_config_request_layout_matches_cantools():
-    m = msg("LeftLeg_ConfigRequest")
-    data = m.encode({"Command": "WRITE", "Channel": 3, "Parameter": "CURRENT_LIMIT_A", "Value": 2.5,
-                     "Sequence": 200})
-    head, index, value, seq = p.CONFIG_REQUEST.unpack(data)
-    assert (head & 15, head >> 4, index, value, seq) == (1, 3, 7, 2.5, 200)
+    r = msg("LeftLeg_SdoResponse").decode(p.pack_sdo_upload(1, 1, 2, 0x1017, 0, 100), decode_choices=False)
+    assert r == {"SizeIndicated": 1, "Expedited": 1, "EmptyBytes": 2, "Scs": 2, "Index": 0x1017,
+                 "SubIndex": 0, "Data": 100}
+    assert p.pack_sdo_upload(1, 1, 2, 0x1017, 0, 100) == bytes.fromhex("4b17100064000000")  # CiA 301
+    r = msg("LeftLeg_SdoResponse").decode(p.pack_sdo_abort(0x2004, 2, 0x06090030), decode_choices=False)
+    assert r == {"SizeIndicated": 0, "Expedited": 0, "EmptyBytes": 0, "Scs": 4, "Index": 0x2004,
+                 "SubIndex": 2, "AbortCode": 0x06090030}
+    assert p.pack_sdo_download_ack(0x2000, 1) == bytes.fromhex("6000200100000000")
+    e = msg("LeftLeg_Emcy").decode(p.pack_emcy(0x2300, 0x03, 0b100, 0b10, 41.0), decode_choices=False)
+    assert (e["ErrorCode"], e["ErrorRegister"], e["Fault_Overcurrent"], e["FaultedChannels"],
+            e["Temperature"]) == (0x2300, 0x03, 1, 2, 41)
+    assert p.pack_heartbeat(0x7F) == b"\x7f"
 
 
 def test_setpoint_scaling_matches_the_dbc():
@@ -126,14 +130,15 @@ def test_unknown_cycle_override_is_rejected():
 
 
 @settings(max_examples=40, deadline=None)
-@given(st.binary(min_size=7, max_size=7), st.integers(0, 3))
-def test_receive_side_unpackers_match_cantools(data, mode):
+@given(st.binary(min_size=8, max_size=8), st.integers(0, 3), st.sampled_from([1, 2, 4]))
+def test_receive_side_unpackers_match_cantools(data, mode, ccs):
     assert p.unpack_nmt(data[:2]) == tuple(msg("Nmt").decode(data[:2], decode_choices=False).values())
     assert p.unpack_estop(data[:1]) == (msg("EStop").decode(data[:1], decode_choices=False)["Engage"],)
-    request = msg("Spine_ConfigRequest").decode(data, decode_choices=False)
-    got = p.unpack_config_request(data)
-    assert got[:3] + got[4:] == tuple(request[k] for k in ("Command", "Channel", "Parameter", "Sequence"))
-    assert got[3] == request["Value"] or (math.isnan(got[3]) and math.isnan(request["Value"]))
+    sdo = bytes([(data[0] & 0x1F) | ccs << 5]) + data[1:]
+    request = msg("Spine_SdoRequest").decode(sdo, decode_choices=False)
+    got = p.unpack_sdo_request(sdo)
+    assert got[:6] == tuple(request[k] for k in ("Ccs", "SizeIndicated", "Expedited", "EmptyBytes", "Index", "SubIndex"))
+    assert got[6] == request.get("Data", request.get("AbortCode", int.from_bytes(sdo[4:], "little")))
     for joints, name in ((2, "LeftLeg_Setpoint0"), (1, "Spine_Setpoint1")):
         frame = bytes([mode | (data[0] & 0xF0)]) + data[1:1 + 2 * joints]
         decoded = msg(name).decode(frame, decode_choices=False)

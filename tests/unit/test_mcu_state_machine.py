@@ -9,11 +9,28 @@ def test_boot_to_operational_and_back():
     assert s == State.PRE_OPERATIONAL
     s = next_state(s, Event.START)
     assert s == State.OPERATIONAL
-    assert next_state(s, Event.STOP) == State.PRE_OPERATIONAL
     assert next_state(s, Event.ENTER_PRE_OPERATIONAL) == State.PRE_OPERATIONAL
 
 
-def test_faults_from_pre_operational_and_operational_only():
+def test_nmt_stop_and_reset_communication_as_cia_301():
+    for s in (State.PRE_OPERATIONAL, State.OPERATIONAL):
+        assert next_state(s, Event.STOP) == State.STOPPED
+    assert next_state(State.STOPPED, Event.START) == State.OPERATIONAL
+    assert next_state(State.STOPPED, Event.ENTER_PRE_OPERATIONAL) == State.PRE_OPERATIONAL
+    assert next_state(State.STOPPED, Event.FAULT_DETECTED) == State.FAULT
+    for s in (State.PRE_OPERATIONAL, State.OPERATIONAL, State.STOPPED):
+        assert next_state(s, Event.RESET_COMMUNICATION) == State.PRE_OPERATIONAL
+    assert next_state(State.FAULT, Event.RESET_COMMUNICATION) == State.FAULT   # the fault stays
+    assert next_state(State.FAULT, Event.STOP) == State.FAULT
+
+
+def test_the_heartbeat_state_bytes_are_cia_301s():
+    from mcu_emulator.state_machine import NMT_STATE_OF
+    assert {s.name: NMT_STATE_OF[s] for s in State} == {
+        "BOOT": 0x00, "PRE_OPERATIONAL": 0x7F, "OPERATIONAL": 0x05, "STOPPED": 0x04, "FAULT": 0x7F}
+
+
+def test_faults_from_every_running_state():
     assert next_state(State.OPERATIONAL, Event.FAULT_DETECTED) == State.FAULT
     assert next_state(State.PRE_OPERATIONAL, Event.FAULT_DETECTED) == State.FAULT
     assert next_state(State.BOOT, Event.FAULT_DETECTED) == State.BOOT

@@ -20,7 +20,7 @@ from dbc.codec import Codec
 ROOT = Path(__file__).resolve().parents[2]
 SCANNED = ("hil", "mcu_emulator", "sim", "pdu_model", "benchmarks")
 # Files whose value-table copies are known and checked against the DBC in this file instead.
-ALLOWED = {"mcu_emulator/firmware.py"}
+ALLOWED: set[str] = set()
 STRUCT_CALLS = {"Struct", "pack", "unpack", "unpack_from", "pack_into", "iter_unpack", "calcsize"}
 
 CODEC = Codec.of(dbc.load())
@@ -146,8 +146,6 @@ def test_firmware_constants_equal_the_dbc_tables():
     from mcu_emulator import protocol as p
     assert {k: getattr(fw, f"MODE_{k}") for k in p.MODES} == p.MODES
     assert {e.name: c for c, e in fw.NMT_EVENTS.items()} == p.NMT_COMMANDS
-    assert (fw.CMD_READ, fw.CMD_WRITE, fw.CMD_SAVE, fw.CMD_RESTORE) == tuple(
-        p.CONFIG_COMMANDS[k] for k in ("READ", "WRITE", "SAVE", "RESTORE_DEFAULTS"))
     results = {"OK": fw.RESULT_OK, "UNKNOWN_PARAMETER": fw.RESULT_UNKNOWN, "BAD_CHANNEL": fw.RESULT_BAD_CHANNEL,
                "BAD_COMMAND": fw.RESULT_BAD_COMMAND, "WRONG_STATE": fw.RESULT_WRONG_STATE,
                "EEPROM_ERROR": fw.RESULT_EEPROM, "SAFETY_PRE_OPERATIONAL_ONLY": fw.RESULT_SAFETY_PRE_OPERATIONAL_ONLY}
@@ -169,4 +167,8 @@ def test_state_and_parameter_tables_are_the_dbcs(name):
     if name == "State":
         assert {s.name: s.value for s in State} == CODEC.choices("State")
     else:
-        assert {p.name: i for i, p in PARAMETERS.items()} == CODEC.choices("Parameter")
+        # the configuration objects of the SDO Index table: 2000h + the parameter's number
+        from dbc.objects import PARAMETER_BASE_INDEX
+        objects = {k: v for k, v in CODEC.choices("Index", "LeftLeg_SdoRequest").items()
+                   if PARAMETER_BASE_INDEX <= v < PARAMETER_BASE_INDEX + 0x100}
+        assert {p.name: PARAMETER_BASE_INDEX + i for i, p in PARAMETERS.items()} == objects

@@ -60,7 +60,7 @@ def test_bad_robot_files_name_the_problem(changes, message):
 def test_robot_files_name_a_dbc_traffic_profile():
     import dbc
     leg, biped = load_robot_spec("posture_leg"), load_robot_spec("biped15")
-    assert leg.traffic_ms == dbc.profile("posture_leg") and len(leg.traffic_ms) == 7
+    assert leg.traffic_ms == dbc.profile("posture_leg") and len(leg.traffic_ms) == 8
     db = dbc.load()
     periodic = {m.name: m.cycle_time for m in db.messages if m.cycle_time}
     assert biped.traffic_profile == "biped15" and biped.traffic_ms == periodic   # = GenMsgCycleTime
@@ -151,8 +151,8 @@ def test_the_mcus_send_only_what_the_traffic_profile_names():
     no_wrench = dataclasses.replace(leg, traffic_ms={k: v for k, v in leg.traffic_ms.items()
                                                      if k != "LeftFoot_Wrench"})
     ids = sent_ids(no_wrench, "profile-no-wrench")
-    assert 0x049 not in ids and {0x041, 0x501} <= ids                # Corners and Status still go
+    assert 0x049 not in ids and {0x041, 0x6E1} <= ids                # Corners and Status still go
     no_status = dataclasses.replace(leg, traffic_ms={k: v for k, v in leg.traffic_ms.items()
                                                      if k != "LeftLeg_Status"})
-    with pytest.raises(ValueError, match="LeftLeg_Status' is the heartbeat and cannot be left out"):
+    with pytest.raises(ValueError, match="LeftLeg_Status' is the robot's status and cannot be left out"):
         sent_ids(no_status, "profile-no-status")
