@@ -4,6 +4,9 @@
 repetitive per-node, per-pair messages. A test checks that the committed file equals this output,
 so edit here and regenerate with ``python -m dbc.build_robot_dbc``.
 
+The same run writes each MCU's EDS file (``dbc/eds/<node>.eds``, CiA 306) from the object
+dictionary of ``dbc/objects.py``, with the ``canopen`` package's exporter (``--no-eds``: not).
+
 ``python -m dbc.build_robot_dbc --profile posture_leg OUT.dbc`` writes the same database with
 ``GenMsgCycleTime`` set to that traffic profile's cycle times (0 for what it does not send), for
 tools that read only the standard attribute (``cantools dump``, cantools' ``Tester``).
@@ -360,6 +363,74 @@ def render(default_profile: str = DEFAULT_PROFILE) -> str:
     return "\n".join(head) + "\n" + body + "\n\n" + "\n".join(tail) + "\n"
 
 
+EDS_DIR = Path(__file__).with_name("eds")
+# The EDS files' FileInfo dates (CiA 306 asks for them): the object dictionary's revision, fixed
+# so that the generator's output is the committed file, byte for byte.
+EDS_FILE_INFO = {"CreationDate": "12-16-2026", "CreationTime": "12:00PM", "ModificationDate": "12-16-2026",
+                 "ModificationTime": "12:00PM", "EdsVersion": "4.2", "FileVersion": "1", "FileRevision": "1"}
+
+
+def object_dictionary(node: NodeSpec):
+    """The MCU's CANopen object dictionary (``dbc/objects.py``) as a ``canopen.ObjectDictionary``:
+    the communication objects, the configuration parameters (an array over the node's channels,
+    one per joint of its pairs) and CLEAR_FAULT."""
+    from canopen import objectdictionary as od
+
+    channels = sum(len(pair) for pair in node.pairs)
+
+    def var(name, index, subindex, data_type, access, default=None, lo=None, hi=None, unit="", text=""):
+        v = od.ODVariable(name, index, subindex)
+        v.data_type, v.access_type, v.unit, v.description = data_type, access, unit, text
+        v.default, v.min, v.max = default, lo, hi
+        return v
+
+    d = od.ObjectDictionary()
+    d.device_information.vendor_name = "biped-hil"
+    d.device_information.product_name = node.dbc_name
+    d.device_information.allowed_baudrates = {1_000_000}
+    d.comments = (f"{node.dbc_name}, node id {node.node_id}: written by dbc/build_robot_dbc.py "
+                  f"from dbc/objects.py, as robot.dbc")
+    d.add_object(var("DEVICE_TYPE", objects.DEVICE_TYPE, 0, od.UNSIGNED32, "ro", 0))
+    d.add_object(var("ERROR_REGISTER", objects.ERROR_REGISTER, 0, od.UNSIGNED8, "ro", 0))
+    for index, name, signature in ((objects.STORE_PARAMETERS, "SAVE_ALL_PARAMETERS", "save"),
+                                   (objects.RESTORE_DEFAULTS, "RESTORE_ALL_DEFAULT_PARAMETERS", "load")):
+        rec = od.ODRecord(objects.SYSTEM_OBJECTS[index], index)
+        rec.add_member(var("HIGHEST_SUBINDEX", index, 0, od.UNSIGNED8, "ro", 1))
+        rec.add_member(var(name, index, 1, od.UNSIGNED32, "rw", 1, text=f'write "{signature}"'))
+        d.add_object(rec)
+    d.add_object(var("COB_ID_EMCY", objects.COB_ID_EMCY, 0, od.UNSIGNED32, "ro", 0x080 + node.node_id))
+    d.add_object(var("PRODUCER_HEARTBEAT_TIME", objects.PRODUCER_HEARTBEAT_TIME, 0, od.UNSIGNED16, "rw",
+                     profile_cycle_ms(DEFAULT_PROFILE, f"{node.short}_Heartbeat", "Heartbeat") or 0, unit="ms"))
+    rec = od.ODRecord("IDENTITY", objects.IDENTITY)
+    rec.add_member(var("HIGHEST_SUBINDEX", objects.IDENTITY, 0, od.UNSIGNED8, "ro", 1))
+    rec.add_member(var("VENDOR_ID", objects.IDENTITY, 1, od.UNSIGNED32, "ro", 0))
+    d.add_object(rec)
+    for p in objects.CONFIG_PARAMETERS:
+        if not p.per_channel:
+            d.add_object(var(p.name, p.index, 0, od.REAL32, "rw", None, p.minimum, p.maximum, p.unit))
+            continue
+        arr = od.ODArray(p.name, p.index)
+        arr.add_member(var("NUMBER_OF_CHANNELS", p.index, 0, od.UNSIGNED8, "ro", channels))
+        for c in range(channels):
+            arr.add_member(var(f"{p.name}_CHANNEL_{c}", p.index, c + 1, od.REAL32, "rw", None,
+                               p.minimum, p.maximum, p.unit))
+        d.add_object(arr)
+    d.add_object(var("CLEAR_FAULT", objects.CLEAR_FAULT, 0, od.UNSIGNED8, "wo", None,
+                     objects.CLEAR_FAULT_VALUE, objects.CLEAR_FAULT_VALUE,
+                     text="write 1: FAULT -> PRE_OPERATIONAL, Warn_EepromError acknowledged"))
+    return d
+
+
+def render_eds(node: NodeSpec) -> str:
+    """The EDS text of ``node``'s object dictionary (canopen's exporter, CiA 306)."""
+    import io
+
+    from canopen.objectdictionary import eds
+    out = io.StringIO()
+    eds.export_eds(object_dictionary(node), out, dict(EDS_FILE_INFO, FileName=f"{node.dbc_name}.eds"))
+    return out.getvalue()
+
+
 def main(argv: list[str] | None = None) -> int:
     import argparse
     parser = argparse.ArgumentParser(prog="python -m dbc.build_robot_dbc",
@@ -368,6 +439,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--profile", default=DEFAULT_PROFILE,
                         help=f"the traffic profile GenMsgCycleTime holds (default {DEFAULT_PROFILE}; "
                              f"known: {', '.join(PROFILES)})")
+    parser.add_argument("--no-eds", dest="eds", action="store_false",
+                        help=f"do not write the EDS files ({EDS_DIR.name}/<node>.eds, needs the canopen package)")
     args = parser.parse_args(argv)
     try:
         text = render(args.profile)
@@ -375,6 +448,12 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(str(exc))
     args.out.write_text(text, encoding="ascii")
     print(args.out)
+    if args.eds:
+        EDS_DIR.mkdir(exist_ok=True)
+        for node in NODES:
+            path = EDS_DIR / f"{node.dbc_name}.eds"
+            path.write_text(render_eds(node), encoding="ascii")
+            print(path)
     return 0
 
 

@@ -154,3 +154,25 @@ def test_a_profile_dbc_carries_that_profile_as_gen_msg_cycle_time(tmp_path: Path
     assert [m.name for m in leg.messages] == [m.name for m in DB.messages]
     with pytest.raises(SystemExit):
         build_robot_dbc.main(["--profile", "hexapod", str(out)])
+
+
+@pytest.mark.parametrize("node", build_robot_dbc.NODES, ids=lambda n: n.dbc_name)
+def test_committed_eds_files_match_the_generator_and_load_in_canopen(node):
+    canopen = pytest.importorskip("canopen")
+    path = build_robot_dbc.EDS_DIR / f"{node.dbc_name}.eds"
+    assert path.read_text() == build_robot_dbc.render_eds(node)
+    od = canopen.import_od(str(path), node.node_id)
+    from dbc import objects
+    channels = sum(len(pair) for pair in node.pairs)
+    kp = od["POSITION_KP"]
+    assert kp.index == 0x2000 and len(kp) == channels + 1 and kp[1].data_type == canopen.objectdictionary.REAL32
+    import configparser
+    eds = configparser.ConfigParser()
+    eds.read_string(path.read_text())             # canopen reads integer limits only: the text says
+    assert (float(eds["2000sub1"]["LowLimit"]), float(eds["2000sub1"]["HighLimit"])) == (
+        objects.PARAMETER_BY_NAME["POSITION_KP"].minimum, objects.PARAMETER_BY_NAME["POSITION_KP"].maximum)
+    assert od["WATCHDOG_MS"].index == 0x2020 and od["CLEAR_FAULT"].access_type == "wo"
+    assert od[0x1014].default == 0x80 + node.node_id and od[0x1017].default == 100
+    # every object the DBC's SDO Index table names is in the EDS, under the same index
+    names = DB.get_message_by_name("LeftLeg_SdoRequest").get_signal_by_name("Index").choices
+    assert {int(k): str(v) for k, v in names.items()} == {i: od[i].name for i in od}
