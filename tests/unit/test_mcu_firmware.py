@@ -699,3 +699,61 @@ def test_bus_off_is_counted_and_flagged_once_per_entry():
     rig.send("Nmt", Command="RESET_NODE", NodeId=1)   # RAM counters restart; the controller's does not
     rig.fw.set_can_error_counters(0, 0, 3)
     assert rig.fw.bus_off_events == 0
+
+
+def test_nmt_stop_silences_all_but_the_heartbeat_and_reset_communication_keeps_the_application():
+    rig = Rig()
+    rig.boot_and_start()
+    rig.fw.poll_tx(rig.t)                                  # the Status of the START
+    rig.send("Nmt", Command="STOP", NodeId=1)
+    assert rig.fw.state == State.STOPPED and all(rig.fw.outputs.brake)
+    rig.frames = []
+    rig.tick(250)
+    ids = {fid for fid, _ in rig.frames}
+    assert ids == {0x701}                                  # CiA 301: only the heartbeat in STOPPED
+    assert {d for _, d in rig.frames} == {b"\x04"}
+    rig.send("LeftLeg_SdoRequest", Ccs="UPLOAD", Index=0x1017, SubIndex=0, SizeIndicated=0, Expedited=0,
+             EmptyBytes=0)
+    assert rig.fw.poll_tx(rig.t) == []                     # and no SDO
+    rig.send("Nmt", Command="ENTER_PRE_OPERATIONAL", NodeId=0)
+    assert rig.fw.state == State.PRE_OPERATIONAL
+    assert rig.request("WRITE", "POSITION_KP", 33.0)["Result"] == 0
+    assert rig.sdo(1, 0x1017, 0, 20, size=2)["Scs"] == 3  # heartbeat every 20 ms
+    rig.frames = []
+    rig.tick(40)
+    assert [k for k, (fid, _) in enumerate(rig.frames) if fid == 0x701] and \
+        sum(1 for fid, _ in rig.frames if fid == 0x701) == 2
+    rig.send("Nmt", Command="RESET_COMMUNICATION", NodeId=1)
+    assert rig.fw.state == State.PRE_OPERATIONAL and rig.fw.heartbeat_ms == 100   # 1017h power-on value
+    assert rig.fw.poll_tx(rig.t)[0] == (0x701, b"\x00")    # boot-up
+    assert rig.fw.tunables(0)["position_kp"] == 33.0       # the application kept its configuration
+
+
+def test_reset_communication_leaves_a_fault_latched():
+    rig = Rig()
+    rig.boot_and_start()
+    rig.send("EStop", Engage="STOP")
+    rig.send("Nmt", Command="RESET_COMMUNICATION", NodeId=0)
+    assert rig.fw.state == State.FAULT and rig.fw.faults & fwm.FAULT_ESTOP
+    emcy = dec(rig.fw.poll_tx(rig.t), "LeftLeg_Emcy")
+    assert [(e["ErrorCode"], e["Fault_EStop"]) for e in emcy] == [(0x9000, 1)]
+    assert rig.request("READ", "POSITION_KP")["Result"] == 0
+    assert rig.sdo(2, 0x1001, 0)["Data"] == 0x81           # generic | manufacturer-specific (E-stop)
+    rig.clear_fault()
+    assert rig.fw.state == State.PRE_OPERATIONAL
+    assert [e["ErrorCode"] for e in dec(rig.frames, "LeftLeg_Emcy")] == [0x0000]    # error reset
+
+
+def test_sdo_refusals_are_cia_301_abort_codes():
+    rig = Rig()
+    rig.fw.control_isr(0, rig.inputs)
+    rig.fw.poll_tx(0)
+    assert rig.sdo(2, 0x2100, 0)["AbortCode"] == 0x06010001              # CLEAR_FAULT is write-only
+    assert rig.sdo(1, 0x1000, 0, 5)["AbortCode"] == 0x06010002           # device type: read-only
+    assert rig.sdo(2, 0x3000, 0)["AbortCode"] == 0x06020000              # no such object
+    assert rig.sdo(2, 0x2000, 3)["AbortCode"] == 0x06090011              # channel 2 of 2: none
+    assert rig.sdo(1, 0x2000, 1, 7, size=2)["AbortCode"] == 0x06070010   # a REAL32 needs 4 bytes
+    assert rig.sdo(1, 0x1010, 1, 0x12345678)["AbortCode"] == 0x08000020  # not "save"
+    assert rig.sdo(1, 0x1010, 1, objects.SIGNATURE_SAVE)["AbortCode"] == 0x06060000   # no EEPROM
+    assert rig.sdo(1, 0x2000, 1, objects.real32_bits(math.nan))["AbortCode"] == 0x06090030
+    assert rig.fw.rejected_config == 8
