@@ -82,8 +82,7 @@ def cases():
          lambda: new.pack_status(2, 7, 0x1041, 31.6, 3, 0, 0x0002), None),
         ("firmware Counters pack", lambda: old.pack_counters(3, 70000, 1, 2, 3),
          lambda: new.pack_counters(3, 70000, 1, 2, 3), None),
-        ("firmware ConfigResponse pack", lambda: old.pack_config_response(1, 1, 7, 2.5, 9, 0),
-         lambda: new.pack_config_response(1, 1, 7, 2.5, 9, 0), None),
+        # (ConfigResponse is gone: configuration travels as CiA 301 SDO; its answer has no hand-written ancestor)
         ("Brain Corners unpack", lambda: old_brain._decode_corners(corners_data),
          lambda: new_corners(corners_data), lambda: corners_msg.decode(corners_data)),
         ("Brain Setpoint pack (TORQUE)", lambda: old_brain._encode_setpoint(12.5, -70.0),

@@ -99,7 +99,7 @@ from mcu_emulator.core import (  # noqa: F401  (the Status bits and modes are th
 )
 from mcu_emulator.protocol import (
     CONFIG_RESULTS, EMCY_ERROR_CODES, EMCY_FAULT_FLAGS, NMT_COMMANDS, SDO_CLIENT_COMMANDS,
-    SETPOINT_RANGE, SETPOINT_SCALE, STATUS_FLAGS, NodeProtocol, pack_corners, pack_counters,
+    SETPOINT_MODE, SETPOINT_RANGE, SETPOINT_VALUES, STATUS_FLAGS, NodeProtocol, pack_corners, pack_counters,
     pack_emcy, pack_heartbeat, pack_joint_state, pack_sdo_abort, pack_sdo_download_ack,
     pack_sdo_upload, pack_status, pack_wrench, unpack_estop, unpack_nmt, unpack_sdo_request,
 )
@@ -520,13 +520,16 @@ class Firmware:
 
     def _rx_setpoint(self, can_id, data, t_ns) -> None:
         pair, joints = self.protocol.setpoint_ids[can_id]
-        if len(data) != 1 + 2 * joints or (data[0] & 0x0F) > MODE_TORQUE:
+        if len(data) != 1 + 2 * joints:
+            self._malformed()
+            return
+        (mode,) = SETPOINT_MODE[joints](data)
+        if mode > MODE_TORQUE:
             self._malformed()
             return
         if self.state != State.OPERATIONAL:
             return
         self._last_feed_ns = t_ns
-        mode = data[0] & 0x0F
         if mode != self._pair_mode[pair]:
             self._pair_mode[pair] = mode
             self._update_torque_channels()
@@ -538,13 +541,11 @@ class Firmware:
                     self._duty[c] = 0.0
         if mode == MODE_OFF:
             return
-        scale, span = SETPOINT_SCALE[mode], SETPOINT_RANGE[mode]
-        for j in range(joints):
+        span = SETPOINT_RANGE[mode]
+        for j, value in enumerate(SETPOINT_VALUES[joints][mode](data)):
             c = 2 * pair + j
             if c >= self.n:
                 continue
-            raw = int.from_bytes(data[1 + 2 * j:3 + 2 * j], "little", signed=True)
-            value = raw * scale
             if mode == MODE_POSITION:
                 lo, hi = max(-span, self._position_min_deg[c]), min(span, self._position_max_deg[c])
             elif mode == MODE_DUTY:
