@@ -1,10 +1,10 @@
-"""Hypothesis: any accepted configuration write survives SAVE and a restart (as float32), and a
-damaged EEPROM image never loads."""
-import struct
-
+"""Hypothesis: any accepted configuration write (SDO download) survives a store (1010h "save")
+and a restart (as float32), and a damaged EEPROM image never loads."""
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 import dbc
+from dbc import objects
+from hil.benchlib.protocol import decode_sdo_response, parameter_write_frame, sdo_download_frame
 from mcu_emulator import Firmware, FirmwareConfig, Inputs
 from mcu_emulator import eeprom
 from mcu_emulator.config import CHANNEL_FIELDS, PARAMETERS
@@ -14,9 +14,13 @@ writes = st.lists(st.tuples(st.sampled_from(sorted(PARAMETERS)), st.integers(0, 
                             st.floats(-200, 100000, width=32)), min_size=1, max_size=12)
 
 
-def request(fw, command, index=0, channel=0, value=0.0):
-    fw.on_frame(0x601, bytes([command | channel << 4, index]) + struct.pack("<f", value) + b"\x00", 0)
-    return [d for i, d in fw.poll_tx(0) if i == 0x581][-1][7]
+RESPONSE = DB.get_message_by_name("LeftLeg_SdoResponse").frame_id
+
+
+def request(fw, frame) -> str:
+    """The SDO answer's kind (DOWNLOAD: done, ABORT: refused) to ``frame``."""
+    fw.on_frame(*frame, 0)
+    return decode_sdo_response(DB, "LeftLeg", [d for i, d in fw.poll_tx(0) if i == RESPONSE][-1])["kind"]
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
@@ -27,8 +31,9 @@ def test_accepted_writes_survive_a_restart(tmp_path, sequence):
     fw = Firmware(FirmwareConfig(n_channels=3), DB, path)
     fw.control_isr(0, Inputs(3))
     for index, channel, value in sequence:
-        request(fw, 1, index, channel, value)
-    assert request(fw, 2) == 0
+        request(fw, parameter_write_frame(DB, "LeftLeg", PARAMETERS[index].name, channel, value))
+    assert request(fw, sdo_download_frame(DB, "LeftLeg", objects.STORE_PARAMETERS, 1,
+                                          objects.SIGNATURE_SAVE, 4)) == "DOWNLOAD"
     expected = [fw.tunables(c) for c in range(3)], fw.watchdog_ms
     again = Firmware(FirmwareConfig(n_channels=3), DB, path)
     assert ([again.tunables(c) for c in range(3)], again.watchdog_ms) == expected
