@@ -6,7 +6,7 @@ firmware (or of the LMD18200 where the bridge itself reacts), and the function t
 ``Rig``. ``run_scenario`` builds a fresh robot for each (lockstep, in-process, simulated time, so
 every time measured is exact and the same seed gives the same numbers), injects the fault at a
 known instant and finds the first frame on the bus that shows the reaction (a Status with FAULT
-and its fault flag, a ConfigResponse's Result code, ...). The time from the injection to that frame
+and its fault flag, an SDO abort code, ...). The time from the injection to that frame
 is compared with a bound made of the firmware's own numbers (its watchdog, fault-filter times,
 control period and Status cycle, from the robot file and the DBC) plus the bus's worst-case frame
 time (Davis et al. 2007), and the bound's derivation is part of the result.
@@ -137,7 +137,7 @@ class Rig:
     def start_brain(self, send_start: bool = True) -> None:
         """Feed Sync and every Setpoint of the robot (DUTY mode, 0 %: drives enabled and idle);
         NMT START; every MCU OPERATIONAL."""
-        self.feeds = {"Sync": self.hil.periodic("Sync", self.cycle_ms("Sync"), Counter=0)}
+        self.feeds = {"Sync": self.hil.periodic("Sync", self.cycle_ms("Sync"), Counter=1)}
         for name in self.setpoints():
             self.feeds[name] = self.hil.periodic(name, self.cycle_ms(name), Mode="DUTY",
                                                  **{d: 0.0 for d in self._duties(name)})
@@ -261,7 +261,7 @@ def brain_silent(rig: Rig) -> Outcome:
 
 def brain_restart(rig: Rig) -> Outcome:
     """A restart quicker than the watchdog goes unnoticed; a slower one leaves the MCU in FAULT,
-    which START alone does not leave (docs/protocol.md): CLEAR_FAULT, then START."""
+    which START alone does not leave (docs/protocol.md): CLEAR_FAULT (SDO 2100h), then START."""
     watchdog_ms = rig.target.firmware.watchdog_ms
     rig.start_brain()
     rig.hil.wait_ms(20.0)
@@ -284,17 +284,22 @@ def brain_restart(rig: Rig) -> Outcome:
         return Outcome(False, "START left FAULT", None, None, "", str(exc))
     still = rig.hil.last(rig.status)
     t_clear = rig.hil.now_ms()
-    rig.hil.send("Nmt", Command="CLEAR_FAULT", NodeId="ALL")
-    rig.hil.expect(rig.status, within_ms=rig.report_ms, State="PRE_OPERATIONAL")
+    for status in rig.statuses:                        # CLEAR_FAULT: an SDO write to 2100h, per node
+        rig.hil.clear_fault(status[:-len("_Status")], within_ms=rig.status_cycle_ms)
+    rig.hil.expect(rig.status, within_ms=rig.hil.now_ms() - t_clear + rig.report_ms, since_ms=t_clear,
+                   State="PRE_OPERATIONAL")
+    t_start = rig.hil.now_ms()
     rig.hil.send("Nmt", Command="START", NodeId="ALL")
-    outcome, rec = expect_reaction(rig, rig.status, t_clear, 2 * rig.report_ms,
-                           f"CLEAR_FAULT then START, each {rig.report_bound()}", State="OPERATIONAL")
+    outcome, rec = expect_reaction(rig, rig.status, t_start, rig.report_ms,
+                                   f"START {rig.report_bound()}", State="OPERATIONAL")
     if rec is not None:
         outcome.after_ms = rec.t_ms - t0
-        outcome.reaction += f" (after CLEAR_FAULT + START; START alone left it {still['State']})"
-        outcome.bound_ms = t_clear - t0 + 2 * rig.report_ms
+        outcome.reaction += (f" (after CLEAR_FAULT by SDO to each of {len(rig.statuses)} nodes, then START; "
+                             f"START alone left it {still['State']})")
+        outcome.bound_ms = t_start - t0 + rig.report_ms
         outcome.bound = (f"START alone: still FAULT for a Status cycle ({rig.status_cycle_ms:g} ms) "
-                         f"{rig.report_bound()}; then CLEAR_FAULT and START, each {rig.report_bound()}")
+                         f"{rig.report_bound()}; then each node's CLEAR_FAULT answered, then START "
+                         f"{rig.report_bound()}")
     return _with(outcome, True, f"a {watchdog_ms / 2:g} ms gap (half the watchdog): no FAULT")
 
 
@@ -523,29 +528,30 @@ def foot_load_cell_saturated(rig: Rig) -> Outcome:
 
 
 def config_out_of_range(rig: Rig) -> Outcome:
-    """A WRITE of POSITION_KP above its maximum while OPERATIONAL: refused with OUT_OF_RANGE, the
-    value in effect unchanged and echoed, Event_ConfigRejected in the next Status."""
-    from mcu_emulator.config import PARAMETERS
-    from mcu_emulator.protocol import CONFIG_PARAMETERS
-    param = PARAMETERS[CONFIG_PARAMETERS["POSITION_KP"]]
+    """An SDO write of POSITION_KP above its maximum while OPERATIONAL: aborted with CiA 301's
+    06090030h (value out of range), the value in effect unchanged, Event_ConfigRejected in the
+    next Status."""
+    from dbc.objects import PARAMETER_BY_NAME
+    param = PARAMETER_BY_NAME["POSITION_KP"]
     rig.start_brain()
     present = rig.hil.read_config(rig.prefix, param.name)
     t0 = rig.hil.now_ms()
     bound_ms = rig.control_ms + rig.report_ms
     try:
-        reply = rig.hil.config(rig.prefix, "WRITE", param.name, param.maximum * 10, within_ms=bound_ms)
+        reply = rig.hil.configure(rig.prefix, param.name, param.maximum * 10, within_ms=bound_ms)
     except AssertionError as exc:
-        return Outcome(False, "no ConfigResponse", None, bound_ms, "", str(exc))
-    ok = str(reply["Result"]) == "OUT_OF_RANGE" and reply["Value"] == present
+        return Outcome(False, "no SdoResponse", None, bound_ms, "", str(exc))
+    abort = str(reply["AbortCode"]) if str(reply["Scs"]) == "ABORT" else None
+    ok = abort == "VALUE_OUT_OF_RANGE"
     status, _ = expect_reaction(rig, rig.status, t0, rig.status_cycle_ms + rig.report_ms, "", Event_ConfigRejected=1)
     after = rig.hil.read_config(rig.prefix, param.name)
-    result_code = rig.hil.message(f"{rig.prefix}_ConfigResponse").get_signal_by_name("Result").choices
-    code = next(k for k, v in result_code.items() if str(v) == str(reply["Result"]))
+    codes = rig.hil.message(f"{rig.prefix}_SdoResponse").get_signal_by_name("AbortCode").choices
+    code = next((k for k, v in codes.items() if str(v) == abort), None)
     return Outcome(ok and status.passed and after == present,
-                   f"{rig.prefix}_ConfigResponse Result={reply['Result']} ({code})", reply.t_ms - t0,
-                   bound_ms, f"handled on receipt, sent at the next control tick {rig.report_bound()}",
-                   f"{param.name} {param.maximum * 10:g} (max {param.maximum:g}); Value echoed {reply['Value']:g} "
-                   f"= in effect {present:g}, after {after:g}; "
+                   f"{rig.prefix}_SdoResponse ABORT {abort}" + (f" ({code:08X}h)" if code is not None else ""),
+                   reply.t_ms - t0, bound_ms, f"handled on receipt, sent at the next control tick {rig.report_bound()}",
+                   f"{param.name} {param.maximum * 10:g} (max {param.maximum:g}); "
+                   f"in effect {present:g} before, {after:g} after; "
                    + (f"Event_ConfigRejected in {rig.status} at {status.after_ms:.3f} ms" if status.passed
                       else "no Event_ConfigRejected"))
 
@@ -595,7 +601,7 @@ SCENARIOS: tuple[Scenario, ...] = (
              "Corners shows the cell's clip force, no fault and no flag", foot_load_cell_saturated,
              needs_foot=True),
     Scenario("config_out_of_range", "Configuration write out of range",
-             "ConfigResponse Result OUT_OF_RANGE, value unchanged, Event_ConfigRejected", config_out_of_range),
+             "SDO abort 06090030h (value out of range), value unchanged, Event_ConfigRejected", config_out_of_range),
     Scenario("estop", "E-stop",
              "every MCU FAULT (Fault_EStop) and braked within the next control period", estop),
 )

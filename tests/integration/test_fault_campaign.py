@@ -54,7 +54,7 @@ def test_cli_json_one_object_per_scenario_and_exit_codes(capsys):
     lines = [json.loads(line) for line in out.splitlines()]
     assert [r["scenario"] for r in lines] == ["estop", "config_out_of_range"]
     assert all(r["robot"] == "biped15" and r["result"] == "pass" for r in lines)
-    assert lines[1]["reaction"] == "LeftLeg_ConfigResponse Result=OUT_OF_RANGE (3)"
+    assert lines[1]["reaction"] == "LeftLeg_SdoResponse ABORT VALUE_OUT_OF_RANGE (06090030h)"
     assert "hil faults biped15: estop pass" in err
     assert main(["faults", "--only", "no_such"]) == 2
     assert capsys.readouterr().err.startswith("hil faults: error: --only no_such: no such scenario (scenarios: ")
