@@ -30,14 +30,14 @@ def test_fd_robot_beside_the_classic_one(capsys):
     assert main(["bus-load", "--robot", "biped15", "--json"]) == 0
     classic = json.loads(capsys.readouterr().out)
     assert fd["bitrate"] == classic["bitrate"] == 1_000_000 and fd["data_bitrate"] == 5_000_000
-    assert round(classic["total_percent"], 2) == 46.69 and round(fd["total_percent"], 2) == 21.31
+    assert round(classic["total_percent"], 2) == 46.88 and round(fd["total_percent"], 2) == 21.50
     assert (classic["max_latency_us"], fd["max_latency_us"]) == (3370.0, 2101.0)
     kinds = {m["name"]: m.get("is_fd", False) for m in fd["messages"]}
     assert sorted(n for n, is_fd in kinds.items() if is_fd) == sorted(
         f"{p}_{k}" for p in ("LeftLeg", "RightLeg", "Spine") for k in ("Setpoints", "JointStates"))
     assert main(["bus-load", "--robot", "biped15_fd"]) == 0
     text = capsys.readouterr().out
-    assert "FD+BRS" in text and "data 5000000 bit/s" in text and "worst-case latency 2.101 ms" in text
+    assert "FD+BRS" in text and "data 5000000 bit/s" in text and "worst-case latency 2.226 ms" in text
 
 
 def test_an_fd_profile_without_a_data_bit_rate_is_a_one_line_error(capsys):

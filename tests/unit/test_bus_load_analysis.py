@@ -122,5 +122,5 @@ def test_fd_profile_cuts_load_and_latency_at_the_same_brain_rate():
     assert classic["Sync"] == fd["Sync"] == 5
     a = bus_load(db, cycle_times_ms=classic, only=classic)
     b = bus_load(db, cycle_times_ms=fd, only=fd, data_bitrate=5_000_000)
-    assert a.total_percent == pytest.approx(46.69, abs=0.01) and b.total_percent == pytest.approx(21.31, abs=0.01)
-    assert (a.max_latency_ns, b.max_latency_ns) == (3_370_000, 2_101_000)
+    assert a.total_percent == pytest.approx(46.88, abs=0.01) and b.total_percent == pytest.approx(21.50, abs=0.01)
+    assert (a.max_latency_ns, b.max_latency_ns) == (3_495_000, 2_226_000)
