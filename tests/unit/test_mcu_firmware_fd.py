@@ -93,8 +93,8 @@ def test_joint_states_fd_only_when_the_profile_names_it():
         for k in range(0, 11):
             fw.control_isr(k * MS, inputs)
             frames.setdefault(name, []).extend((k, fid, data) for fid, data in fw.poll_tx(k * MS))
-    assert {fid for _, fid, _ in frames["plain"]} == {0x503, 0x130, 0x131, 0x513}
-    assert {fid for _, fid, _ in frames["fd"]} == {0x503, 0x138, 0x513}
+    assert {fid for _, fid, _ in frames["plain"]} == {0x6E3, 0x130, 0x131, 0x6F3, 0x703}
+    assert {fid for _, fid, _ in frames["fd"]} == {0x6E3, 0x138, 0x6F3, 0x703}
     assert [k for k, fid, _ in frames["fd"] if fid == 0x138] == [0, 5, 10]
     by_name = lambda name, fid: [DB.get_message_by_frame_id(fid).decode(d) for k, f, d in frames[name] if f == fid and k == 10]  # noqa: E731
     (states,) = by_name("fd", 0x138)

@@ -38,7 +38,7 @@ def test_a_socketcand_client_of_the_fd_robot_sees_its_classic_frames_only():
     ids = {int(e.split()[1], 16) for e in written.split("<") if e.strip().startswith("frame ")}
     fd_ids = {f.can_id for f in seen if f.is_fd}
     assert fd_ids == {0x118, 0x128, 0x138}                      # on the wire: the FD JointStates
-    assert {0x501, 0x502, 0x503, 0x041, 0x042} <= ids and not ids & fd_ids
+    assert {0x6E1, 0x6E2, 0x6E3, 0x041, 0x042} <= ids and not ids & fd_ids
     assert status["fd_withheld"] == sum(f.is_fd for f in seen) == 3 * 50   # 250 ms of 5 ms frames
     summary = service.summary()
     assert summary["server"]["fd_withheld"] == status["fd_withheld"]
