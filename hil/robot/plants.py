@@ -27,6 +27,7 @@ class PosturePlantAdapter:
     """
 
     JOINTS = ("ankle_roll", "ankle_pitch")
+    OPTIONS = ("backend", "perturbation", "leg_angles_deg")   # the robot file's [plant] keys it reads
     held = False      # on its stand: ``step`` leaves the state (and t_s) as they are
 
     def __init__(self, options: dict, step_s: float, seed: int) -> None:
@@ -128,9 +129,10 @@ class BipedPlantAdapter:
     The drive model's transmission inertia becomes the model's armature (``use_drive_inertia``,
     called by the wiring with the robot file's actuators), so the actuators take the torque-only
     path as on the posture plant.
-    Options: ``start`` ("standing": sim.biped.standing_pose_rad).
+    Options: none (it starts in ``sim.biped.standing_pose_rad``).
     """
 
+    OPTIONS = ()      # the robot file's [plant] keys it reads (besides kind and step_us)
     held = False      # on its stand: ``step`` leaves the state (and t_s) as they are
 
     def __init__(self, options: dict, step_s: float, seed: int) -> None:

@@ -9,6 +9,7 @@ Brain and the MCUs send); without it every periodic message runs at its DBC GenM
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -19,6 +20,15 @@ import dbc
 from pdu_model import LeadScrewActuatorParams
 
 PLANT_KINDS = ("posture", "biped")
+
+# The keys each table of a robot file may hold; anything else is a typo and is refused (a misspelt
+# key would otherwise leave its default in force without a word).
+TOP_KEYS = ("name", "description", "plant", "mcu", "actuator", "traffic")
+PLANT_KEYS = ("kind", "step_us")
+MCU_KEYS = ("node", "channel", "differential", "foot", "watchdog_ms", "control_period_us",
+            "current_loop_divider", "supply_v")
+CHANNEL_KEYS = ("joint", "plant_joint", "actuator", "tunables")
+PAIR_KEYS = ("pitch", "roll", "roll_ratio")
 
 
 @dataclass(frozen=True)
@@ -98,13 +108,28 @@ def robot_path(name_or_path: str | Path) -> Path:
                      "and not a .toml file")
 
 
+def unknown_key_message(key: str, known, where: str) -> str:
+    """One line naming the misspelt ``key``, the nearest valid one (difflib) and the valid ones."""
+    known = list(known)
+    near = difflib.get_close_matches(key, known, n=1)
+    hint = f"; did you mean {near[0]!r}?" if near else ""
+    return f"{where}: unknown field {key!r}{hint} (valid: {', '.join(known) or 'none'})"
+
+
+def _check_keys(table, known, where: str) -> None:
+    if not isinstance(table, dict):
+        raise ValueError(f"{where}: expected a table, got {table!r}")
+    for key in table:
+        if key not in known:
+            raise ValueError(unknown_key_message(key, known, where))
+
+
 def _dataclass_with(obj, overrides: dict, where: str):
     """``obj`` (a frozen dataclass) with fields replaced from a nested dict, recursively."""
     names = {f.name: f for f in dataclasses.fields(obj)}
+    _check_keys(overrides, names, where)
     changes = {}
     for key, value in overrides.items():
-        if key not in names:
-            raise ValueError(f"{where}: unknown field {key!r} (known: {', '.join(names)})")
         current = getattr(obj, key)
         if dataclasses.is_dataclass(current):
             if not isinstance(value, dict):
@@ -138,6 +163,13 @@ def _actuator(name: str, table: dict, where: str) -> LeadScrewActuatorParams:
     return _dataclass_with(LeadScrewActuatorParams(), table, f"{where}: actuator.{name}")
 
 
+def _tunables(table, where: str) -> dict:
+    """A channel's ``tunables``: only ``mcu_emulator.config.ChannelTunables`` fields."""
+    from mcu_emulator.config import ChannelTunables
+    _check_keys(table, [f.name for f in dataclasses.fields(ChannelTunables)], where)
+    return dict(table)
+
+
 def _require(table: dict, key: str, kind, where: str):
     if key not in table:
         raise ValueError(f"{where}: missing {key!r}")
@@ -151,6 +183,7 @@ def _require(table: dict, key: str, kind, where: str):
 
 def parse_robot(doc: dict, source: str = "<dict>") -> RobotSpec:
     where = Path(source).name
+    _check_keys(doc, TOP_KEYS, where)
     name = _require(doc, "name", str, where)
     actuators = {k: _actuator(k, v, where) for k, v in doc.get("actuator", {}).items()}
     if not actuators:
@@ -159,6 +192,8 @@ def parse_robot(doc: dict, source: str = "<dict>") -> RobotSpec:
     kind = _require(plant_doc, "kind", str, f"{where}: plant")
     if kind not in PLANT_KINDS:
         raise ValueError(f"{where}: plant.kind must be one of {', '.join(PLANT_KINDS)}, got {kind!r}")
+    from hil.robot.plants import PLANTS
+    _check_keys(plant_doc, PLANT_KEYS + PLANTS[kind].OPTIONS, f"{where}: plant")
     step_us = plant_doc.pop("step_us", 1000)
     plant_doc.pop("kind")
     if not isinstance(step_us, int) or step_us <= 0:
@@ -167,10 +202,12 @@ def parse_robot(doc: dict, source: str = "<dict>") -> RobotSpec:
     seen_joints: set[str] = set()
     for i, m in enumerate(doc.get("mcu", [])):
         w = f"{where}: mcu[{i}]"
+        _check_keys(m, MCU_KEYS, w)
         node = _require(m, "node", str, w)
         channels = []
         for j, c in enumerate(m.get("channel", [])):
             wc = f"{w}.channel[{j}]"
+            _check_keys(c, CHANNEL_KEYS, wc)
             joint = _require(c, "joint", str, wc)
             if joint in seen_joints:
                 raise ValueError(f"{wc}: joint {joint!r} listed twice")
@@ -179,12 +216,13 @@ def parse_robot(doc: dict, source: str = "<dict>") -> RobotSpec:
             if act not in actuators:
                 raise ValueError(f"{wc}: unknown actuator {act!r} (defined: {', '.join(actuators)})")
             channels.append(ChannelSpec(joint=joint, plant_joint=_require(c, "plant_joint", str, wc),
-                                        actuator=act, tunables=dict(c.get("tunables", {}))))
+                                        actuator=act, tunables=_tunables(c.get("tunables", {}), f"{wc}.tunables")))
         if not 1 <= len(channels) <= 16:
             raise ValueError(f"{w}: needs 1..16 channels, got {len(channels)}")
         pairs = []
         names = [c.joint for c in channels]
-        for p in m.get("differential", []):
+        for k, p in enumerate(m.get("differential", [])):
+            _check_keys(p, PAIR_KEYS, f"{w}.differential[{k}]")
             pair = PairSpec(pitch=_require(p, "pitch", str, w), roll=_require(p, "roll", str, w),
                             roll_ratio=float(p.get("roll_ratio", 1.0)))
             if not (math.isfinite(pair.roll_ratio) and pair.roll_ratio > 0):
