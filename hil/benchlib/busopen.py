@@ -15,7 +15,9 @@ and meaning, and only ``can.util.cast_from_string`` is reused.
 from __future__ import annotations
 
 import itertools
+import logging
 import re
+import socket
 from dataclasses import dataclass, field
 
 DEFAULT_ROBOT = "posture_leg"
@@ -84,6 +86,22 @@ class BenchBus:
                 drop_world(self._drop_channel)
 
 
+def _probe_socketcand(kwargs: dict, channel, error, timeout_s: float = 2.0) -> None:
+    """One TCP connection attempt to the socketcand server, so a missing server is one line at
+    once (python-can's client retries for 10 s, logging each attempt)."""
+    host, port = kwargs.get("host"), kwargs.get("port")
+    if host is None or port is None:
+        raise error("-i socketcand: give the server with --bus-kwargs host=HOST port=PORT "
+                    "(hil serve listens on 127.0.0.1 port=29536)")
+    try:
+        with socket.create_connection((str(host), int(port)), timeout=timeout_s):
+            pass
+    except (OSError, ValueError) as exc:
+        raise error(f"cannot open socketcand channel {channel!r}: no server at {host}:{port} "
+                    f"({_one_line(exc)}); start one (hil serve --robot posture_leg) or check "
+                    "--bus-kwargs host=... port=...") from None
+
+
 def _one_line(exc: BaseException) -> str:
     text = " ".join(str(exc).split())
     return text or type(exc).__name__
@@ -112,6 +130,10 @@ def open_bench_bus(args, error=ValueError) -> BenchBus:
             # Sync/Setpoint writes into bursts tens of ms apart, long enough to trip an MCU's 50 ms
             # watchdog; python-can's tcp_tune sets TCP_NODELAY. --bus-kwargs tcp_tune=False overrides.
             kwargs.setdefault("tcp_tune", True)
+            # python-can's socketcand client logs a warning on every partial TCP read (benign: it
+            # waits for the rest) and on every connection attempt of its 10 s retry loop.
+            logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.ERROR)
+            _probe_socketcand(kwargs, args.channel, error)
         config = dict(kwargs, interface=interface)
         if args.channel is not None:
             config["channel"] = args.channel

@@ -34,8 +34,6 @@ def add_subparser(subparsers) -> None:
 
 
 def _do_brain(args) -> int:
-    import logging
-
     import can
 
     import dbc
@@ -45,8 +43,6 @@ def _do_brain(args) -> int:
     from hil.cli.run import checked_duration_and_controller
 
     path, controller, doc = checked_duration_and_controller(args)
-    # python-can's socketcand client warns on every partial TCP read (benign: it waits for the rest)
-    logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.ERROR)
     opened = open_bench_bus(args, error=CliError)
     bus = opened.bus
     db = dbc.load()
