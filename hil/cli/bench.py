@@ -149,10 +149,7 @@ def _do_bench(args) -> int:
     db = dbc.load()
     joint = None
     if cmd in ("step", "sweep"):
-        try:
-            joint = protocol.find_joint(db, args.joint)
-        except ValueError as exc:
-            raise CliError(str(exc)) from None
+        joint = _robot_joint(db, args)
         amp = args.amplitude_deg
         if not (math.isfinite(amp) and amp != 0 and abs(amp) <= 90):
             raise CliError(f"--amplitude-deg: must be non-zero and within +/-90, got {amp:g}")
@@ -188,6 +185,43 @@ def _do_bench(args) -> int:
         return _status(args, loop, db, opened)
     finally:
         opened.close()
+
+
+def _in_process_robot(args):
+    """The robot file the in-process bench will build (``--robot`` or the default), else None."""
+    from hil.benchlib.busopen import DEFAULT_ROBOT
+    if args.interface not in (None, "hilsim"):
+        return None
+    name = args.robot if args.robot is not None else (DEFAULT_ROBOT if args.channel is None else None)
+    if name is None or name.lower() == "none":
+        return None
+    from hil.robot import load_robot_spec
+    try:
+        return load_robot_spec(name)
+    except ValueError as exc:
+        raise CliError(f"--robot {name}: {exc}") from None
+
+
+def _robot_joint(db, args):
+    """``--joint`` as a DBC joint, and one of the in-process robot's joints when there is one."""
+    from hil.benchlib import protocol
+    spec = _in_process_robot(args)
+    try:
+        joint = protocol.find_joint(db, args.joint)
+    except ValueError as exc:
+        if spec is None:
+            raise CliError(str(exc)) from None
+        joint = None
+    if spec is not None and (joint is None or joint.name not in spec.joint_names):
+        raise CliError(f"--joint: {args.joint!r} is not a joint of {spec.name}; its joints: "
+                       f"{', '.join(spec.joint_names)} (another robot: --robot "
+                       f"{'|'.join(n for n in _bundled() if n != spec.name) or 'PATH'})")
+    return joint
+
+
+def _bundled() -> list[str]:
+    from hil.robot import bundled_robots
+    return bundled_robots()
 
 
 def _warn(line: str) -> None:
