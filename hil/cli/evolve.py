@@ -1,6 +1,7 @@
 """``hil evolve``: evolve a posture controller with the paper's GA (see hil.brain.evolution).
 
-Writes into ``--out DIR``: ``checkpoint.json`` (after every generation, atomically),
+Writes into ``--out DIR`` (default ``runs/evolve-<arch>-<YYYYmmdd-HHMMSS>`` in the working
+directory, printed at start): ``checkpoint.json`` (after every generation, atomically),
 ``champion.json`` (schema ``hil.controller`` v1, v2 with ``--sensors forces+ankle``; see
 hil.brain.champion) and ``fitness.png``.
 ``--resume DIR`` continues a run from its checkpoint with the settings stored there.
@@ -24,6 +25,8 @@ from hil.brain.options import (
     ARCH_NAMES, DEFAULT_EPISODE_S, DEFAULT_HELDOUT_SETS, DEFAULT_TRAIN_SETS, ENGINES, INIT_MODES,
     INPUT_MODES, PLANTS, SENSORS,
 )
+
+DEFAULT_OUT_ROOT = "runs"
 
 # Run-defining options: (dest, flag, default). They make the run; the rest only say how to run it.
 RUN_OPTIONS = (
@@ -65,7 +68,9 @@ def add_subparser(subparsers) -> None:
     p.add_argument("--population", type=int, default=None, help="individuals per generation (default 50)")
     p.add_argument("--generations", type=int, default=None, help="generations (default 30)")
     p.add_argument("--seed", type=int, default=None, help="GA seed (default 0)")
-    p.add_argument("--out", type=Path, default=None, help="output directory (checkpoint, champion, plot)")
+    p.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="output directory: checkpoint, champion, plot (default: a new "
+                        f"{DEFAULT_OUT_ROOT}/evolve-<arch>-<YYYYmmdd-HHMMSS>, printed at start)")
     p.add_argument("--episode-s", type=float, default=None, help=f"episode length, s (default {DEFAULT_EPISODE_S:g})")
     p.add_argument("--train-sets", type=int, default=None,
                    help=f"perturbation sets per individual (default {DEFAULT_TRAIN_SETS})")
@@ -134,7 +139,7 @@ def _settings_from_args(args) -> RunSettings:
                             angle_quantum_deg=float(values["angle_quantum_deg"]),
                             plant=values["plant"])
     if args.out is None:
-        raise ValueError("out: --out DIR is required (or --resume DIR)")
+        raise ValueError("out: --out DIR is required here (or --resume DIR)")
     parts = ["hil", "evolve", "--arch", arch.name]
     if arch.name == "ffnn":
         parts += ["--hidden", str(arch.n_hidden)]
@@ -181,6 +186,16 @@ def settings_from_command(command: str) -> RunSettings:
         raise ValueError(f"command: expected 'hil evolve ...', got {command!r}")
     from hil.cli import build_parser
     return _settings_from_args(build_parser().parse_args(argv[1:]))
+
+
+def default_out_dir(arch: str, stamp: str, root: Path = Path(DEFAULT_OUT_ROOT)) -> Path:
+    """``root/evolve-<arch>-<stamp>``, with ``-2``, ``-3``, ... when that folder already exists."""
+    base = root / f"evolve-{arch}-{stamp}"
+    out, n = base, 1
+    while out.exists():
+        n += 1
+        out = base.with_name(f"{base.name}-{n}")
+    return out
 
 
 def _check_resume_flags(args) -> None:
@@ -239,6 +254,10 @@ def _do_evolve(args) -> int:
         check_resumable(state, settings)   # before an executor starts
         out = args.resume
     else:
+        if args.out is None:
+            args.out = default_out_dir(args.arch or "ctrnn", time.strftime("%Y%m%d-%H%M%S"))
+            print(f"hil evolve: writing the run to {args.out} (choose with --out DIR; continue it with "
+                  f"--resume {args.out})", file=sys.stderr, flush=True)
         settings = _settings_from_args(args)
         state = None
         out = args.out
