@@ -26,6 +26,26 @@ COMMANDS: list[str] = [
 ]
 
 
+EXAMPLE_HEADING = "example"
+
+
+class _ExampleFormatter(argparse.RawDescriptionHelpFormatter):
+    """Keeps the example lines as written; other text keeps the layout it was given only when it
+    has line breaks (module docstrings), else it is wrapped to the terminal."""
+
+    def _fill_text(self, text, width, indent):
+        if text.startswith(EXAMPLE_HEADING) or "\n" in text.strip():
+            return super()._fill_text(text, width, indent)
+        return argparse.HelpFormatter._fill_text(self, text, width, indent)
+
+
+def example(*command_lines: str, note: str | None = None) -> dict:
+    """``add_parser`` keywords for a help text that ends with real command lines to copy."""
+    text = EXAMPLE_HEADING + ("s" if len(command_lines) > 1 else "") + (f" ({note})" if note else "") + ":\n"
+    text += "".join(f"  {line}\n" for line in command_lines)
+    return {"epilog": text, "formatter_class": _ExampleFormatter}
+
+
 class CliError(Exception):
     """A user error: printed as one line, exit code 2."""
 

@@ -31,7 +31,7 @@ import json
 import math
 import sys
 
-from hil.cli import CliError
+from hil.cli import CliError, example
 
 SUBCOMMANDS = ("step", "sweep", "sniff", "status", "reset")
 
@@ -40,7 +40,10 @@ def add_subparser(subparsers) -> None:
     from hil.benchlib.busopen import add_bus_arguments
 
     p = subparsers.add_parser("bench", help="step/sweep a joint, sniff traffic, show MCU status",
-                              description=__doc__.split("\n\n")[0])
+                              description=__doc__.split("\n\n")[0],
+                              **example("hil bench step --joint LeftLeg_AnklePitch --amplitude-deg 5",
+                                        "hil bench status -i socketcand -c hil0 --bus-kwargs host=127.0.0.1 port=29536",
+                                        note="the second against a running hil serve"))
     sub = p.add_subparsers(dest="bench_command", metavar="BENCH_COMMAND")
     sub.required = True
 
@@ -63,7 +66,8 @@ def add_subparser(subparsers) -> None:
         q.add_argument("--plot", metavar="PNG", help="write a plot")
         common(q)
 
-    s = sub.add_parser("step", help="POSITION step response: rise, overshoot, settling, steady-state error")
+    s = sub.add_parser("step", help="POSITION step response: rise, overshoot, settling, steady-state error",
+                       **example("hil bench step --joint LeftLeg_AnklePitch --amplitude-deg 5 --plot step.png"))
     s.add_argument("--amplitude-deg", type=float, required=True, metavar="A", help="step size from the present angle")
     s.add_argument("--pre-s", type=float, default=0.1, metavar="S", help="hold before the step (default 0.1)")
     s.add_argument("--hold-s", type=float, default=0.4, metavar="S", help="record after the step (default 0.4)")
@@ -72,7 +76,8 @@ def add_subparser(subparsers) -> None:
     drive(s)
     s.set_defaults(func=_do_bench)
 
-    w = sub.add_parser("sweep", help="stepped-sine frequency response (gain, phase) and a Bode plot")
+    w = sub.add_parser("sweep", help="stepped-sine frequency response (gain, phase) and a Bode plot",
+                       **example("hil bench sweep --joint LeftLeg_AnklePitch --plot bode.png"))
     w.add_argument("--f-min-hz", type=float, default=2.0, help="lowest frequency (default 2)")
     w.add_argument("--f-max-hz", type=float, default=20.0, help="highest frequency (default 20)")
     w.add_argument("--points", type=int, default=5, help="frequencies, log-spaced (default 5)")
@@ -82,13 +87,15 @@ def add_subparser(subparsers) -> None:
     drive(w)
     w.set_defaults(func=_do_bench)
 
-    n = sub.add_parser("sniff", help="live traffic decoded with the DBC, one line per frame")
+    n = sub.add_parser("sniff", help="live traffic decoded with the DBC, one line per frame",
+                       **example("hil bench sniff --count 20"))
     n.add_argument("--duration", type=float, default=1.0, metavar="S", help="listen this long (default 1 s)")
     n.add_argument("--count", type=int, metavar="N", help="stop after N frames")
     common(n, period=False)
     n.set_defaults(func=_do_bench)
 
-    t = sub.add_parser("status", help="every MCU's Status and Counters: state, flags, temperature, TEC/REC")
+    t = sub.add_parser("status", help="every MCU's Status and Counters: state, flags, temperature, TEC/REC",
+                       **example("hil bench status --robot biped15 --start"))
     t.add_argument("--duration", type=float, default=1.0, metavar="S",
                    help="listen this long (default 1 s; Counters come every 500 ms)")
     t.add_argument("--start", action="store_true",
@@ -96,7 +103,9 @@ def add_subparser(subparsers) -> None:
     common(t)
     t.set_defaults(func=_do_bench)
 
-    r = sub.add_parser("reset", help="NMT RESET_NODE to every node: the robot back on its stand, MCUs rebooted")
+    r = sub.add_parser("reset", help="NMT RESET_NODE to every node: the robot back on its stand, MCUs rebooted",
+                       **example("hil bench reset -i socketcand -c hil0 --bus-kwargs host=127.0.0.1 port=29536",
+                                 note="against a running hil serve"))
     r.add_argument("--timeout", type=float, default=1.0, metavar="S",
                    help="wait this long for every MCU's boot-up Status (default 1 s)")
     common(r, period=False)

@@ -15,13 +15,16 @@ import json
 import sys
 import time
 
-from hil.cli import CliError
+from hil.cli import CliError, example
 
 
 def add_subparser(subparsers) -> None:
     from hil.benchlib.busopen import add_bus_arguments
     p = subparsers.add_parser("brain", help="run the posture Brain against a python-can bus",
-                              description=__doc__.split("\n\n")[0])
+                              description=__doc__.split("\n\n")[0],
+                              **example("hil serve --robot posture_leg &",
+                                        "hil brain -i socketcand -c hil0 --bus-kwargs host=127.0.0.1 port=29536",
+                                        note="the robot served in one process, the Brain in another"))
     p.add_argument("--controller", metavar="FILE",
                    help="controller JSON (default: the bundled hil/champions/posture_ctrnn_hil.json)")
     p.add_argument("--duration", metavar="S", type=float, default=10.0, help="seconds to run (default 10)")

@@ -10,16 +10,15 @@ biped15, posture_leg); without it every periodic message of the DBC counts at it
 """
 from __future__ import annotations
 
-import argparse
 import json
 
-from hil.cli import CliError
+from hil.cli import CliError, example
 
 
 def add_subparser(subparsers) -> None:
     parser = subparsers.add_parser(
         "bus-load", help="worst-case CAN bus load of the DBC's periodic messages",
-        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+        description=__doc__, **example("hil bus-load --robot posture_leg"))
     parser.add_argument("--dbc", metavar="PATH", help="DBC file (default: the shipped robot.dbc)")
     parser.add_argument("-b", "--bitrate", type=int, default=1_000_000, help="bit rate in bit/s (default 1000000)")
     parser.add_argument("--profile", metavar="NAME",

@@ -20,6 +20,8 @@ import sys
 import time
 from pathlib import Path
 
+from hil.cli import example
+
 # Only the numpy-free names at import: `hil --help` lists them; the run imports the rest.
 from hil.brain.options import (
     ARCH_NAMES, DEFAULT_EPISODE_S, DEFAULT_HELDOUT_SETS, DEFAULT_TRAIN_SETS, ENGINES, INIT_MODES,
@@ -60,7 +62,11 @@ RUN_OPTIONS = (
 def add_subparser(subparsers) -> None:
     p = subparsers.add_parser("evolve", help="evolve a posture controller (GA, paper §3.1)",
                               description="Evolve a posture controller with the paper's GA (tournament "
-                                          "selection, generational replacement) on the posture plant.")
+                                          "selection, generational replacement) on the posture plant.",
+                              **example("hil evolve --arch ctrnn --population 20 --generations 5",
+                                        "hil evolve --arch ffnn --population 20 --generations 5 --out runs/ffnn",
+                                        note="the first writes runs/evolve-ctrnn-<timestamp>; continue a run "
+                                             "with --resume DIR"))
     p.add_argument("--arch", choices=ARCH_NAMES, default=None, help="controller architecture (default ctrnn)")
     p.add_argument("--neurons", type=int, default=None,
                    help="CTRNN neurons (ctrnn, default 8) or the maximum (ctrnn-var, default 12)")

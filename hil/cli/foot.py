@@ -9,14 +9,16 @@ e.g. averaged ADC counts); lines starting with '#' are ignored.
 """
 from __future__ import annotations
 
-import argparse
 import json
 
-from hil.cli import CliError
+from hil.cli import CliError, example
 
 # sim.foot_sensor (scipy.signal) is imported by the actions that use it, not at start.
 
 ROWS = ("Fz_N", "Mx_Nm", "My_Nm")
+EXAMPLE_CSV = "cal.csv"
+MAKE_DATA_HINT = (f"no calibration data at hand? `hil foot make-calibration-data {EXAMPLE_CSV}` writes one from the "
+                  "sensor model (dead weights on the as-built sensor)")
 
 
 def add_subparser(subparsers) -> None:
@@ -24,22 +26,31 @@ def add_subparser(subparsers) -> None:
         "foot",
         help="strain-gauge foot sensor: calibrate T, reproduce the paper's Fig. 6 step",
         description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
+        **example(f"hil foot make-calibration-data {EXAMPLE_CSV} && hil foot calibrate {EXAMPLE_CSV}",
+                  "hil foot step --plot fig6.png"),
     )
     sub = parser.add_subparsers(dest="foot_command", metavar="ACTION")
     sub.required = True
 
-    cal = sub.add_parser("calibrate", help="fit the affine T (M = T s + b) to calibration data by least squares")
-    cal.add_argument("data", help="calibration CSV (header as in `hil foot --help`)")
+    cal = sub.add_parser("calibrate", help="fit the affine T (M = T s + b) to calibration data by least squares",
+                         description="Fit the affine T (M = T s + b) to a calibration CSV by least squares. "
+                                     "The CSV is measured dead-weight data (header Fz_N,Mx_Nm,My_Nm,s1,s2,s3) "
+                                     "or the synthetic data `hil foot make-calibration-data` writes.",
+                         **example(f"hil foot make-calibration-data {EXAMPLE_CSV}", f"hil foot calibrate {EXAMPLE_CSV}",
+                                   note="the first makes the CSV"))
+    cal.add_argument("data", help="calibration CSV (header Fz_N,Mx_Nm,My_Nm,s1,s2,s3; `hil foot "
+                                  "make-calibration-data FILE` writes one)")
     cal.add_argument("--json", action="store_true", help="machine-readable output")
 
-    make = sub.add_parser("make-calibration-data", help="write synthetic dead-weight calibration data from the sensor model")
+    make = sub.add_parser("make-calibration-data", help="write synthetic dead-weight calibration data from the sensor model",
+                          **example(f"hil foot make-calibration-data {EXAMPLE_CSV} --seed 1"))
     make.add_argument("out", help="output CSV path")
     make.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
     make.add_argument("--ideal-sensor", action="store_true", help="ideal gauges (default: the as-built sensor with placement/gain errors)")
     make.add_argument("--samples-averaged", type=int, default=64, help="ADC samples averaged per load (default 64)")
 
-    step = sub.add_parser("step", help="one slow step of a 90 kg man on the sensor (paper Fig. 6)")
+    step = sub.add_parser("step", help="one slow step of a 90 kg man on the sensor (paper Fig. 6)",
+                          **example("hil foot step --plot fig6.png"))
     step.add_argument("--plot", metavar="PNG", help="write the two panels of Fig. 6 (torques, vertical force)")
     step.add_argument("--json", action="store_true", help="machine-readable summary")
     step.add_argument("--seed", type=int, default=0, help="noise seed (default 0)")
@@ -65,9 +76,11 @@ def _calibrate(args) -> int:
     try:
         loads, readings = read_calibration_csv(args.data)
     except FileNotFoundError:
-        raise CliError(f"{args.data}: no such file") from None
+        raise CliError(f"{args.data}: no such file; {MAKE_DATA_HINT}") from None
     except UnicodeDecodeError:
-        raise CliError(f"{args.data}: not a text CSV file") from None
+        raise CliError(f"{args.data}: not a text CSV file; {MAKE_DATA_HINT}") from None
+    except ValueError as exc:
+        raise CliError(f"{exc}; {MAKE_DATA_HINT}") from None
     fit = fit_calibration(loads, readings)
     if args.json:
         print(json.dumps(fit.to_dict(), indent=2))

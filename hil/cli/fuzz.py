@@ -12,14 +12,13 @@ Exit status: 0 nothing found, 1 something found, 2 bad input.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
 import traceback
 from pathlib import Path
 
-from hil.cli import CliError
+from hil.cli import CliError, example
 
 # The targets (hil.fuzzing.STRATEGIES; named here so that `hil --help` works without hypothesis,
 # a test extra) and the examples per batch.
@@ -29,7 +28,7 @@ PROGRESS_EVERY_S = 10.0
 
 def add_subparser(subparsers) -> None:
     p = subparsers.add_parser("fuzz", help="fuzz the socketcand server or the firmware's frame handler",
-                              description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+                              description=__doc__, **example("hil fuzz --target firmware --seconds 10"))
     p.add_argument("--target", required=True, choices=sorted(BATCH_EXAMPLES), help="what to fuzz")
     p.add_argument("--seconds", type=float, default=60.0, help="how long to run (default 60)")
     p.add_argument("--seed", type=int, default=0, help="first batch's seed (default 0); batch k uses seed + k")

@@ -21,14 +21,15 @@ import time
 import uuid
 from pathlib import Path
 
-from hil.cli import CliError, add_eeprom_dir_argument, checked_eeprom_dir
+from hil.cli import CliError, add_eeprom_dir_argument, checked_eeprom_dir, example
 
 DEFAULT_DURATION_S = 20.0
 
 
 def add_subparser(subparsers) -> None:
     p = subparsers.add_parser("run", help="run the HIL posture experiment (the main job)",
-                              description=__doc__.split("\n\n")[0])
+                              description=__doc__.split("\n\n")[0],
+                              **example("hil run --duration 5 --plot run.png"))
     p.add_argument("--controller", metavar="FILE",
                    help="controller JSON (default: the bundled hil/champions/posture_ctrnn_hil.json)")
     p.add_argument("--duration", metavar="S", type=float, default=DEFAULT_DURATION_S,

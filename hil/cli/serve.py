@@ -16,12 +16,15 @@ import os
 import sys
 
 from hil.addresses import DEFAULT_HOST, DEFAULT_PORT, TIMESTAMPS
-from hil.cli import CliError, add_eeprom_dir_argument, checked_eeprom_dir
+from hil.cli import CliError, add_eeprom_dir_argument, checked_eeprom_dir, example
 
 
 def add_subparser(subparsers) -> None:
     p = subparsers.add_parser("serve", help="serve the simulated bus over socketcand in realtime",
-                              description=__doc__.split("\n\n")[0])
+                              description=__doc__.split("\n\n")[0],
+                              **example("hil serve --robot posture_leg --duration 30",
+                                        note="then, in another shell: hil bench status -i socketcand -c hil0 "
+                                             "--bus-kwargs host=127.0.0.1 port=29536"))
     p.add_argument("--socketcand", metavar="HOST:PORT", default=f"{DEFAULT_HOST}:{DEFAULT_PORT}",
                    help=f"listen address (default {DEFAULT_HOST}:{DEFAULT_PORT}; port 0 picks a free one)")
     p.add_argument("--allow-remote", action="store_true",
