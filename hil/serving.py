@@ -28,6 +28,30 @@ from hil.socketcand import DEFAULT_HOST, DEFAULT_PORT, SocketcandServer
 from hil.world import World
 
 
+def robot_status(robot, now_ns: int) -> dict:
+    """A served robot: when it left its stand (since the last reset), whether (and how long after)
+    it fell, how often the stand reset it, and each MCU's state, faults, watchdog trips and when it
+    last heard a Sync or valid Setpoint (what feeds its watchdog: the Brain's frames)."""
+    from mcu_emulator.firmware import FAULT_WATCHDOG
+    stand = robot.stand.status()
+    mcus = {}
+    for u in robot.mcus:
+        fw = u.firmware
+        last_feed_ns = fw.watchdog_deadline_ns - int(round(fw.watchdog_ms * 1_000_000))
+        mcus[u.name] = {"state": fw.state.name, "faults": fw.faults, "watchdog_trips": fw.watchdog_trips,
+                        "eeprom_error": fw.eeprom_error, "watchdog_fault": bool(fw.faults & FAULT_WATCHDOG),
+                        "watchdog_ms": fw.watchdog_ms, "last_feed_at_s": last_feed_ns / 1e9,
+                        "silent_for_s": (now_ns - last_feed_ns) / 1e9}
+    return {
+        "name": robot.spec.name,
+        "released_at_s": stand["released_at_s"],
+        "fallen": robot.plant.fallen,
+        "fell_at_s": stand["fell_at_s"],
+        "stand": stand,
+        "mcus": mcus,
+    }
+
+
 class Service:
     def __init__(self, channel: str = "hil0", host: str = DEFAULT_HOST, port: int = DEFAULT_PORT,
                  allow_remote: bool = False, rate: float = 1.0, bitrate: int = 1_000_000,
@@ -121,20 +145,7 @@ class Service:
             self._external = None
 
     def robot_status(self) -> dict:
-        """The served robot: when it left its stand (since the last reset), whether (and how long
-        after) it fell, how often the stand reset it, and each MCU's state, faults and watchdog trips."""
-        robot = self.robot
-        stand = robot.stand.status()
-        return {
-            "name": robot.spec.name,
-            "released_at_s": stand["released_at_s"],
-            "fallen": robot.plant.fallen,
-            "fell_at_s": stand["fell_at_s"],
-            "stand": stand,
-            "mcus": {u.name: {"state": u.firmware.state.name, "faults": u.firmware.faults,
-                                   "watchdog_trips": u.firmware.watchdog_trips,
-                                   "eeprom_error": u.firmware.eeprom_error} for u in robot.mcus},
-        }
+        return robot_status(self.robot, self.world.scheduler.now_ns)
 
     def summary(self) -> dict:
         bus = self.world.bus.status()

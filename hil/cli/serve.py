@@ -143,6 +143,50 @@ def _leave_at_once_if_the_program() -> None:
         os._exit(0)
 
 
+def _brain_left(r: dict) -> float | None:
+    """When the Brain's frames stopped for good (the last Sync/Setpoint any MCU heard), if every
+    MCU has heard nothing for longer than its watchdog; else None (a Brain still sending)."""
+    mcus = list(r["mcus"].values())
+    if not mcus or any("last_feed_at_s" not in m or m["silent_for_s"] <= m["watchdog_ms"] / 1e3 for m in mcus):
+        return None
+    return max(m["last_feed_at_s"] for m in mcus)
+
+
+def _mcu_state(m: dict, left_at_s: float | None) -> str:
+    state = m["state"]
+    if state == "FAULT" and m.get("watchdog_fault"):
+        state = f"FAULT (watchdog) {m['watchdog_ms']:g} ms after the last Sync/Setpoint at {m['last_feed_at_s']:.3f} s"
+        if left_at_s is not None:
+            state += ": the Brain left"
+        else:
+            state += ": the Brain's frames paused"
+    return state
+
+
+def format_robot_line(r: dict) -> str:
+    """The summary's robot line: released, standing or fallen (and whether the Brain had left by
+    then), and each MCU's state (a watchdog FAULT says it came after the Brain's last frame)."""
+    left_at_s = _brain_left(r)
+    if r["released_at_s"] is None:
+        up = "on its stand (no Brain started its MCUs)"
+    elif r["fell_at_s"] is None:
+        up = f"released at {r['released_at_s']:.3f} s, standing"
+    else:
+        up = f"released at {r['released_at_s']:.3f} s, FELL {r['fell_at_s']:.3f} s later"
+        fell_at_s = r["released_at_s"] + r["fell_at_s"]
+        if left_at_s is not None and fell_at_s > left_at_s:
+            up += f" ({fell_at_s - left_at_s:.3f} s after the Brain's last frame: it fell once the Brain left)"
+    stand = r.get("stand") or {}
+    if stand.get("resets"):
+        times = "once" if stand["resets"] == 1 else f"{stand['resets']} times"
+        up = (f"put back on its stand {times} (NMT RESET_NODE, last at "
+              f"{stand['last_reset_at_s']:.3f} s), then " + up)
+    mcus = ", ".join(f"{node} {_mcu_state(m, left_at_s)} (faults 0x{m['faults']:x}, watchdog trips {m['watchdog_trips']}"
+                     + ("; EEPROM error, defaults in effect or SAVE failed" if m.get("eeprom_error") else "")
+                     + ")" for node, m in r["mcus"].items())
+    return f"robot {r['name']}: {up}; {mcus}"
+
+
 def format_summary(s: dict) -> str:
     rt, server = s["realtime"], s["server"]
     lines = [
@@ -162,21 +206,7 @@ def format_summary(s: dict) -> str:
         f"{server['bad_input']} bad input",
     ]
     if "robot" in s:
-        r = s["robot"]
-        if r["released_at_s"] is None:
-            up = "on its stand (no Brain started its MCUs)"
-        else:
-            up = f"released at {r['released_at_s']:.3f} s, " + (
-                "standing" if r["fell_at_s"] is None else f"FELL {r['fell_at_s']:.3f} s later")
-        stand = r.get("stand") or {}
-        if stand.get("resets"):
-            times = "once" if stand["resets"] == 1 else f"{stand['resets']} times"
-            up = (f"put back on its stand {times} (NMT RESET_NODE, last at "
-                  f"{stand['last_reset_at_s']:.3f} s), then " + up)
-        mcus = ", ".join(f"{node} {m['state']} (faults 0x{m['faults']:x}, watchdog trips {m['watchdog_trips']}"
-                         + ("; EEPROM error, defaults in effect or SAVE failed" if m.get("eeprom_error") else "")
-                         + ")" for node, m in r["mcus"].items())
-        lines.append(f"robot {r['name']}: {up}; {mcus}")
+        lines.append(format_robot_line(s["robot"]))
     if "log" in s:
         lines.append(f"log: {s['log']['path']} ({s['log']['frames']} frames, {s['log']['error_frames']} error frames)")
     if "bridge" in s:

@@ -69,7 +69,8 @@ def test_the_served_leg_stands_again_after_a_reset_over_the_bus():
     np.testing.assert_array_equal(plant.joint_angles_rad, start)
     assert not status["fallen"] and status["released_at_s"] is None and status["fell_at_s"] is None
     assert status["stand"]["resets"] == 1 and 3.0 < status["stand"]["last_reset_at_s"] < 3.001
-    assert status["mcus"]["MCU_LEFT_LEG"] == {"state": "PRE_OPERATIONAL", "faults": 0, "watchdog_trips": 0,
-                                              "eeprom_error": False}
+    mcu = status["mcus"]["MCU_LEFT_LEG"]
+    assert {k: mcu[k] for k in ("state", "faults", "watchdog_trips", "eeprom_error")} == {
+        "state": "PRE_OPERATIONAL", "faults": 0, "watchdog_trips": 0, "eeprom_error": False}
     text = format_summary(service.summary())
     assert "put back on its stand once (NMT RESET_NODE, last at 3.000 s), then on its stand" in text

@@ -1,0 +1,45 @@
+"""``hil serve``'s summary after a Brain stops: the MCU's watchdog FAULT and the fall are said to
+come after the Brain's last frame (it read 'FELL ... FAULT' as if the bench had failed)."""
+import uuid
+
+import can
+
+import dbc
+from hil.brain.champion import BUNDLED_HIL, bundled_champion_path, load_controller
+from hil.brain.runtime import PostureBrain
+from hil.cli.serve import format_robot_line
+from hil.robot import build_robot
+from hil.serving import robot_status
+from hil.world import drop_world, get_world
+
+MS = 1_000_000
+
+
+def test_a_watchdog_fault_after_the_brain_left_says_so():
+    channel = f"serve-left-{uuid.uuid4().hex[:8]}"
+    world = get_world(channel, 1_000_000, 0)
+    bus = can.Bus(interface="hilsim", channel=channel, bitrate=1_000_000)
+    try:
+        robot = build_robot(world, "posture_leg", seed=0)
+        robot.plant.held = True                          # on its stand until START, as hil serve does
+        controller, _ = load_controller(bundled_champion_path(BUNDLED_HIL))
+        brain = PostureBrain(bus, controller, dbc.load(), clock=lambda: bus.sim_time_s)
+        brain.start()
+        brain.run(0.3)
+        while_running = robot_status(robot, world.scheduler.now_ns)
+        assert "the Brain left" not in format_robot_line(while_running)
+        world.scheduler.run_for(3000 * MS)               # the Brain is gone for 3 s
+        status = robot_status(robot, world.scheduler.now_ns)
+    finally:
+        bus.shutdown()
+        drop_world(channel)
+    mcu = status["mcus"]["MCU_LEFT_LEG"]
+    assert mcu["state"] == "FAULT" and mcu["watchdog_fault"]
+    assert 0.29 <= mcu["last_feed_at_s"] <= 0.31 and mcu["silent_for_s"] > 2.9
+    line = format_robot_line(status)
+    assert (f"MCU_LEFT_LEG FAULT (watchdog) 50 ms after the last Sync/Setpoint at {mcu['last_feed_at_s']:.3f} s: "
+            "the Brain left") in line
+    assert status["released_at_s"] is not None and status["fell_at_s"] is not None
+    fell_after_s = status["released_at_s"] + status["fell_at_s"] - mcu["last_feed_at_s"]
+    assert fell_after_s > 0
+    assert f"({fell_after_s:.3f} s after the Brain's last frame: it fell once the Brain left)" in line
