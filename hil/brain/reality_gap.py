@@ -14,6 +14,7 @@ import contextlib
 import io
 import json
 import sys
+import time
 
 import numpy as np
 
@@ -23,16 +24,24 @@ def run_one(controller: str | None, seed: int, duration_s: float) -> dict:
     argv = ["run", "--duration", str(duration_s), "--seed", str(seed), "--json"]
     if controller:
         argv += ["--controller", controller]
-    out = io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(io.StringIO()):
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         code = main(argv)
     if code != 0:
-        raise RuntimeError(f"hil run {' '.join(argv)} failed with {code}")
+        raise RuntimeError(f"hil run {' '.join(argv)} failed with {code}: {err.getvalue().strip()[-500:]}")
     s = json.loads(out.getvalue())
     ideal = s["ideal_plant"]
     return {"seed": seed, "hil_time_up_s": duration_s if s["balanced"] else s["fell_at_s"],
             "hil_fitness": s["fitness"], "ideal_time_up_s": duration_s if ideal["balanced"] else ideal["fell_at_s"],
             "ideal_fitness": ideal["fitness"]}
+
+
+def _progress(done: int, total: int, name: str, row: dict, wall_s: float, stream=None) -> None:
+    """One line on stderr per finished run (stdout stays the table): a run takes 10-25 s."""
+    left_s = wall_s / done * (total - done)
+    print(f"reality_gap: {done}/{total} {name} seed {row['seed']}: HIL up {row['hil_time_up_s']:.3f} s, "
+          f"ideal plant up {row['ideal_time_up_s']:.3f} s ({wall_s:.0f} s wall, about {left_s:.0f} s to go)",
+          file=stream if stream is not None else sys.stderr, flush=True)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -43,8 +52,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     report = {}
+    total = len(args.controller) * len(args.seeds)
+    t0 = time.perf_counter()
     for controller in args.controller:
-        rows = [run_one(controller, seed, args.duration) for seed in args.seeds]
+        rows = []
+        for seed in args.seeds:
+            rows.append(run_one(controller, seed, args.duration))
+            _progress(len(rows) + len(args.seeds) * len(report), total, controller or "bundled", rows[-1],
+                      time.perf_counter() - t0)
         report[controller or "bundled"] = rows
     if args.json:
         print(json.dumps(report, indent=1))

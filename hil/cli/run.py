@@ -154,6 +154,48 @@ def _plot(trace: _Trace, target_deg, path: str, title: str) -> None:
     plt.close(fig)
 
 
+class _Progress:
+    """Progress on stderr (stdout stays the result): a tqdm bar on a terminal; otherwise (a pipe,
+    a log, a test) one short line per stage and one every ``every_s`` of wall time."""
+
+    def __init__(self, total_s: float, every_s: float = 3.0, stream=None) -> None:
+        self.stream = stream if stream is not None else sys.stderr
+        self.total_s = total_s
+        self.every_s = every_s
+        self.done_s = 0.0
+        self._bar = None
+        self._t0 = self._last = time.perf_counter()
+        self._tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+
+    def stage(self, text: str) -> None:
+        if not self._tty:
+            print(f"hil run: {text}", file=self.stream, flush=True)
+
+    def start_run(self) -> None:
+        self._t0 = self._last = time.perf_counter()
+        if self._tty:
+            from tqdm import tqdm
+            self._bar = tqdm(total=self.total_s, unit="sim s", desc="hil run", file=self.stream,
+                             bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} sim s [{elapsed}<{remaining}]")
+        else:
+            self.stage(f"running {self.total_s:g} s simulated (a line every {self.every_s:g} s of wall time)")
+
+    def advance(self, sim_s: float) -> None:
+        self.done_s += sim_s
+        if self._bar is not None:
+            self._bar.update(sim_s)
+            return
+        now = time.perf_counter()
+        if now - self._last >= self.every_s and self.done_s < self.total_s - 1e-12:
+            self._last = now
+            self.stage(f"{self.done_s:.1f}/{self.total_s:g} s simulated, {now - self._t0:.1f} s wall")
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+
+
 def _terminate(signum, frame):
     raise KeyboardInterrupt
 
@@ -196,7 +238,9 @@ def _do_run(args) -> int:
     recorder = None
     # SIGTERM takes the same way out as Ctrl-C, so the log is flushed and closed (nothing lost)
     previous = signal.signal(signal.SIGTERM, _terminate)
+    progress = _Progress(args.duration)
     try:
+        progress.stage(f"building {spec.name} (MCU firmware, drives, plant; the first run compiles kernels)")
         robot = build_robot(world, spec, seed=args.seed, eeprom_dir=eeprom_dir)
         if args.log:
             try:
@@ -209,18 +253,19 @@ def _do_run(args) -> int:
         trace = _Trace(robot, brain.torques_nm, steps)
         robot.on_step.append(trace)
         target = tuple(math.degrees(v) for v in robot.plant.plant.params.target_leg_angles_rad)
-        from tqdm import tqdm
         wall0 = time.perf_counter()
         brain.start()
         chunk = 1.0
-        with tqdm(total=args.duration, unit="sim s", desc="hil run", file=sys.stderr,
-                  disable=None, bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} sim s [{elapsed}<{remaining}]") as bar:
+        progress.start_run()
+        try:
             done = 0.0
             while done < args.duration - 1e-12:
                 step_s = min(chunk, args.duration - done)
                 brain.run(step_s)
                 done += step_s
-                bar.update(step_s)
+                progress.advance(step_s)
+        finally:
+            progress.close()
         # let the last control period finish so the trace holds `steps` plant steps
         world.scheduler.run_until(steps * spec.plant.step_us * 1000)
         robot.stop()                                  # then let the frames in flight finish
@@ -229,6 +274,7 @@ def _do_run(args) -> int:
         bus.shutdown()
         summary = _summary(trace, target, args.duration, world.bus.status(), wall, brain, path, args.seed)
         summary["controller_arch"] = doc.get("arch")
+        progress.stage(f"{args.duration:g} s simulated in {wall:.1f} s wall; now the same controller on the ideal plant")
         summary["ideal_plant"] = ideal_plant_run(controller, robot.plant.plant.perturbation[0],
                                                  robot.plant.plant.params, args.duration)
         summary["tx_dropped"] = sum(u.tx_dropped for u in robot.mcus)
@@ -239,6 +285,7 @@ def _do_run(args) -> int:
             summary["log"] = args.log
             recorder = None
         if args.plot:
+            progress.stage(f"plotting {args.plot}")
             _plot(trace, target, args.plot, f"hil run: {doc.get('arch')} champion, seed {args.seed}, "
                   f"{'balanced' if summary['balanced'] else 'fell at %.3f s' % summary['fell_at_s']}")
             summary["plot"] = args.plot
