@@ -37,18 +37,42 @@ def plot_step(result: dict, path: str) -> None:
 
 
 def plot_bode(result: dict, path: str) -> None:
-    """Gain (dB) and phase (deg) vs frequency (log axis)."""
+    """Write ``bode_figure(result)`` to ``path``."""
+    plt, fig = bode_figure(result)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def bode_figure(result: dict):
+    """(pyplot, figure): gain (dB) and phase (deg) vs frequency (log axis) over the planned range,
+    the -3 dB line labelled, and where and why the sweep stopped when an MCU FAULT ended it."""
+    from matplotlib.ticker import FuncFormatter
     plt, fig, (ax_g, ax_p) = _figure(2, 5.5)
     f = [p["frequency_hz"] for p in result["points"]]
-    ax_g.semilogx(f, [p["gain_db"] for p in result["points"]], "o-")
-    ax_g.axhline(-3.0, color="0.5", linestyle=":", linewidth=1)
+    ax_g.semilogx(f, [p["gain_db"] for p in result["points"]], "o-", label="measured")
+    ax_g.axhline(-3.0, color="0.5", linestyle=":", linewidth=1, label="-3 dB (bandwidth)")
     ax_g.set_ylabel("gain (dB)")
     ax_g.set_title(f"{result['joint']} position response, {result['amplitude_deg']:g} deg sines", fontsize=10)
     ax_p.semilogx(f, [p["phase_deg"] for p in result["points"]], "o-", color="tab:orange")
     ax_p.set_ylabel("phase (deg)")
     ax_p.set_xlabel("frequency (Hz)")
+    planned = result.get("planned_frequencies_hz") or f
+    if planned:
+        ax_p.set_xlim(min(planned) / 1.15, max(planned) * 1.15)
+    stopped = result.get("stopped")
+    if stopped is not None:
+        why = f"{stopped['node']} FAULT ({', '.join(stopped['faults']) or 'no fault flag'})"
+        for ax in (ax_g, ax_p):
+            ax.axvline(stopped["frequency_hz"], color="tab:red", linestyle="--", linewidth=1)
+        ax_g.annotate(f"stopped at {stopped['frequency_hz']:.3g} Hz:\n{why}", xy=(stopped["frequency_hz"], 0.5),
+                      xycoords=("data", "axes fraction"), xytext=(-6, 0), textcoords="offset points",
+                      ha="right", va="center", color="tab:red", fontsize=8)
     for ax in (ax_g, ax_p):
         ax.grid(True, which="both", alpha=0.3)
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _pos: f"{v:g}"))
+        ax.xaxis.set_minor_formatter(FuncFormatter(lambda v, _pos: f"{v:g}" if f"{v:g}"[0] in "25" else ""))
+    ax_g.set_ylim(min([-4.0] + [p["gain_db"] - 1.0 for p in result["points"]]),
+                  max([1.0] + [p["gain_db"] + 1.0 for p in result["points"]]))
+    ax_g.legend(loc="lower left", fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return plt, fig

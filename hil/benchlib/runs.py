@@ -274,6 +274,7 @@ def run_sweep(loop: BenchLoop, db, joint: Joint, frequencies_hz, amplitude_deg: 
     session.run(pre_s)
     points = []
     aborted = None
+    stopped = None     # {"frequency_hz", "node", "faults"} when an MCU FAULT ended the sweep
     scale = 0.01   # Setpoint Position signal: 0.01 deg per count (robot.dbc)
     for item in sweep_plan(frequencies_hz, settle_cycles, measure_cycles, min_measure_s):
         f = item["frequency_hz"]
@@ -299,8 +300,10 @@ def run_sweep(loop: BenchLoop, db, joint: Joint, frequencies_hz, amplitude_deg: 
         session.run(item["settle_s"] + item["measure_s"], tick=tick, until=lambda: session.state == "FAULT")
         trace = session.recording
         if session.state == "FAULT":
-            faults = ", ".join((session.last_status or {}).get("faults") or []) or "no fault flag"
+            fault_names = list((session.last_status or {}).get("faults") or [])
+            faults = ", ".join(fault_names) or "no fault flag"
             aborted = f"{joint.node} went to FAULT ({faults}) at {f:g} Hz; the sweep stopped there"
+            stopped = {"frequency_hz": f, "node": joint.node, "faults": fault_names}
             if not points:
                 raise BenchError(aborted)
             break
@@ -322,7 +325,8 @@ def run_sweep(loop: BenchLoop, db, joint: Joint, frequencies_hz, amplitude_deg: 
         p["phase_deg"] = ph
     return {"joint": joint.name, "node": joint.node, "amplitude_deg": amplitude_deg,
             "period_s": loop.period_ns / NS_PER_S, "hold_deg": hold, "config_writes": written,
-            "points": points, "aborted": aborted, "reset": reset_result,
+            "points": points, "aborted": aborted, "stopped": stopped, "reset": reset_result,
+            "planned_frequencies_hz": [float(f) for f in frequencies_hz],
             "loop": {"sent": loop.sent, "received": loop.received, "late_ticks": loop.late_ticks,
                      "send_errors": loop.send_errors}}
 

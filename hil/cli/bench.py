@@ -1,7 +1,7 @@
 """``hil bench``: bench scripts against any python-can bus (default: an emulated robot in-process).
 
-    hil bench step   --joint NAME --amplitude-deg A [--plot PNG] [--json]
-    hil bench sweep  --joint NAME [--f-min-hz F] [--f-max-hz F] [--points N] [--amplitude-deg A] [--plot PNG] [--json]
+    hil bench step   [--joint NAME] --amplitude-deg A [--plot PNG] [--json]
+    hil bench sweep  [--joint NAME] [--f-min-hz F] [--f-max-hz F] [--points N] [--amplitude-deg A] [--plot PNG] [--json]
     hil bench sniff  [--duration S] [--count N] [--json]
     hil bench status [--duration S] [--start] [--json]
     hil bench reset  [--timeout S] [--json]
@@ -56,7 +56,9 @@ def add_subparser(subparsers) -> None:
         q.add_argument("--json", action="store_true", help="machine-readable output")
 
     def drive(q):
-        q.add_argument("--joint", required=True, metavar="NAME", help="DBC joint name, e.g. LeftLeg_AnklePitch")
+        q.add_argument("--joint", metavar="NAME",
+                       help="DBC joint name, e.g. LeftLeg_AnklePitch (default: the in-process robot's first "
+                            "joint; required on any other bus)")
         q.add_argument("--clear-fault", action="store_true", help="send Nmt CLEAR_FAULT before START")
         q.add_argument("--reset", action="store_true",
                        help="first put the robot back on its stand and reboot its MCUs (hil bench reset)")
@@ -77,8 +79,11 @@ def add_subparser(subparsers) -> None:
     s.set_defaults(func=_do_bench)
 
     w = sub.add_parser("sweep", help="stepped-sine frequency response (gain, phase) and a Bode plot",
-                       **example("hil bench sweep --joint LeftLeg_AnklePitch --plot bode.png"))
-    w.add_argument("--f-min-hz", type=float, default=2.0, help="lowest frequency (default 2)")
+                       **example("hil bench sweep --plot bode.png", "hil bench sweep --robot biped15 --joint LeftLeg_Knee --f-min-hz 1"))
+    # The defaults fit in the ~2.4 s the posture leg stays up with its ankle position-held (it tips
+    # over in roll, then faults; docs/bench.md) and run on biped15 too.
+    w.add_argument("--f-min-hz", type=float, default=4.0,
+                   help="lowest frequency (default 4; on posture_leg a sweep longer than ~2 s measures a fallen leg)")
     w.add_argument("--f-max-hz", type=float, default=20.0, help="highest frequency (default 20)")
     w.add_argument("--points", type=int, default=5, help="frequencies, log-spaced (default 5)")
     w.add_argument("--amplitude-deg", type=float, default=1.0, metavar="A", help="sine amplitude (default 1)")
@@ -215,6 +220,11 @@ def _robot_joint(db, args):
     """``--joint`` as a DBC joint, and one of the in-process robot's joints when there is one."""
     from hil.benchlib import protocol
     spec = _in_process_robot(args)
+    if args.joint is None:
+        if spec is None:
+            raise CliError(f"--joint NAME is required on {args.interface or 'this bus'} (which joint to drive? "
+                           "e.g. --joint LeftLeg_AnklePitch; hil bench sniff shows what is on the bus)")
+        args.joint = spec.joint_names[0]
     try:
         joint = protocol.find_joint(db, args.joint)
     except ValueError as exc:

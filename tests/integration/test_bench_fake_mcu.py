@@ -85,7 +85,10 @@ def test_sweep_of_a_first_order_joint_matches_its_transfer_function(capsys, tmp_
 
 def test_bad_input_gives_one_line_errors_and_exit_2(capsys):
     cases = [
-        (["step", "--joint", "LeftLeg_Ankle", "--amplitude-deg", "5"], "unknown joint 'LeftLeg_Ankle'; valid: LeftLeg_AnklePitch"),
+        (["step", "--joint", "LeftLeg_Ankle", "--amplitude-deg", "5"],
+         "'LeftLeg_Ankle' is not a joint of posture_leg; its joints: LeftLeg_AnklePitch"),
+        (["step", "-i", "hilsim", "-c", "empty", "--joint", "LeftLeg_Ankle", "--amplitude-deg", "5"],
+         "unknown joint 'LeftLeg_Ankle'; valid: LeftLeg_AnklePitch"),
         (["step", "--joint", "LeftLeg_AnklePitch", "--amplitude-deg", "0"], "--amplitude-deg: must be non-zero"),
         (["step", "--joint", "LeftLeg_AnklePitch", "--amplitude-deg", "120"], "--amplitude-deg"),
         (["sniff", "-i", "no_such_interface"], "unknown python-can interface"),
