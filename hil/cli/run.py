@@ -126,32 +126,43 @@ def ideal_plant_run(controller, perturbation: np.ndarray, params, duration_s: fl
 
 
 def _plot(trace: _Trace, target_deg, path: str, title: str) -> None:
+    plt, fig = run_figure(trace, target_deg, title)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def run_figure(trace: _Trace, target_deg, title: str):
+    """(pyplot, figure): leg angles, the ankle torques about y and about x (each panel one hue: the Brain's command
+    dashed and lighter, what reached the ankle solid) and corner forces; legends beside the
+    panels, clear of the traces."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     n = trace.n
     t = trace.t[:n]
-    fig, ax = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
-    ax[0].plot(t, trace.leg_deg[:n, 1], label="leg about y")
-    ax[0].plot(t, trace.leg_deg[:n, 0], label="leg about x")
-    ax[0].axhline(target_deg[1], color="k", lw=0.6, ls=":", label="target 10 deg")
+    fig, ax = plt.subplots(4, 1, figsize=(11, 10), sharex=True,
+                           gridspec_kw={"height_ratios": (1.0, 1.0, 1.0, 1.2)})
+    ax[0].plot(t, trace.leg_deg[:n, 1], color="tab:blue", label="leg about y")
+    ax[0].plot(t, trace.leg_deg[:n, 0], color="tab:orange", label="leg about x")
+    ax[0].axhline(target_deg[1], color="k", lw=0.6, ls=":", label=f"target {target_deg[1]:g} deg")
     ax[0].set_ylabel("leg angle, deg")
-    ax[1].plot(t, trace.tau_cmd[:n, 1], lw=0.8, label="tau_y commanded (Brain)")
-    ax[1].plot(t, trace.tau_joint[:n, 1], lw=0.8, label="tau_y at the ankle")
-    ax[1].plot(t, trace.tau_cmd[:n, 0], lw=0.8, label="tau_x commanded")
-    ax[1].plot(t, trace.tau_joint[:n, 0], lw=0.8, label="tau_x at the ankle")
-    ax[1].set_ylabel("ankle torque, Nm")
+    # one panel per ankle axis: the pair (commanded, delivered) in one hue, the command lighter
+    for a, k, axis, color in ((ax[1], 1, "y", "tab:blue"), (ax[2], 0, "x", "tab:orange")):
+        a.plot(t, trace.tau_cmd[:n, k], lw=0.8, ls="--", color=color, alpha=0.5,
+               label=f"tau_{axis} commanded (Brain)")
+        a.plot(t, trace.tau_joint[:n, k], lw=1.0, color=color, label=f"tau_{axis} at the ankle")
+        a.set_ylabel(f"tau_{axis}, Nm")
+    colors = ("tab:blue", "tab:cyan", "tab:red", "tab:pink")
     for k, name in enumerate(("front-left", "rear-left", "rear-right", "front-right")):
-        ax[2].plot(t, trace.forces[:n, k], lw=0.8, label=name)
-    ax[2].set_ylabel("corner force, N")
-    ax[2].set_xlabel("simulated time, s")
+        ax[3].plot(t, trace.forces[:n, k], lw=0.8, color=colors[k], label=name)
+    ax[3].set_ylabel("corner force, N")
+    ax[3].set_xlabel("simulated time, s")
     for a in ax:
         a.grid(alpha=0.3)
-        a.legend(fontsize=7, loc="upper right")
+        a.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     ax[0].set_title(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    return plt, fig
 
 
 class _Progress:
