@@ -33,6 +33,7 @@ def robot_status(robot, now_ns: int) -> dict:
     it fell, how often the stand reset it, and each MCU's state, faults, watchdog trips and when it
     last heard a Sync or valid Setpoint (what feeds its watchdog: the Brain's frames)."""
     from mcu_emulator.firmware import FAULT_WATCHDOG
+    from mcu_emulator.protocol import STATUS_FLAGS
     stand = robot.stand.status()
     mcus = {}
     for u in robot.mcus:
@@ -40,6 +41,8 @@ def robot_status(robot, now_ns: int) -> dict:
         last_feed_ns = fw.watchdog_deadline_ns - int(round(fw.watchdog_ms * 1_000_000))
         mcus[u.name] = {"state": fw.state.name, "faults": fw.faults, "watchdog_trips": fw.watchdog_trips,
                         "eeprom_error": fw.eeprom_error, "watchdog_fault": bool(fw.faults & FAULT_WATCHDOG),
+                        "fault_names": [name.split("_", 1)[1] for i, name in enumerate(STATUS_FLAGS)
+                                        if name.startswith("Fault_") and fw.faults >> i & 1],
                         "watchdog_ms": fw.watchdog_ms, "last_feed_at_s": last_feed_ns / 1e9,
                         "silent_for_s": (now_ns - last_feed_ns) / 1e9}
     return {

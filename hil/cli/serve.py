@@ -154,6 +154,8 @@ def _brain_left(r: dict) -> float | None:
 
 def _mcu_state(m: dict, left_at_s: float | None) -> str:
     state = m["state"]
+    if state == "FAULT" and m.get("fault_names") and not m.get("watchdog_fault"):
+        state = f"FAULT ({', '.join(m['fault_names'])})"
     if state == "FAULT" and m.get("watchdog_fault"):
         state = f"FAULT (watchdog) {m['watchdog_ms']:g} ms after the last Sync/Setpoint at {m['last_feed_at_s']:.3f} s"
         if left_at_s is not None:

@@ -34,7 +34,7 @@ def test_a_watchdog_fault_after_the_brain_left_says_so():
         bus.shutdown()
         drop_world(channel)
     mcu = status["mcus"]["MCU_LEFT_LEG"]
-    assert mcu["state"] == "FAULT" and mcu["watchdog_fault"]
+    assert mcu["state"] == "FAULT" and mcu["watchdog_fault"] and mcu["fault_names"] == ["Watchdog"]
     assert 0.29 <= mcu["last_feed_at_s"] <= 0.31 and mcu["silent_for_s"] > 2.9
     line = format_robot_line(status)
     assert (f"MCU_LEFT_LEG FAULT (watchdog) 50 ms after the last Sync/Setpoint at {mcu['last_feed_at_s']:.3f} s: "
@@ -43,3 +43,12 @@ def test_a_watchdog_fault_after_the_brain_left_says_so():
     fell_after_s = status["released_at_s"] + status["fell_at_s"] - mcu["last_feed_at_s"]
     assert fell_after_s > 0
     assert f"({fell_after_s:.3f} s after the Brain's last frame: it fell once the Brain left)" in line
+
+
+def test_other_faults_are_named_not_only_a_bit_mask():
+    status = {"name": "posture_leg", "released_at_s": 3.966, "fell_at_s": 1.206, "fallen": True, "stand": {},
+              "mcus": {"MCU_LEFT_LEG": {"state": "FAULT", "faults": 4, "watchdog_trips": 0, "eeprom_error": False,
+                                        "watchdog_fault": False, "fault_names": ["Overcurrent"], "watchdog_ms": 50.0,
+                                        "last_feed_at_s": 5.3, "silent_for_s": 0.01}}}
+    line = format_robot_line(status)
+    assert "MCU_LEFT_LEG FAULT (Overcurrent) (faults 0x4" in line and "the Brain left" not in line
