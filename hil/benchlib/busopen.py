@@ -143,7 +143,9 @@ def open_bench_bus(args, error=ValueError) -> BenchBus:
             bus = can.Bus(**config)
         except Exception as exc:   # python-can backends raise many types (OSError, CanError, TypeError, ...)
             where = f"{interface} channel {args.channel!r}" if args.channel else interface
-            raise error(f"cannot open {where}: {_one_line(exc)}") from None
+            raise error(f"cannot open {where}: {_one_line(exc)}; check the adapter is plugged in, its driver "
+                        "installed, and -i/-c/-b (python-can's interface docs list what each needs; "
+                        "without -i the bench runs an emulated robot in-process)") from None
         return BenchBus(bus, f"{interface} {args.channel or ''}".strip(), in_process=False)
 
     # A fresh channel (no -c) gets the default robot; a named one is joined as it is.

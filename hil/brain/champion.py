@@ -136,7 +136,8 @@ def read_controller_file(path: str | Path) -> dict:
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise ValueError(f"controller: no such file {path}") from None
+        raise ValueError(f"controller: no such file {path} (a controller file is what hil evolve writes, "
+                         "DIR/champion.json; without --controller the bundled champion runs)") from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ValueError(f"controller: {path} is not a JSON controller file ({exc})") from None
     if not isinstance(doc, dict) or doc.get("schema") != CONTROLLER_SCHEMA:

@@ -199,7 +199,8 @@ def load_checkpoint(directory: Path, warn: Callable[[str], None] | None = None) 
     checkpoint without a checksum (written before checksums; accepted)."""
     path = Path(directory) / CHECKPOINT_NAME
     if not path.is_file():
-        raise ValueError(f"resume: no checkpoint at {path}")
+        raise ValueError(f"resume: no checkpoint at {path}; give the folder a run wrote (hil evolve prints it "
+                         "at start, e.g. runs/evolve-ctrnn-<timestamp>)")
     try:
         doc = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:

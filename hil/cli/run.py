@@ -236,7 +236,9 @@ def _do_run(args) -> int:
     path, controller, doc = checked_duration_and_controller(args)
     spec = load_robot_spec(args.robot)
     if spec.plant.kind != "posture":
-        raise CliError(f"--robot {args.robot}: hil run needs a posture plant (the paper's experiment)")
+        raise CliError(f"--robot {args.robot}: hil run needs a posture plant (the paper's experiment; "
+                       f"--robot posture_leg); drive {args.robot} with hil serve --robot {args.robot} or "
+                       f"hil bench ... --robot {args.robot}")
     for suffix_path in (args.log, args.plot):
         if suffix_path and not Path(suffix_path).parent.exists():
             raise CliError(f"{suffix_path}: directory does not exist")

@@ -105,7 +105,8 @@ def robot_path(name_or_path: str | Path) -> Path:
     if path.suffix == ".toml" and path.is_file():
         return path
     raise ValueError(f"robot {text!r}: not a bundled robot ({', '.join(bundled_robots())}) "
-                     "and not a .toml file")
+                     "and not a .toml file; give one of those names or the path of a robot .toml (copy "
+                     "hil/robots/posture_leg.toml to start one)")
 
 
 def unknown_key_message(key: str, known, where: str) -> str:
