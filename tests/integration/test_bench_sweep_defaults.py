@@ -28,7 +28,8 @@ def test_the_plot_of_a_stopped_sweep_marks_the_stop_and_names_the_fault(capsys, 
                "--f-min-hz", "2", "--f-max-hz", "8", "--points", "3", "--period-ms", "1", "--json",
                "--plot", str(tmp_path / "bode.png")])
     r = json.loads(capsys.readouterr().out)
-    assert rc == 1 and r["stopped"] == {"frequency_hz": 4.0, "node": "MCU_LEFT_LEG", "faults": ["Overcurrent"]}
+    assert rc == 1 and r["stopped"] == {"frequency_hz": pytest.approx(4.0, rel=1e-12), "node": "MCU_LEFT_LEG",
+                                        "faults": ["Overcurrent"]}
     assert (tmp_path / "bode.png").stat().st_size > 0
     plt, fig = bode_figure(r)
     try:
