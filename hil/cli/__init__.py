@@ -71,7 +71,10 @@ def checked_eeprom_dir(text: str | None):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="hil", description="Hardware-in-the-loop bench for CAN-based robots.")
+    parser = argparse.ArgumentParser(
+        prog="hil", description="Hardware-in-the-loop bench for CAN-based robots.",
+        **example("hil run", "hil bench step --joint LeftLeg_AnklePitch --amplitude-deg 5",
+                  note="hil COMMAND --help shows each command's own"))
     subparsers = parser.add_subparsers(dest="command", metavar="COMMAND")
     subparsers.required = True
     for name in COMMANDS:

@@ -17,7 +17,7 @@ def _subcommand_parsers(parser, prefix=("hil",)):
                 yield from _subcommand_parsers(sub, prefix + (name,))
 
 
-SUBCOMMANDS = list(_subcommand_parsers(build_parser()))
+SUBCOMMANDS = [(("hil",), build_parser())] + list(_subcommand_parsers(build_parser()))
 
 
 def _example_lines(help_text: str) -> list[str]:
