@@ -1,7 +1,7 @@
 """``hil bench``: bench scripts against any python-can bus (default: an emulated robot in-process).
 
-    hil bench step   --joint NAME --amplitude-deg A [--plot PNG] [--json]
-    hil bench sweep  --joint NAME [--f-min-hz F] [--f-max-hz F] [--points N] [--amplitude-deg A] [--plot PNG] [--json]
+    hil bench step   [--joint NAME] --amplitude-deg A [--plot PNG] [--json]
+    hil bench sweep  [--joint NAME] [--f-min-hz F] [--f-max-hz F] [--points N] [--amplitude-deg A] [--plot PNG] [--json]
     hil bench sniff  [--duration S] [--count N] [--json]
     hil bench status [--duration S] [--start] [--json]
     hil bench reset  [--timeout S] [--json]
@@ -31,7 +31,7 @@ import json
 import math
 import sys
 
-from hil.cli import CliError
+from hil.cli import CliError, example
 
 SUBCOMMANDS = ("step", "sweep", "sniff", "status", "reset")
 
@@ -40,7 +40,10 @@ def add_subparser(subparsers) -> None:
     from hil.benchlib.busopen import add_bus_arguments
 
     p = subparsers.add_parser("bench", help="step/sweep a joint, sniff traffic, show MCU status",
-                              description=__doc__.split("\n\n")[0])
+                              description=__doc__.split("\n\n")[0],
+                              **example("hil bench step --joint LeftLeg_AnklePitch --amplitude-deg 5",
+                                        "hil bench status -i socketcand -c hil0 --bus-kwargs host=127.0.0.1 port=29536",
+                                        note="the second against a running hil serve"))
     sub = p.add_subparsers(dest="bench_command", metavar="BENCH_COMMAND")
     sub.required = True
 
@@ -53,7 +56,9 @@ def add_subparser(subparsers) -> None:
         q.add_argument("--json", action="store_true", help="machine-readable output")
 
     def drive(q):
-        q.add_argument("--joint", required=True, metavar="NAME", help="DBC joint name, e.g. LeftLeg_AnklePitch")
+        q.add_argument("--joint", metavar="NAME",
+                       help="DBC joint name, e.g. LeftLeg_AnklePitch (default: the in-process robot's first "
+                            "joint; required on any other bus)")
         q.add_argument("--clear-fault", action="store_true", help="write CLEAR_FAULT (SDO 2100h = 1) before NMT START")
         q.add_argument("--reset", action="store_true",
                        help="first put the robot back on its stand and reboot its MCUs (hil bench reset)")
@@ -63,7 +68,8 @@ def add_subparser(subparsers) -> None:
         q.add_argument("--plot", metavar="PNG", help="write a plot")
         common(q)
 
-    s = sub.add_parser("step", help="POSITION step response: rise, overshoot, settling, steady-state error")
+    s = sub.add_parser("step", help="POSITION step response: rise, overshoot, settling, steady-state error",
+                       **example("hil bench step --joint LeftLeg_AnklePitch --amplitude-deg 5 --plot step.png"))
     s.add_argument("--amplitude-deg", type=float, required=True, metavar="A", help="step size from the present angle")
     s.add_argument("--pre-s", type=float, default=0.1, metavar="S", help="hold before the step (default 0.1)")
     s.add_argument("--hold-s", type=float, default=0.4, metavar="S", help="record after the step (default 0.4)")
@@ -72,8 +78,12 @@ def add_subparser(subparsers) -> None:
     drive(s)
     s.set_defaults(func=_do_bench)
 
-    w = sub.add_parser("sweep", help="stepped-sine frequency response (gain, phase) and a Bode plot")
-    w.add_argument("--f-min-hz", type=float, default=2.0, help="lowest frequency (default 2)")
+    w = sub.add_parser("sweep", help="stepped-sine frequency response (gain, phase) and a Bode plot",
+                       **example("hil bench sweep --plot bode.png", "hil bench sweep --robot biped15 --joint LeftLeg_Knee --f-min-hz 1"))
+    # The defaults fit in the ~2.4 s the posture leg stays up with its ankle position-held (it tips
+    # over in roll, then faults; docs/bench.md) and run on biped15 too.
+    w.add_argument("--f-min-hz", type=float, default=4.0,
+                   help="lowest frequency (default 4; on posture_leg a sweep longer than ~2 s measures a fallen leg)")
     w.add_argument("--f-max-hz", type=float, default=20.0, help="highest frequency (default 20)")
     w.add_argument("--points", type=int, default=5, help="frequencies, log-spaced (default 5)")
     w.add_argument("--amplitude-deg", type=float, default=1.0, metavar="A", help="sine amplitude (default 1)")
@@ -82,13 +92,15 @@ def add_subparser(subparsers) -> None:
     drive(w)
     w.set_defaults(func=_do_bench)
 
-    n = sub.add_parser("sniff", help="live traffic decoded with the DBC, one line per frame")
+    n = sub.add_parser("sniff", help="live traffic decoded with the DBC, one line per frame",
+                       **example("hil bench sniff --count 20"))
     n.add_argument("--duration", type=float, default=1.0, metavar="S", help="listen this long (default 1 s)")
     n.add_argument("--count", type=int, metavar="N", help="stop after N frames")
     common(n, period=False)
     n.set_defaults(func=_do_bench)
 
-    t = sub.add_parser("status", help="every MCU's Status and Counters: state, flags, temperature, TEC/REC")
+    t = sub.add_parser("status", help="every MCU's Status and Counters: state, flags, temperature, TEC/REC",
+                       **example("hil bench status --robot biped15 --start"))
     t.add_argument("--duration", type=float, default=1.0, metavar="S",
                    help="listen this long (default 1 s; Counters come every 500 ms)")
     t.add_argument("--start", action="store_true",
@@ -96,7 +108,9 @@ def add_subparser(subparsers) -> None:
     common(t)
     t.set_defaults(func=_do_bench)
 
-    r = sub.add_parser("reset", help="NMT RESET_NODE to every node: the robot back on its stand, MCUs rebooted")
+    r = sub.add_parser("reset", help="NMT RESET_NODE to every node: the robot back on its stand, MCUs rebooted",
+                       **example("hil bench reset -i socketcand -c hil0 --bus-kwargs host=127.0.0.1 port=29536",
+                                 note="against a running hil serve"))
     r.add_argument("--timeout", type=float, default=1.0, metavar="S",
                    help="wait this long for every MCU's boot-up Status (default 1 s)")
     common(r, period=False)
@@ -149,10 +163,7 @@ def _do_bench(args) -> int:
     db = dbc.load()
     joint = None
     if cmd in ("step", "sweep"):
-        try:
-            joint = protocol.find_joint(db, args.joint)
-        except ValueError as exc:
-            raise CliError(str(exc)) from None
+        joint = _robot_joint(db, args)
         amp = args.amplitude_deg
         if not (math.isfinite(amp) and amp != 0 and abs(amp) <= 90):
             raise CliError(f"--amplitude-deg: must be non-zero and within +/-90, got {amp:g}")
@@ -191,6 +202,48 @@ def _do_bench(args) -> int:
         return _status(args, loop, db, opened)
     finally:
         opened.close()
+
+
+def _in_process_robot(args):
+    """The robot file the in-process bench will build (``--robot`` or the default), else None."""
+    from hil.benchlib.busopen import DEFAULT_ROBOT
+    if args.interface not in (None, "hilsim"):
+        return None
+    name = args.robot if args.robot is not None else (DEFAULT_ROBOT if args.channel is None else None)
+    if name is None or name.lower() == "none":
+        return None
+    from hil.robot import load_robot_spec
+    try:
+        return load_robot_spec(name)
+    except ValueError as exc:
+        raise CliError(f"--robot {name}: {exc}") from None
+
+
+def _robot_joint(db, args):
+    """``--joint`` as a DBC joint, and one of the in-process robot's joints when there is one."""
+    from hil.benchlib import protocol
+    spec = _in_process_robot(args)
+    if args.joint is None:
+        if spec is None:
+            raise CliError(f"--joint NAME is required on {args.interface or 'this bus'} (which joint to drive? "
+                           "e.g. --joint LeftLeg_AnklePitch; hil bench sniff shows what is on the bus)")
+        args.joint = spec.joint_names[0]
+    try:
+        joint = protocol.find_joint(db, args.joint)
+    except ValueError as exc:
+        if spec is None:
+            raise CliError(str(exc)) from None
+        joint = None
+    if spec is not None and (joint is None or joint.name not in spec.joint_names):
+        raise CliError(f"--joint: {args.joint!r} is not a joint of {spec.name}; its joints: "
+                       f"{', '.join(spec.joint_names)} (another robot: --robot "
+                       f"{'|'.join(n for n in _bundled() if n != spec.name) or 'PATH'})")
+    return joint
+
+
+def _bundled() -> list[str]:
+    from hil.robot import bundled_robots
+    return bundled_robots()
 
 
 def _warn(line: str) -> None:

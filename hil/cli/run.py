@@ -21,14 +21,15 @@ import time
 import uuid
 from pathlib import Path
 
-from hil.cli import CliError, add_eeprom_dir_argument, checked_eeprom_dir
+from hil.cli import CliError, add_eeprom_dir_argument, checked_eeprom_dir, example
 
 DEFAULT_DURATION_S = 20.0
 
 
 def add_subparser(subparsers) -> None:
     p = subparsers.add_parser("run", help="run the HIL posture experiment (the main job)",
-                              description=__doc__.split("\n\n")[0])
+                              description=__doc__.split("\n\n")[0],
+                              **example("hil run --duration 5 --plot run.png"))
     p.add_argument("--controller", metavar="FILE",
                    help="controller JSON (default: the bundled hil/champions/posture_ctrnn_hil.json)")
     p.add_argument("--duration", metavar="S", type=float, default=DEFAULT_DURATION_S,
@@ -125,32 +126,85 @@ def ideal_plant_run(controller, perturbation: np.ndarray, params, duration_s: fl
 
 
 def _plot(trace: _Trace, target_deg, path: str, title: str) -> None:
+    plt, fig = run_figure(trace, target_deg, title)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def run_figure(trace: _Trace, target_deg, title: str):
+    """(pyplot, figure): leg angles, the ankle torques about y and about x (each panel one hue: the Brain's command
+    dashed and lighter, what reached the ankle solid) and corner forces; legends beside the
+    panels, clear of the traces."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     n = trace.n
     t = trace.t[:n]
-    fig, ax = plt.subplots(3, 1, figsize=(9, 8), sharex=True)
-    ax[0].plot(t, trace.leg_deg[:n, 1], label="leg about y")
-    ax[0].plot(t, trace.leg_deg[:n, 0], label="leg about x")
-    ax[0].axhline(target_deg[1], color="k", lw=0.6, ls=":", label="target 10 deg")
+    fig, ax = plt.subplots(4, 1, figsize=(11, 10), sharex=True,
+                           gridspec_kw={"height_ratios": (1.0, 1.0, 1.0, 1.2)})
+    ax[0].plot(t, trace.leg_deg[:n, 1], color="tab:blue", label="leg about y")
+    ax[0].plot(t, trace.leg_deg[:n, 0], color="tab:orange", label="leg about x")
+    ax[0].axhline(target_deg[1], color="k", lw=0.6, ls=":", label=f"target {target_deg[1]:g} deg")
     ax[0].set_ylabel("leg angle, deg")
-    ax[1].plot(t, trace.tau_cmd[:n, 1], lw=0.8, label="tau_y commanded (Brain)")
-    ax[1].plot(t, trace.tau_joint[:n, 1], lw=0.8, label="tau_y at the ankle")
-    ax[1].plot(t, trace.tau_cmd[:n, 0], lw=0.8, label="tau_x commanded")
-    ax[1].plot(t, trace.tau_joint[:n, 0], lw=0.8, label="tau_x at the ankle")
-    ax[1].set_ylabel("ankle torque, Nm")
+    # one panel per ankle axis: the pair (commanded, delivered) in one hue, the command lighter
+    for a, k, axis, color in ((ax[1], 1, "y", "tab:blue"), (ax[2], 0, "x", "tab:orange")):
+        a.plot(t, trace.tau_cmd[:n, k], lw=0.8, ls="--", color=color, alpha=0.5,
+               label=f"tau_{axis} commanded (Brain)")
+        a.plot(t, trace.tau_joint[:n, k], lw=1.0, color=color, label=f"tau_{axis} at the ankle")
+        a.set_ylabel(f"tau_{axis}, Nm")
+    colors = ("tab:blue", "tab:cyan", "tab:red", "tab:pink")
     for k, name in enumerate(("front-left", "rear-left", "rear-right", "front-right")):
-        ax[2].plot(t, trace.forces[:n, k], lw=0.8, label=name)
-    ax[2].set_ylabel("corner force, N")
-    ax[2].set_xlabel("simulated time, s")
+        ax[3].plot(t, trace.forces[:n, k], lw=0.8, color=colors[k], label=name)
+    ax[3].set_ylabel("corner force, N")
+    ax[3].set_xlabel("simulated time, s")
     for a in ax:
         a.grid(alpha=0.3)
-        a.legend(fontsize=7, loc="upper right")
+        a.legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     ax[0].set_title(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    return plt, fig
+
+
+class _Progress:
+    """Progress on stderr (stdout stays the result): a tqdm bar on a terminal; otherwise (a pipe,
+    a log, a test) one short line per stage and one every ``every_s`` of wall time."""
+
+    def __init__(self, total_s: float, every_s: float = 3.0, stream=None) -> None:
+        self.stream = stream if stream is not None else sys.stderr
+        self.total_s = total_s
+        self.every_s = every_s
+        self.done_s = 0.0
+        self._bar = None
+        self._t0 = self._last = time.perf_counter()
+        self._tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+
+    def stage(self, text: str) -> None:
+        if not self._tty:
+            print(f"hil run: {text}", file=self.stream, flush=True)
+
+    def start_run(self) -> None:
+        self._t0 = self._last = time.perf_counter()
+        if self._tty:
+            from tqdm import tqdm
+            self._bar = tqdm(total=self.total_s, unit="sim s", desc="hil run", file=self.stream,
+                             bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} sim s [{elapsed}<{remaining}]")
+        else:
+            self.stage(f"running {self.total_s:g} s simulated (a line every {self.every_s:g} s of wall time)")
+
+    def advance(self, sim_s: float) -> None:
+        self.done_s += sim_s
+        if self._bar is not None:
+            self._bar.update(sim_s)
+            return
+        now = time.perf_counter()
+        if now - self._last >= self.every_s and self.done_s < self.total_s - 1e-12:
+            self._last = now
+            self.stage(f"{self.done_s:.1f}/{self.total_s:g} s simulated, {now - self._t0:.1f} s wall")
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
 
 
 def _terminate(signum, frame):
@@ -182,7 +236,9 @@ def _do_run(args) -> int:
     path, controller, doc = checked_duration_and_controller(args)
     spec = load_robot_spec(args.robot)
     if spec.plant.kind != "posture":
-        raise CliError(f"--robot {args.robot}: hil run needs a posture plant (the paper's experiment)")
+        raise CliError(f"--robot {args.robot}: hil run needs a posture plant (the paper's experiment; "
+                       f"--robot posture_leg); drive {args.robot} with hil serve --robot {args.robot} or "
+                       f"hil bench ... --robot {args.robot}")
     for suffix_path in (args.log, args.plot):
         if suffix_path and not Path(suffix_path).parent.exists():
             raise CliError(f"{suffix_path}: directory does not exist")
@@ -195,7 +251,9 @@ def _do_run(args) -> int:
     recorder = None
     # SIGTERM takes the same way out as Ctrl-C, so the log is flushed and closed (nothing lost)
     previous = signal.signal(signal.SIGTERM, _terminate)
+    progress = _Progress(args.duration)
     try:
+        progress.stage(f"building {spec.name} (MCU firmware, drives, plant; the first run compiles kernels)")
         robot = build_robot(world, spec, seed=args.seed, eeprom_dir=eeprom_dir)
         if args.log:
             try:
@@ -208,18 +266,19 @@ def _do_run(args) -> int:
         trace = _Trace(robot, brain.torques_nm, steps)
         robot.on_step.append(trace)
         target = tuple(math.degrees(v) for v in robot.plant.plant.params.target_leg_angles_rad)
-        from tqdm import tqdm
         wall0 = time.perf_counter()
         brain.start()
         chunk = 1.0
-        with tqdm(total=args.duration, unit="sim s", desc="hil run", file=sys.stderr,
-                  disable=None, bar_format="{l_bar}{bar}| {n:.1f}/{total:.1f} sim s [{elapsed}<{remaining}]") as bar:
+        progress.start_run()
+        try:
             done = 0.0
             while done < args.duration - 1e-12:
                 step_s = min(chunk, args.duration - done)
                 brain.run(step_s)
                 done += step_s
-                bar.update(step_s)
+                progress.advance(step_s)
+        finally:
+            progress.close()
         # let the last control period finish so the trace holds `steps` plant steps
         world.scheduler.run_until(steps * spec.plant.step_us * 1000)
         robot.stop()                                  # then let the frames in flight finish
@@ -228,6 +287,7 @@ def _do_run(args) -> int:
         bus.shutdown()
         summary = _summary(trace, target, args.duration, world.bus.status(), wall, brain, path, args.seed)
         summary["controller_arch"] = doc.get("arch")
+        progress.stage(f"{args.duration:g} s simulated in {wall:.1f} s wall; now the same controller on the ideal plant")
         summary["ideal_plant"] = ideal_plant_run(controller, robot.plant.plant.perturbation[0],
                                                  robot.plant.plant.params, args.duration)
         summary["tx_dropped"] = sum(u.tx_dropped for u in robot.mcus)
@@ -238,6 +298,7 @@ def _do_run(args) -> int:
             summary["log"] = args.log
             recorder = None
         if args.plot:
+            progress.stage(f"plotting {args.plot}")
             _plot(trace, target, args.plot, f"hil run: {doc.get('arch')} champion, seed {args.seed}, "
                   f"{'balanced' if summary['balanced'] else 'fell at %.3f s' % summary['fell_at_s']}")
             summary["plot"] = args.plot
