@@ -17,14 +17,14 @@ import json
 import sys
 import time
 
-from hil.cli import CliError
+from hil.cli import CliError, example
 from hil.fault_campaign import SCENARIO_NAMES
 
 
 def add_subparser(subparsers) -> None:
     p = subparsers.add_parser("faults", help="run the fault campaign on the emulated robot",
                               description=__doc__.format(names=", ".join(SCENARIO_NAMES)),
-                              formatter_class=argparse.RawDescriptionHelpFormatter)
+                              **example("hil faults", "hil faults --robot biped15 --only estop --json"))
     p.add_argument("--robot", metavar="NAME|PATH", default="posture_leg",
                    help="bundled robot name or robot file (default posture_leg)")
     p.add_argument("--only", metavar="NAME", action="append",

@@ -28,7 +28,7 @@ PLANT_KINDS = ("posture", "biped")
 
 # The keys each table of a robot file may hold; anything else is a typo and is refused (a misspelt
 # key would otherwise leave its default in force without a word).
-TOP_KEYS = ("name", "description", "plant", "mcu", "actuator", "traffic")
+TOP_KEYS = ("name", "description", "plant", "mcu", "actuator", "traffic", "bus")
 PLANT_KEYS = ("kind", "step_us")
 MCU_KEYS = ("node", "channel", "differential", "foot", "watchdog_ms", "control_period_us",
             "current_loop_divider", "supply_v")
