@@ -12,7 +12,6 @@ Exit status: 0 every scenario passed (or does not apply to the robot), 1 one fai
 """
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time

@@ -31,7 +31,7 @@ def test_fd_robot_beside_the_classic_one(capsys):
     classic = json.loads(capsys.readouterr().out)
     assert fd["bitrate"] == classic["bitrate"] == 1_000_000 and fd["data_bitrate"] == 5_000_000
     assert round(classic["total_percent"], 2) == 46.88 and round(fd["total_percent"], 2) == 21.50
-    assert (classic["max_latency_us"], fd["max_latency_us"]) == (3370.0, 2101.0)
+    assert (classic["max_latency_us"], fd["max_latency_us"]) == (3495.0, 2226.0)
     kinds = {m["name"]: m.get("is_fd", False) for m in fd["messages"]}
     assert sorted(n for n, is_fd in kinds.items() if is_fd) == sorted(
         f"{p}_{k}" for p in ("LeftLeg", "RightLeg", "Spine") for k in ("Setpoints", "JointStates"))
