@@ -36,7 +36,7 @@ import numba
 import numpy as np
 
 from mcu_emulator.config import CHANNEL_FIELDS, PWM_MAX_COUNTS
-from mcu_emulator.protocol import MODES, STATUS_FLAGS
+from mcu_emulator.protocol import MODES, SETPOINT_RANGE, SETPOINT_SCALE, STATUS_FLAGS
 from mcu_emulator.state_machine import TRANSITIONS, Event, State
 
 # Status flag bits from the DBC (bit i = the Status frame's i-th flag signal, mcu_emulator.protocol)
@@ -56,6 +56,9 @@ MODE_OFF, MODE_DUTY, MODE_POSITION, MODE_TORQUE = (MODES[k] for k in ("OFF", "DU
 MAX_PAIRS = 8
 OC_RECOVERY_PERIODS = 2   # control periods without overcurrent before the derating is lifted
 PWM_PER_PCT = PWM_MAX_COUNTS / 100.0
+# the Setpoint's raw -> value factor and symmetric span per Mode (DBC), indexed by the mode
+_SCALE_BY_MODE = np.array([SETPOINT_SCALE.get(m, 0.0) for m in range(max(MODES.values()) + 1)])
+_SPAN_BY_MODE = np.array([SETPOINT_RANGE.get(m, 0.0) for m in range(max(MODES.values()) + 1)])
 
 # F rows: the tunables first, in CHANNEL_FIELDS order (EEPROM and CAN parameter fields)
 (T_POSITION_KP, T_POSITION_KI, T_POSITION_KD, T_INTEGRAL_LIMIT, T_DUTY_LIMIT, T_POSITION_MIN,
@@ -448,6 +451,52 @@ def apply_reports(r0, r1, RI, FSM):
                 changed += 1
         RI[REPORT, r] = 0
     return changed
+
+
+@numba.njit(cache=True)
+def setpoint_rows(r0, r1, pair, mode, raw, t_ns, F, RI, clamped):
+    """The Setpoint frame handler's numerics for joint pair ``pair`` of rows r0 .. r1 - 1: raw
+    values ``raw[r - r0, j]`` (joint j of the pair) in ``mode`` (the face has checked the frame's
+    length and mode). A row not OPERATIONAL ignores it; else it feeds the watchdog, a new mode
+    clears the pair's integrals, setpoints and duties, and each value is scaled (the DBC's factor
+    for the mode) and clamped to the channel's limits (POSITION: the soft limits; DUTY: the duty
+    limit; TORQUE: the torque limit; never beyond the DBC's span), ``clamped[r - r0]`` counting
+    the values clamped."""
+    scale, span = _SCALE_BY_MODE[mode], _SPAN_BY_MODE[mode]
+    for r in range(r0, r1):
+        if RI[STATE, r] != ST_OPERATIONAL:
+            continue
+        RI[LAST_FEED_NS, r] = t_ns
+        n = RI[N_CHANNELS, r]
+        if mode != RI[MODE0 + pair, r]:
+            RI[MODE0 + pair, r] = mode
+            for c in range(2 * pair, min(2 * pair + 2, n)):
+                F[INTEGRAL, r, c] = 0.0
+                F[CURRENT_INTEGRAL, r, c] = 0.0
+                F[SETPOINT, r, c] = 0.0
+                F[DUTY, r, c] = 0.0
+        if mode == MODE_OFF:
+            continue
+        for j in range(raw.shape[1]):
+            c = 2 * pair + j
+            if c >= n:
+                continue
+            value = raw[r - r0, j] * scale
+            if mode == MODE_POSITION:
+                lo, hi = max(-span, F[T_POSITION_MIN, r, c]), min(span, F[T_POSITION_MAX, r, c])
+            elif mode == MODE_DUTY:
+                hi = min(span, F[T_DUTY_LIMIT, r, c])
+                lo = -hi
+            else:
+                hi = min(span, F[T_TORQUE_LIMIT, r, c])
+                lo = -hi
+            if value < lo:
+                value = lo
+                clamped[r - r0] += 1
+            elif value > hi:
+                value = hi
+                clamped[r - r0] += 1
+            F[SETPOINT, r, c] = value
 
 
 @numba.njit(cache=True)

@@ -68,6 +68,8 @@ import math
 import struct
 from pathlib import Path
 
+import numpy as np
+
 from mcu_emulator import eeprom
 from mcu_emulator.config import (
     CHANNEL_FIELDS, PARAMETERS, FirmwareConfig, validate_value,
@@ -87,10 +89,10 @@ from mcu_emulator.core import (  # noqa: F401  (the Status bits and modes are th
     WARN_CAN_ERROR_PASSIVE, WARN_DERATING, WARN_EEPROM_ERROR, WARN_SOFT_LIMIT, WARN_THERMAL_FLAG, WATCHDOG_NS,
     WATCHDOG_TRIPS, WRITTEN, ADC_REFERENCE_V, FOOT_COUNTS, FOOT_FORCES, FOOT_M0, FOOT_OFFSET,
     FOOT_WRENCH, FOOT_X, FOOT_Y, HAS_FOOT, FirmwareArrays, brake_rows, control_isr_rows,
-    current_isr_rows, foot_rows, raise_fault,
+    current_isr_rows, foot_rows, raise_fault, setpoint_rows,
 )
 from mcu_emulator.protocol import (
-    CONFIG_REQUEST, SETPOINT_RANGE, SETPOINT_SCALE, NodeProtocol, pack_config_response,
+    CONFIG_REQUEST, NodeProtocol, pack_config_response,
     pack_corners, pack_counters, pack_joint_state, pack_status, pack_wrench,
 )
 from mcu_emulator.state_machine import Event, State, next_state
@@ -234,6 +236,8 @@ class Firmware:
                             ("_stuck_count", STUCK_COUNT), ("_last_pot", LAST_POT)):
             setattr(self, name, I[index, r, :n])
         self._pair_mode = RI[MODE0:MODE0 + MAX_PAIRS, r]
+        self._raw_setpoint = np.zeros((1, 2), np.int64)     # a Setpoint frame's raw values
+        self._clamp_count = np.zeros(1, np.int64)
         foot = config.foot
         self._foot_counts = arrays.FOOT[r, FOOT_COUNTS]    # the load cells' registers
         RI[HAS_FOOT, r] = foot is not None
@@ -484,41 +488,18 @@ class Firmware:
             return
         if self.state != State.OPERATIONAL:
             return
-        self._last_feed_ns = t_ns
         mode = data[0] & 0x0F
-        if mode != self._pair_mode[pair]:
-            self._pair_mode[pair] = mode
-            self._update_torque_channels()
-            for c in (2 * pair, 2 * pair + 1):
-                if c < self.n:
-                    self._integral[c] = 0.0
-                    self._current_integral[c] = 0.0
-                    self._setpoint[c] = 0.0
-                    self._duty[c] = 0.0
-        if mode == MODE_OFF:
-            return
-        scale, span = SETPOINT_SCALE[mode], SETPOINT_RANGE[mode]
+        changed = mode != self._pair_mode[pair]
+        raw = self._raw_setpoint
         for j in range(joints):
-            c = 2 * pair + j
-            if c >= self.n:
-                continue
-            raw = int.from_bytes(data[1 + 2 * j:3 + 2 * j], "little", signed=True)
-            value = raw * scale
-            if mode == MODE_POSITION:
-                lo, hi = max(-span, self._position_min_deg[c]), min(span, self._position_max_deg[c])
-            elif mode == MODE_DUTY:
-                hi = min(span, self._duty_limit_pct[c])
-                lo = -hi
-            else:
-                hi = min(span, self._torque_limit_nm[c])
-                lo = -hi
-            if value < lo:
-                value = lo
-                self._clamped()
-            elif value > hi:
-                value = hi
-                self._clamped()
-            self._setpoint[c] = value
+            raw[0, j] = int.from_bytes(data[1 + 2 * j:3 + 2 * j], "little", signed=True)
+        clamped = self._clamp_count
+        clamped[0] = 0
+        setpoint_rows(self._row, self._row + 1, pair, mode, raw[:, :joints], t_ns, self._F, self._RI, clamped)
+        if changed:
+            self._update_torque_channels()
+        for _ in range(int(clamped[0])):
+            self._clamped()
 
     def _rx_config(self, can_id, data, t_ns) -> None:
         if len(data) != CONFIG_REQUEST.size:

@@ -229,6 +229,18 @@ def ankle_torques_through_drive_inertia(a, b, da, db, f0, f1, f2, f3, p, t_s, kp
     return (m22 * v1 - m12 * v2) / det, (m11 * v2 - m21 * v1) / det
 
 
+@numba.njit(cache=True)
+def ankle_torques_rows(state, forces, pert, t_s, kp, drive, inertia, out):
+    """``ankle_torques_through_drive_inertia`` for every posture robot: state (n, 10), corner
+    forces (n, 4), perturbations (n, 8), drive torques (n, 2) (tau_x, tau_y), joint-space
+    inertias (n, 2, 2); the ankle torques into ``out`` (n, 2)."""
+    for i in range(state.shape[0]):
+        out[i, 0], out[i, 1] = ankle_torques_through_drive_inertia(
+            state[i, 3], state[i, 4], state[i, 8], state[i, 9], forces[i, 0], forces[i, 1],
+            forces[i, 2], forces[i, 3], pert[i], t_s, kp, drive[i, 0], drive[i, 1],
+            inertia[i, 0, 0], inertia[i, 0, 1], inertia[i, 1, 0], inertia[i, 1, 1])
+
+
 # compiled in from other files: the actuator bank's step, the firmware's ISRs (hil.numba_cache)
 CACHE_SOURCES = (pdu_model._bank_numba, mcu_emulator.core, mcu_emulator.config)
 flush_if_sources_changed(compiled_in(globals()), CACHE_SOURCES, "hil_robot_fast.sources-sha256")

@@ -32,14 +32,7 @@ class PosturePlantAdapter:
     def __init__(self, options: dict, step_s: float, seed: int) -> None:
         from sim.posture import PostureParams, PosturePlant
         params = PostureParams(dt_s=step_s)
-        pert = options.get("perturbation", "random")
-        kwargs = {}
-        if pert == "none":
-            kwargs["perturbation"] = 0
-        elif pert != "random":
-            kwargs["perturbation"] = np.asarray(pert, float)
-        if "leg_angles_deg" in options:
-            kwargs["leg_angles_rad"] = np.radians(np.asarray(options["leg_angles_deg"], float))
+        kwargs = self.plant_kwargs(options)
         self.plant = PosturePlant(params, n=1, seed=seed, backend=options.get("backend", "numba"), **kwargs)
         self.reflected_inertia_kgm2 = None   # (2, 2) joint-space drive inertia, set by the wiring
         self._kp = params.kernel_params
@@ -56,6 +49,19 @@ class PosturePlantAdapter:
         self.plant.reset(state=state, perturbation=perturbation)
         self._torques_2d[0] = 0.0
         self._read()
+
+    @staticmethod
+    def plant_kwargs(options: dict) -> dict:
+        """``sim.posture.PosturePlant`` arguments from the robot file's ``[plant]`` options."""
+        pert = options.get("perturbation", "random")
+        kwargs = {}
+        if pert == "none":
+            kwargs["perturbation"] = 0
+        elif pert != "random":
+            kwargs["perturbation"] = np.asarray(pert, float)
+        if "leg_angles_deg" in options:
+            kwargs["leg_angles_rad"] = np.radians(np.asarray(options["leg_angles_deg"], float))
+        return kwargs
 
     @property
     def applied_torques_nm(self) -> np.ndarray:

@@ -48,7 +48,6 @@ from hil.robot.spec import McuSpec, RobotSpec, load_robot_spec
 
 BOARD_TEMPERATURE_C = 25.0     # MCP9700-class sensor on the MCU board (firmware's default scaling)
 TORQUE_TABLE_POINTS = 25       # the firmware's torque-per-amp table: -60 .. 60 deg in 5 deg steps
-NOISE_BLOCK = 8192             # Gaussian samples drawn per refill (one seeded Generator)
 
 
 @dataclass
@@ -158,23 +157,28 @@ def _firmware_config(mcu: McuSpec, actuators: list, pair_ratio: dict, foot_param
         foot=foot, tx_cycle_ms=tx_cycle_ms)
 
 
-def build_robot(world, robot: str | Path | RobotSpec, seed: int = 0,
-                eeprom_dir: str | Path | None = None) -> Robot:
-    """Attach the robot's MCUs to ``world.bus`` and schedule firmware, drive and plant.
+@dataclass
+class McuLayout:
+    """One MCU of a robot file as the firmware and the bank see it."""
+    spec: McuSpec
+    config: object                  # mcu_emulator.config.FirmwareConfig
+    slots: list[int]                # bank slot of each channel
+    board_temperature_counts: int   # the board sensor's ADC reading at BOARD_TEMPERATURE_C
 
-    ``seed`` fixes every random draw (sensor noise, the plant's perturbation); ``eeprom_dir`` keeps
-    each MCU's EEPROM in ``DIR/<node>.eeprom`` so a rebuilt robot keeps its configuration.
-    """
-    import dbc
-    from mcu_emulator.core import FirmwareArrays
-    from mcu_emulator.firmware import Firmware
-    from pdu_model import ActuatorBank
-    from sim.foot_sensor import LoadCellArray, LoadCellParams
 
-    spec = load_robot_spec(robot)
-    db = dbc.load()
-    rng = np.random.default_rng([seed, 0x48494C])
-    plant_rng_seed = int(np.random.default_rng([seed, 1]).integers(2**31))
+@dataclass
+class RobotLayout:
+    """What a robot file asks of the firmware rows, the bank and the plant (``robot_layout``)."""
+    mcus: list[McuLayout]
+    actuators: list                 # pdu_model actuator parameters of each bank slot
+    joint_of_slot: np.ndarray       # plant joint driven by each bank slot
+    mixes: list                     # (slot_a, slot_b, plant joint a, plant joint b, k); slot_b = -1: single
+    period_ns: int
+    divider: int
+
+
+def check_robot(spec: RobotSpec, db) -> None:
+    """The robot file's demands on one control period: a ValueError naming what does not fit."""
     periods = {m.control_period_us for m in spec.mcus}
     if periods != {spec.plant.step_us}:
         raise ValueError(f"robot {spec.name}: every MCU's control period must equal the plant step "
@@ -182,17 +186,18 @@ def build_robot(world, robot: str | Path | RobotSpec, seed: int = 0,
     dividers = {m.current_loop_divider for m in spec.mcus}
     if len(dividers) != 1:
         raise ValueError(f"robot {spec.name}: all MCUs need the same current_loop_divider")
-    plant = make_plant(spec.plant.kind, spec.plant.options, spec.plant.step_us * 1e-6, plant_rng_seed)
     db_messages = {m.name for m in db.messages}
     for msg in spec.traffic_ms:
         if msg not in db_messages:
             raise ValueError(f"robot {spec.name}: traffic names {msg!r}, which is not in the DBC")
 
-    foot_params = LoadCellParams()
-    arrays = FirmwareArrays(len(spec.mcus), max(len(m.channels) for m in spec.mcus), TORQUE_TABLE_POINTS)
+
+def robot_layout(spec: RobotSpec, db, plant, foot_params) -> RobotLayout:
+    """Each MCU's firmware configuration and bank slots, the plant joint of each slot and the
+    differential mixes, as the timed-bus robot and the twin both build them."""
     all_params, joint_of_slot = [], []
     mcus = []
-    mixes = []    # (slot_a, slot_b, plant joint a, plant joint b, k); slot_b = -1 for a single joint
+    mixes = []
     for mspec in spec.mcus:
         _dbc_layout_check(db, mspec)
         names = list(mspec.joint_names)
@@ -215,23 +220,53 @@ def build_robot(world, robot: str | Path | RobotSpec, seed: int = 0,
                 mixes.append((slots[i], -1, plant_idx[i], -1, 0.0))
         own = _own_traffic(db, spec, mspec.node)
         config = _firmware_config(mspec, acts, pair_ratio, foot_params, own)
-        eeprom = None if eeprom_dir is None else Path(eeprom_dir) / f"{mspec.node}.eeprom"
-        fw = Firmware(config, db, eeprom_path=eeprom, arrays=arrays, row=len(mcus))
-        node = world.bus.attach(mspec.node, queue_size=64)
-        arrays.RI[BOARD_TEMP_COUNTS, len(mcus)] = int(round(
-            (config.temperature_v_at_0c + config.temperature_v_per_c * BOARD_TEMPERATURE_C)
-            / config.adc_reference_v * 4096))
+        board = int(round((config.temperature_v_at_0c + config.temperature_v_per_c * BOARD_TEMPERATURE_C)
+                          / config.adc_reference_v * 4096))
+        mcus.append(McuLayout(mspec, config, slots, board))
+    spec0 = spec.mcus[0]
+    return RobotLayout(mcus, all_params, np.array(joint_of_slot), mixes, spec0.control_period_us * 1000,
+                       spec0.current_loop_divider)
+
+
+def build_robot(world, robot: str | Path | RobotSpec, seed: int = 0,
+                eeprom_dir: str | Path | None = None) -> Robot:
+    """Attach the robot's MCUs to ``world.bus`` and schedule firmware, drive and plant.
+
+    ``seed`` fixes every random draw (sensor noise, the plant's perturbation); ``eeprom_dir`` keeps
+    each MCU's EEPROM in ``DIR/<node>.eeprom`` so a rebuilt robot keeps its configuration.
+    """
+    import dbc
+    from mcu_emulator.core import FirmwareArrays
+    from mcu_emulator.firmware import Firmware
+    from pdu_model import ActuatorBank
+    from sim.foot_sensor import LoadCellArray, LoadCellParams
+
+    spec = load_robot_spec(robot)
+    db = dbc.load()
+    rng = np.random.default_rng([seed, 0x48494C])
+    plant_rng_seed = int(np.random.default_rng([seed, 1]).integers(2**31))
+    check_robot(spec, db)
+    plant = make_plant(spec.plant.kind, spec.plant.options, spec.plant.step_us * 1e-6, plant_rng_seed)
+    foot_params = LoadCellParams()
+    layout = robot_layout(spec, db, plant, foot_params)
+    arrays = FirmwareArrays(len(spec.mcus), max(len(m.channels) for m in spec.mcus), TORQUE_TABLE_POINTS)
+    mcus = []
+    for row, m in enumerate(layout.mcus):
+        eeprom = None if eeprom_dir is None else Path(eeprom_dir) / f"{m.spec.node}.eeprom"
+        fw = Firmware(m.config, db, eeprom_path=eeprom, arrays=arrays, row=row)
+        node = world.bus.attach(m.spec.node, queue_size=64)
+        arrays.RI[BOARD_TEMP_COUNTS, row] = m.board_temperature_counts
         cells = None
-        if mspec.foot is not None:
-            cells = LoadCellArray(foot_params, np.random.default_rng([seed, 2, len(mcus)]))
-        unit = McuUnit(spec=mspec, firmware=fw, node=node, bank_slots=slots, foot_cells=cells)
+        if m.spec.foot is not None:
+            cells = LoadCellArray(foot_params, np.random.default_rng([seed, 2, row]))
+        unit = McuUnit(spec=m.spec, firmware=fw, node=node, bank_slots=m.slots, foot_cells=cells)
         node.listeners.append(_receiver(fw, node))
         mcus.append(unit)
 
-    bank = ActuatorBank(all_params, backend="numba")
+    bank = ActuatorBank(layout.actuators, backend="numba")
     robot = Robot(spec=spec, world=world, plant=plant, mcus=mcus, bank=bank,
                   bank_state=bank.initial_state())
-    stepper = robot.stepper = _Stepper(robot, mixes, np.array(joint_of_slot), rng)
+    stepper = robot.stepper = _Stepper(robot, layout.mixes, layout.joint_of_slot, rng)
     if hasattr(plant, "use_drive_inertia"):
         plant.use_drive_inertia(stepper.reflected_inertia_at_rest())
     stepper.warm_up()
@@ -274,73 +309,27 @@ class _Stepper:
     """The hardware event of one control period (see the module docstring)."""
 
     def __init__(self, robot: Robot, mixes, joint_of_slot: np.ndarray, rng: np.random.Generator) -> None:
-        from hil.robot import _fast as fast
-        from pdu_model import AdcParams, CurrentSenseParams, PotentiometerParams
-        from pdu_model.bank import BankState
+        from hil.robot.drive import DriveChain
         self.robot = robot
         n = self.n = robot.bank.n
-        self.rng = rng
-        self.pot = PotentiometerParams()
-        self.pot_adc = AdcParams()
-        self.sense = CurrentSenseParams()
         spec0 = robot.spec.mcus[0]
         self.divider = spec0.current_loop_divider
         self.period_ns = spec0.control_period_us * 1000
-        self.sub_ns = self.period_ns // self.divider
-        self.sub_s = self.sub_ns * 1e-9
         self.slices = [(u.bank_slots[0], u.bank_slots[-1] + 1) for u in robot.mcus]
-        # the period's arrays, packed for the compiled call (hil.robot._fast: K, W, WI, WB, BF, BB)
-        p, adc, sense = self.pot, self.pot_adc, self.sense.adc
-        self.K = np.array([p.angle_at_mid_rad, p.electrical_travel_rad, p.linearity_error_fraction,
-                           p.reference_v, adc.lsb_v, adc.reference_v, adc.inl_lsb,
-                           float(adc.full_scale_code), adc.noise_lsb_rms, sense.lsb_v, sense.reference_v,
-                           sense.inl_lsb, float(sense.full_scale_code), sense.noise_lsb_rms,
-                           self.sense.sense_resistor_ohm, self.sub_s])
-        assert self.K.shape == (fast.K_ROWS,)
-        self.W = np.zeros((fast.W_ROWS, n))
-        self.WI = np.zeros((fast.WI_ROWS, n), np.int64)
-        self.WB = np.zeros((fast.WB_ROWS, n), bool)
-        self.supply_v = self.W[fast.W_SUPPLY_V]
-        self.supply_v[:] = [m.spec.supply_v for m in robot.mcus for _ in m.bank_slots]
-        self.W[fast.W_THERMAL_FLAG_C] = robot.bank.thermal_flag_c
-        self.slot_angles, self.volts = self.W[fast.W_ANGLE], self.W[fast.W_VOLTS]
-        self.q, self.qd, self.duty, self.tau_q = (self.W[fast.W_Q], self.W[fast.W_QD],
-                                                  self.W[fast.W_DUTY], self.W[fast.W_TAU])
-        self.dir, self.brake = self.WB[fast.WB_DIR], self.WB[fast.WB_BRAKE]
-        self.brake[:] = True
-        self.codes = self.WI[fast.WI_CODES]              # current-sense ADC register (10 kHz)
-        self.pot_codes = self.WI[fast.WI_POT_CODES]      # pot ADC register (1 kHz)
-        self.slot_row, self.slot_ch = self.WI[fast.WI_SLOT_ROW], self.WI[fast.WI_SLOT_CH]
-        self.slot_row[:] = [i for i, u in enumerate(robot.mcus) for _ in u.bank_slots]
-        self.slot_ch[:] = [c for u in robot.mcus for c in range(len(u.bank_slots))]
-        bs = robot.bank_state
-        self.BF = np.array([bs.motor_current_a, bs.junction_temperature_c, bs.case_temperature_c,
-                            bs.overcurrent_off_remaining_s, bs.stick_anchor_m], float)
-        self.BB = np.array([bs.thermal_shutdown, bs.undervoltage_lockout], bool)
-        robot.bank_state = BankState(   # the same state, its fields now views of BF and BB
-            motor_current_a=self.BF[fast.BF_CURRENT], junction_temperature_c=self.BF[fast.BF_JUNCTION],
-            case_temperature_c=self.BF[fast.BF_CASE], thermal_shutdown=self.BB[fast.BB_SHUTDOWN],
-            undervoltage_lockout=self.BB[fast.BB_UVLO],
-            overcurrent_off_remaining_s=self.BF[fast.BF_OC_OFF],
-            overcurrent_trip_count=bs.overcurrent_trip_count, stick_anchor_m=self.BF[fast.BF_ANCHOR])
-        self.buf, self.bbuf = robot.bank.new_buffers()
+        drive = self.drive = DriveChain(
+            robot.bank, robot.bank_state, [m.spec.supply_v for m in robot.mcus for _ in m.bank_slots],
+            [i for i, u in enumerate(robot.mcus) for _ in u.bank_slots],
+            [c for u in robot.mcus for c in range(len(u.bank_slots))], self.divider, self.period_ns, rng)
+        robot.bank_state = drive.bank_state   # the same state, its fields now views of the period's arrays
+        self.slot_angles, self.q, self.qd = drive.slot_angles, drive.q, drive.qd
         self.firmwares = [u.firmware for u in robot.mcus]
         self.arrays = self.firmwares[0].arrays       # every MCU of the robot: one row each
         self.rows = self.arrays.rows
         self.feet = [(u.firmware._foot_counts, u.foot_cells, u.spec.foot) for u in robot.mcus
                      if u.foot_cells is not None]
         self.joint_of_slot = joint_of_slot
-        self._noise = np.empty((0, n))
-        self._noise_row = 0
         n_joints = len(robot.plant.torques_nm)
-        # q = q_map @ joint angles (rows: actuators); by virtual work joint torques = q_map^T tau_q
-        self.q_map = np.zeros((n, n_joints))
-        for a, b, pa, pb, k in mixes:
-            if b < 0:
-                self.q_map[a, pa] = 1.0
-            else:
-                self.q_map[a, pa], self.q_map[a, pb] = 1.0, k
-                self.q_map[b, pa], self.q_map[b, pb] = 1.0, -k
+        self.q_map = q_map(mixes, n, n_joints)
         self.q_map_t = np.ascontiguousarray(self.q_map.T)
         self._has_inertia_hook = hasattr(robot.plant, "reflected_inertia_kgm2")
         params = robot.bank.params
@@ -355,38 +344,10 @@ class _Stepper:
     def warm_up(self) -> None:
         """Compile (or load from numba's cache) every kernel of the tick on scratch copies, so the
         first real tick is not late by the compile time (matters in realtime serving)."""
-        from hil.robot._fast import adc_codes_into, current_isrs, drive_period, hardware_period, read_registers
-        from mcu_emulator.core import DT_CURRENT_S, DT_S, N_CHANNELS, TEMP_V_PER_C, FirmwareArrays
-        n = self.n
-        fa = FirmwareArrays(1, n, 2)          # scratch firmware: one row, not operational
-        fa.RI[N_CHANNELS] = n
-        fa.RF[DT_S] = fa.RF[DT_CURRENT_S] = self.sub_s
-        fa.RF[TEMP_V_PER_C] = 0.01
-        F, I, RF, RI = fa.F, fa.I, fa.RF, fa.RI
-        K, W, WI, WB, BF, BB = (a.copy() for a in (self.K, self.W, self.WI, self.WB, self.BF, self.BB))
-        WI[2] = 0                             # every slot in the scratch row 0
-        buf, bbuf = self.robot.bank.new_buffers()
-        adc_codes_into(W[0], W[0], 1.0, 5.0, 0.0, 4095.0, WI[0])
-        read_registers(WI[2], WI[3], I, W[0], WB[0], WB[1])
-        current_isrs(WI[0], WI[2], WI[3], F, I, RF, RI)
-        state = self.robot.bank.initial_state()
-        self.robot.bank.step_inplace(state, W[5], WB[0], WB[1], W[2], W[3], W[4], self.sub_s, buf, bbuf)
-        noise = np.zeros((1, n))
-        drive_period(0, 1, K, W, WI, WB, BF, BB, self.robot.bank.packed_params, buf, bbuf, noise, F, I, RF, RI)
-        hardware_period(0, True, 1, K, W, WI, WB, BF, BB, self.robot.bank.packed_params, buf, bbuf,
-                        noise[0], noise, F, I, RF, RI, fa.KX, fa.KY, fa.FOOT, fa.FSM)
+        self.drive.warm_up()
         warm = getattr(self.robot.plant, "warm_up", None)
         if warm is not None:
             warm()
-
-    def _noise_rows(self, k: int) -> np.ndarray:
-        """k rows of standard normal noise (one per ADC sampling), drawn in blocks."""
-        if self._noise_row + k > self._noise.shape[0]:
-            self._noise = self.rng.standard_normal((max(NOISE_BLOCK // self.n, k), self.n))
-            self._noise_row = 0
-        rows = self._noise[self._noise_row:self._noise_row + k]
-        self._noise_row += k
-        return rows
 
     def _coordinates(self) -> None:
         plant = self.robot.plant
@@ -404,7 +365,7 @@ class _Stepper:
     def _drive_inertia(self) -> None:
         """The plant's reflected inertia at the present q: J_i = m_eq,i (dx/dq)^2 with the bank's
         Jacobians of the last sub-step (at q = 0 before the first period)."""
-        jac = self.buf[1] if self.robot.steps else self._jac_rest
+        jac = self.drive.buf[1] if self.robot.steps else self._jac_rest
         self.robot.plant.reflected_inertia_kgm2 = self._joint_inertia(self._m_eq * jac * jac)
 
     def _sample_feet(self) -> None:
@@ -414,50 +375,25 @@ class _Stepper:
         for registers, cells, foot in self.feet:
             registers[:] = cells.sample(plant.corner_forces_n(foot))
 
+    def _end_control_ticks(self, t_ns: int) -> None:
+        for fw in self.firmwares:
+            fw.end_control_tick(t_ns)
+
     def tick(self, t_ns: int) -> None:
-        from hil.robot._fast import adc_codes_into, current_isrs, drive_period, hardware_period, read_registers
         robot = self.robot
-        arrays = self.arrays
-        F, I, RF, RI = arrays.F, arrays.I, arrays.RF, arrays.RI
-        pot_noise = self._noise_rows(1)[0]
+        drive = self.drive
+        pot_noise = drive.noise_rows(1)[0]
         np.take(robot.plant.joint_angles_rad, self.joint_of_slot, out=self.slot_angles)
         self._sample_feet()
         self._coordinates()
         if self._has_inertia_hook:
             self._drive_inertia()
-        firmwares = self.firmwares
-        state = RI[STATE]
-        for i, fw in enumerate(firmwares):
+        state = self.arrays.RI[STATE]
+        for i, fw in enumerate(self.firmwares):
             if state[i] == 0:               # State.BOOT: the face completes the boot
                 fw.begin_control_tick(t_ns)
-        bank, buf, bbuf, tau = robot.bank, self.buf, self.bbuf, self.tau_q
-        K, W, WI, WB, BF, BB = self.K, self.W, self.WI, self.WB, self.BF, self.BB
-        tau[:] = 0.0
-        noise = self._noise_rows(self.divider)
-        j = hardware_period(t_ns, robot.steps > 0, self.divider, K, W, WI, WB, BF, BB,
-                            bank.packed_params, buf, bbuf, pot_noise, noise, F, I, RF, RI, arrays.KX,
-                            arrays.KY, arrays.FOOT, arrays.FSM)
-        if j < self.divider:
-            noise_lsb = noise * self.sense.adc.noise_lsb_rms
-        if j < 0:                           # a fault reported: the faces make the transitions
-            for fw in firmwares:
-                fw.end_control_tick(t_ns)
-            j = drive_period(0, self.divider, K, W, WI, WB, BF, BB, bank.packed_params, buf, bbuf,
-                             noise_lsb, F, I, RF, RI)
-        while j < self.divider:             # sub-step j needs the bank's scalar path (trip, lockout, shutdown)
-            slot_row, slot_ch = self.slot_row, self.slot_ch
-            read_registers(slot_row, slot_ch, I, self.duty, self.dir, self.brake)
-            bank.step_inplace(robot.bank_state, self.duty, self.dir, self.brake, self.supply_v, self.q,
-                              self.qd, self.sub_s, buf, bbuf)
-            tau += buf[11]
-            np.multiply(buf[7], self.sense.sense_resistor_ohm, out=self.volts)
-            adc = self.sense.adc
-            adc_codes_into(self.volts, noise_lsb[j], adc.lsb_v, adc.reference_v, adc.inl_lsb,
-                           float(adc.full_scale_code), self.codes)
-            current_isrs(self.codes, slot_row, slot_ch, F, I, RF, RI)
-            j = drive_period(j + 1, self.divider, K, W, WI, WB, BF, BB, bank.packed_params, buf, bbuf,
-                             noise_lsb, F, I, RF, RI)
-        tau *= 1.0 / self.divider
+        drive.bank_state = robot.bank_state   # the scalar path steps the robot's (reset_plant renews it)
+        tau = drive.period(t_ns, robot.steps > 0, self.arrays, pot_noise, self._end_control_ticks)
         np.dot(self.q_map_t, tau, out=robot.plant.torques_nm)
         robot.plant.step()
         robot.steps += 1
@@ -470,6 +406,21 @@ class _Stepper:
                     unit.tx_dropped += 1
         for callback in robot.on_step:
             callback(t_ns)
+
+
+def q_map(mixes, n_slots: int, n_joints: int) -> np.ndarray:
+    """The actuator coordinates q = q_map @ joint angles (rows: bank slots), from the mixes
+    (slot_a, slot_b, plant joint a, plant joint b, k): a single joint (slot_b = -1) is its own q;
+    a differential pair works on q1 = pitch + k roll, q2 = pitch - k roll. By virtual work the
+    joint torques are q_map^T tau_q."""
+    m = np.zeros((n_slots, n_joints))
+    for a, b, pa, pb, k in mixes:
+        if b < 0:
+            m[a, pa] = 1.0
+        else:
+            m[a, pa], m[a, pb] = 1.0, k
+            m[b, pa], m[b, pb] = 1.0, -k
+    return m
 
 
 def position_setpoint_frames(db, spec: RobotSpec, plant_angles_deg: dict) -> list[Frame]:
