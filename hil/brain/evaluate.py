@@ -129,7 +129,7 @@ def evaluate_chunk(task: tuple) -> EpisodeResult:
     p, k = genomes.shape[0], perturbations.shape[0]
     pert = np.tile(perturbations, (p, 1))  # robot i*K + k gets set k
     if episode.plant == "driven":
-        from hil.brain.driven_plant import run_episodes_driven
+        from hil.brain.driven import run_episodes_driven
         controller = arch.controller(np.repeat(genomes, k, axis=0))
         score, fall, steps = run_episodes_driven(controller, pert, params, episode)
     elif episode.engine == "numpy":

@@ -214,20 +214,22 @@ class Twin:
         """NMT START to every MCU (as a Brain's start): delivered with the next tick's frames."""
         self._pending.append(("nmt", "START"))
 
-    def setpoints(self, mcu: int, pair: int, mode: str, values) -> None:
+    def setpoints(self, mcu: int, pair: int, mode: str, values, fields=None) -> None:
         """A Setpoint frame of joint pair ``pair`` to MCU ``mcu`` of every robot: ``mode``
-        ("OFF", "DUTY", "POSITION", "TORQUE") and (n, joints) physical values in the frame's
-        signal order, packed as the Brain packs them (DBC scaling, limited to [min|max]); it acts
-        at the next tick."""
+        ("OFF", "DUTY", "POSITION", "TORQUE") and (n, len(fields)) physical values of signals
+        ``fields`` (default: the mode's signals in frame order; others 0), packed as the Brain
+        packs them (DBC scaling, limited to [min|max]); it acts at the next tick."""
         msg = self._codec[f"{self._prefix(mcu)}_Setpoint{pair}"]
         mode_value = msg.choices(msg.multiplexer)[mode]
         names = [s for s in msg.signal_names(mode_value) if s != msg.multiplexer]
+        fields = names if fields is None else list(fields)
         v = np.asarray(values, dtype=float).reshape(self.n, -1)
-        if v.shape[1] != len(names):
-            raise ValueError(f"setpoints: {msg.name} {mode} carries {len(names)} values, got {v.shape[1]}")
-        raw = np.empty((self.n, len(names)), np.int64)
-        for j, name in enumerate(names):
-            raw[:, j] = signal_raw(msg.signal(name), v[:, j], limit=True)
+        if v.shape[1] != len(fields) or not set(fields) <= set(names):
+            raise ValueError(f"setpoints: {msg.name} {mode} carries {', '.join(names)}; got {v.shape[1]} "
+                             f"values for {', '.join(fields)}")
+        raw = np.zeros((self.n, len(names)), np.int64)
+        for j, name in enumerate(fields):
+            raw[:, names.index(name)] = signal_raw(msg.signal(name), v[:, j], limit=True)
         self._pending.append(("setpoint", (mcu, pair, mode_value, raw)))
 
     def _prefix(self, mcu: int) -> str:

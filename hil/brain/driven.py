@@ -1,0 +1,106 @@
+"""Evolution on the driven plant: controllers scored on the batched twin of a posture robot file
+(``hil.robot.twin.Twin``), the same firmware, drive and sensor kernels the HIL runs.
+
+Each episode steps a twin of ``n`` robots as ``hil run`` steps its robot and Brain
+(hil.brain.runtime): the MCU boots at tick 0 and the Brain's NMT START arrives in its period;
+the controller steps on each Corners frame (tick k's, at the DBC's 0.02 N) and its (tau_x,
+tau_y) go out in a TORQUE ``Setpoint0`` (ankle pitch = tau_y, ankle roll = tau_x, packed at the
+DBC's 0.002 Nm and limited to its span) that acts at tick k + 1. A controller that also reads the
+ankle pots gets them from the JointState0 frame, which follows the Corners frame it steps on, so
+one tick older; it skips the boot Corners frame (no JointState yet) and its first setpoint acts at
+tick 2. The fitness integrand is ``hil.brain.evaluate``'s.
+
+Robots that fall stay in the twin (frozen by the plant) until a quarter of the batch has fallen;
+then the batch is cut down to those still up. The noise a robot meets depends on its place in the
+batch (one Generator per twin, seeded by ``seed``): the same seed and batch give the same result.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+ANKLE_FIELDS = ("AnkleRoll_Position", "AnklePitch_Position")     # (about x, about y), JointState0
+TORQUE_FIELDS = ("AnklePitch_Torque", "AnkleRoll_Torque")        # Setpoint0 TORQUE: (tau_y, tau_x)
+COMPACT_FRACTION = 0.25      # cut the batch down once this share of it has fallen
+
+
+def run_episodes_driven(controller, perturbations: np.ndarray, params, episode, seed: int = 0,
+                        robot="posture_leg") -> tuple[np.ndarray, np.ndarray, int]:
+    """``hil.brain.evaluate.run_episodes_numpy`` on the twin of ``robot``: one network per robot
+    (``n = len(perturbations)``), the same fitness integrand. Returns ``(score (n,),
+    fall_time_s (n,), robot_steps)`` (robot steps: steps of robots still up)."""
+    from hil.brain.fitness import deviation_rad
+    from hil.robot.twin import Twin
+    if episode.sensor_model:
+        raise ValueError("episode: the driven plant has its own sensor path; input_delay_steps, "
+                         "force_noise_n and force_quantum_n must be 0")
+    pert = np.ascontiguousarray(perturbations, dtype=float)
+    if pert.ndim != 2 or pert.shape[1] != 8:
+        raise ValueError(f"perturbations: expected shape (n, 8), got {pert.shape}")
+    n = pert.shape[0]
+    twin = Twin(robot, n, seed, perturbation=pert)
+    if abs(twin.plant.params.dt_s - params.dt_s) > 1e-12:
+        raise ValueError(f"params: dt_s {params.dt_s} differs from robot {twin.spec.name}'s plant step")
+    dt = params.dt_s
+    d_ref = np.radians(episode.deviation_ref_deg)
+    target = params.target_leg_angles_rad
+    controller.reset(n)
+    ids = np.arange(n)               # robot of each batch row
+    up = np.ones(n, bool)            # batch rows still up
+    score = np.zeros(n)
+    fall_time = np.full(n, np.inf)
+    robot_steps = 0
+    ankle = getattr(controller, "n_inputs", 4) == 6     # forces + ankle pots (champion schema 2)
+    ankle_prev = None
+    twin.start()
+    for s in range(episode.steps(params)):
+        if s > 0:        # the controller on tick s - 1's frames; its setpoint acts at tick s
+            forces = twin.corners_n(0)
+            if not ankle:
+                x = forces
+            elif ankle_prev is not None:
+                x = np.hstack([forces, ankle_prev])
+            else:
+                x = None             # the boot Corners frame: no JointState yet
+            if ankle:
+                ankle_prev = np.radians(twin.joint_positions_deg(0, 0, ANKLE_FIELDS))
+            if x is not None:
+                out = controller.step(x, dt)
+                twin.setpoints(0, 0, "TORQUE", out[:, ::-1], fields=TORQUE_FIELDS)
+        twin.step()
+        robot_steps += int(up.sum())
+        fallen = twin.plant.fallen
+        live = up & ~fallen
+        score[ids[live]] += dt * d_ref / (d_ref + deviation_rad(twin.plant.state[live, 3:5], target))
+        new = up & fallen
+        if new.any():
+            fall_time[ids[new]] = (s + 1) * dt
+            up = live
+            if not up.any():
+                break
+            if (~up).sum() >= COMPACT_FRACTION * up.size:
+                keep = np.flatnonzero(up)
+                twin.select(keep)
+                controller = controller.select(keep)
+                ids, up = ids[keep], up[keep]
+                if ankle_prev is not None:
+                    ankle_prev = ankle_prev[keep]
+    return score / episode.episode_s, fall_time, robot_steps
+
+
+def evaluate_driven(arch, genomes: np.ndarray, perturbations: np.ndarray, episode, params=None,
+                    seed: int = 0):
+    """Score genomes (P, L) on perturbation sets (K, 8) on the driven plant, robot ``i * K + k``
+    = individual i on set k (as ``hil.brain.evaluate.evaluate_chunk``). Returns an
+    ``EpisodeResult``."""
+    from hil.brain.evaluate import EpisodeResult
+    from sim.posture import PostureParams
+    params = PostureParams() if params is None else params
+    genomes = arch.validate(genomes)
+    perturbations = np.asarray(perturbations, dtype=float)
+    if perturbations.ndim != 2 or perturbations.shape[1] != 8:
+        raise ValueError(f"perturbations: expected shape (K, 8), got {perturbations.shape}")
+    p, k = genomes.shape[0], perturbations.shape[0]
+    controller = arch.controller(np.repeat(genomes, k, axis=0))
+    score, fall, steps = run_episodes_driven(controller, np.tile(perturbations, (p, 1)), params,
+                                             episode, seed)
+    return EpisodeResult(score.reshape(p, k), fall.reshape(p, k), steps)
