@@ -272,7 +272,8 @@ class Twin:
         from mcu_emulator.core import FOOT_COUNTS
         drive, plant, arrays = self.drive, self.plant, self.arrays
         t_ns = self.steps * self.layout.period_ns
-        self._deliver(t_ns)
+        if self.steps:       # what was sent before tick 0 goes out during it (the MCU boots then)
+            self._deliver(t_ns)
         pot_noise = drive.noise_rows(1)[0]
         angles, velocities = plant.joint_angles_rad, plant.joint_velocities_rad_s
         drive.slot_angles[:] = angles[:, self.layout.joint_of_slot].ravel()
