@@ -24,10 +24,11 @@ COMPACT_FRACTION = 0.25      # cut the batch down once this share of it has fall
 
 
 def run_episodes_driven(controller, perturbations: np.ndarray, params, episode, seed: int = 0,
-                        robot="posture_leg") -> tuple[np.ndarray, np.ndarray, int]:
+                        robot="posture_leg", sensor_noise: bool = True) -> tuple[np.ndarray, np.ndarray, int]:
     """``hil.brain.evaluate.run_episodes_numpy`` on the twin of ``robot``: one network per robot
-    (``n = len(perturbations)``), the same fitness integrand. Returns ``(score (n,),
-    fall_time_s (n,), robot_steps)`` (robot steps: steps of robots still up)."""
+    (``n = len(perturbations)``), the same fitness integrand; ``seed`` and ``sensor_noise`` as
+    the twin's. Returns ``(score (n,), fall_time_s (n,), robot_steps)`` (robot steps: steps of
+    robots still up)."""
     from hil.brain.fitness import deviation_rad
     from hil.robot.twin import Twin
     if episode.sensor_model:
@@ -37,7 +38,7 @@ def run_episodes_driven(controller, perturbations: np.ndarray, params, episode, 
     if pert.ndim != 2 or pert.shape[1] != 8:
         raise ValueError(f"perturbations: expected shape (n, 8), got {pert.shape}")
     n = pert.shape[0]
-    twin = Twin(robot, n, seed, perturbation=pert)
+    twin = Twin(robot, n, seed, perturbation=pert, sensor_noise=sensor_noise)
     if abs(twin.plant.params.dt_s - params.dt_s) > 1e-12:
         raise ValueError(f"params: dt_s {params.dt_s} differs from robot {twin.spec.name}'s plant step")
     dt = params.dt_s
@@ -88,7 +89,7 @@ def run_episodes_driven(controller, perturbations: np.ndarray, params, episode, 
 
 
 def evaluate_driven(arch, genomes: np.ndarray, perturbations: np.ndarray, episode, params=None,
-                    seed: int = 0):
+                    seed: int = 0, sensor_noise: bool = True):
     """Score genomes (P, L) on perturbation sets (K, 8) on the driven plant, robot ``i * K + k``
     = individual i on set k (as ``hil.brain.evaluate.evaluate_chunk``). Returns an
     ``EpisodeResult``."""
@@ -102,5 +103,5 @@ def evaluate_driven(arch, genomes: np.ndarray, perturbations: np.ndarray, episod
     p, k = genomes.shape[0], perturbations.shape[0]
     controller = arch.controller(np.repeat(genomes, k, axis=0))
     score, fall, steps = run_episodes_driven(controller, np.tile(perturbations, (p, 1)), params,
-                                             episode, seed)
+                                             episode, seed, sensor_noise=sensor_noise)
     return EpisodeResult(score.reshape(p, k), fall.reshape(p, k), steps)

@@ -10,5 +10,5 @@ DEFAULT_TRAIN_SETS = 4
 DEFAULT_HELDOUT_SETS = 20
 ENGINES = ("fused", "numpy")                          # evaluation engines (hil.brain.fitness)
 # What an individual is scored on: the paper's ideal plant, or the driven plant (hil.brain.
-# driven_plant: the HIL's firmware torque mode, lead-screw drive, CAN delay and sensor path).
+# driven: the batched twin of the robot file, the HIL's own firmware, drive, CAN timing and sensors).
 PLANTS = ("ideal", "driven")

@@ -101,7 +101,7 @@ def add_subparser(subparsers) -> None:
                    help="--init leg-p: standard deviation of the noise added to every gene (default 0.1)")
     p.add_argument("--plant", choices=PLANTS, default=None,
                    help="score on the ideal plant (default, the paper) or driven: the HIL's firmware "
-                        "torque mode, lead-screw drive, CAN delay and sensors (hil.brain.driven_plant)")
+                        "torque mode, lead-screw drive, CAN delay and sensors (hil.brain.driven, on the robot file's batched twin)")
     p.add_argument("--workers", type=int, default=None, help="evaluate in a pool of N processes")
     p.add_argument("--executor", default=None, metavar="URL", help="evaluate on a Dask cluster: dask://HOST:PORT")
     p.add_argument("--executor-timeout", type=float, default=5.0, metavar="S",
