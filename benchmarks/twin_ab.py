@@ -11,6 +11,11 @@ read the next Corners reading. A checkout with ``hil.robot.twin`` runs the batch
 posture_leg (``Twin.setpoints`` / ``step`` / ``corners_n``); one without it runs
 ``hil.brain.driven_plant.DrivenPosturePlant`` (the compiled replica that the twin replaced).
 ``time.process_time``: the machine is shared.
+
+    python benchmarks/twin_ab.py --parts . [--n 1000]
+
+prints, for the twin alone, the compiled parts of its control period per robot-step: the control
+ISRs, the ten current ISRs, the ten sub-steps of the actuator bank, and the whole drive period.
 """
 from __future__ import annotations
 
@@ -62,7 +67,59 @@ def run_case(checkout: Path, n: int, ticks: int) -> tuple[str, float]:
     return out[-2], float(out[-1])
 
 
+PARTS = r'''
+import time, numpy as np
+from hil.robot import _fast as fast
+from hil.robot.twin import Twin
+from mcu_emulator.core import control_isr_rows, current_isr_rows
+from pdu_model._bank_numba import step_inplace
+n = {n}
+twin = Twin("posture_leg", n, 1)
+twin.start()
+tau = np.tile([-6.81, 0.0], (n, 1))
+for _ in range(50):
+    twin.setpoints(0, 0, "TORQUE", tau, fields=("AnklePitch_Torque", "AnkleRoll_Torque"))
+    twin.step()
+d, a = twin.drive, twin.arrays
+def best(f, r=30):
+    f()
+    b = 1e9
+    for _ in range(5):
+        t = time.process_time()
+        for _ in range(r):
+            f()
+        b = min(b, (time.process_time() - t) / r)
+    return b / n * 1e6
+W, WB, BF, BB, K, P = d.W, d.WB, d.BF, d.BB, d.K, d.bank.packed_params
+div = d.divider
+print("control_isrs", best(lambda: control_isr_rows(0, a.rows, 50_000_000, *a.kernel_args())))
+print("current_isrs", div * best(lambda: current_isr_rows(0, a.rows, a.F, a.I, a.RF, a.RI)))
+print("bank_substeps", div * best(lambda: step_inplace(
+    W[fast.W_DUTY], WB[0], WB[1], W[fast.W_SUPPLY_V], W[fast.W_Q], W[fast.W_QD], K[fast.K_SUB_S],
+    BF[0].copy(), BF[1].copy(), BF[2].copy(), BB[0].copy(), BB[1].copy(), BF[3].copy(), BF[4].copy(),
+    P, d.buf.copy(), d.bbuf.copy())))
+noise = np.zeros((div, d.n))
+print("drive_period", best(lambda: fast.drive_period(0, div, K, W.copy(), d.WI.copy(), WB.copy(), BF.copy(),
+      BB.copy(), P, d.buf.copy(), d.bbuf.copy(), noise, a.F.copy(), a.I.copy(), a.RF, a.RI)))
+'''
+
+
+def parts(checkout: Path, n: int) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(checkout))
+    out = subprocess.run([sys.executable, "-c", PARTS.format(n=n)], cwd=checkout, env=env, check=True,
+                         capture_output=True, text=True).stdout.split("\n")
+    return {line.split()[0]: float(line.split()[1]) for line in out if line.strip()}
+
+
 def main() -> None:
+    if len(sys.argv) > 1 and sys.argv[1] == "--parts":
+        p = argparse.ArgumentParser()
+        p.add_argument("--parts", type=Path)
+        p.add_argument("--n", type=int, default=1000)
+        a = p.parse_args()
+        for name, us in parts(a.parts, a.n).items():
+            print(f"{name:14s} {us:.3f} us per robot-step (n = {a.n})")
+        return
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("before", type=Path)
     parser.add_argument("after", type=Path)
