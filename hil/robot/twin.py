@@ -36,21 +36,34 @@ from hil.robot.spec import RobotSpec, load_robot_spec
 TWIN_PLANTS = ("posture",)     # plants the twin batches (sim kernels over rows)
 
 
-def signal_raw(layout, values, limit: bool = False) -> np.ndarray:
-    """Physical values -> the raw integers ``dbc.codec`` packs for signal ``layout`` (a
-    ``SignalLayout``): saturated to the DBC's [min|max] with ``limit``, round half to even,
-    saturated to the bit field."""
-    v = np.asarray(values, dtype=float)
-    if limit and layout.minimum is not None and layout.maximum is not None:
-        v = np.clip(v, layout.minimum, layout.maximum)
-    q = (v - layout.offset) / layout.scale if layout.offset else v / layout.scale
-    return np.clip(np.rint(q), layout.raw_min, layout.raw_max).astype(np.int64)
+class SignalPack:
+    """Signals ``names`` of a message (``dbc.codec`` MessageCodec) packed and unpacked as the codec
+    does it, for (n, len(names)) arrays at once: physical -> raw = round half to even of
+    (value - offset) / scale (the value first saturated to the DBC's [min|max] with ``limit``),
+    saturated to the bit field; raw -> raw * scale + offset."""
 
+    def __init__(self, message, names) -> None:
+        layouts = [message.signal(name) for name in names]
+        for s in layouts:
+            if s.is_float:
+                raise ValueError(f"{message.name}.{s.name}: float signals are not packed here")
+        self.scale = np.array([s.scale for s in layouts])
+        self.offset = np.array([s.offset for s in layouts])
+        self.raw_lo = np.array([float(s.raw_min) for s in layouts])
+        self.raw_hi = np.array([float(s.raw_max) for s in layouts])
+        inf = float("inf")
+        self.lo = np.array([-inf if s.minimum is None or s.maximum is None else s.minimum for s in layouts])
+        self.hi = np.array([inf if s.minimum is None or s.maximum is None else s.maximum for s in layouts])
+        self._offset = bool(self.offset.any())
 
-def signal_physical(layout, raw: np.ndarray) -> np.ndarray:
-    """Raw integers -> physical values as ``dbc.codec`` unpacks them (raw * scale + offset)."""
-    out = raw * layout.scale
-    return out + layout.offset if (layout.offset or layout.scale < 0) else out
+    def raw(self, values: np.ndarray, limit: bool = False) -> np.ndarray:
+        v = np.minimum(np.maximum(values, self.lo), self.hi) if limit else values
+        q = (v - self.offset) / self.scale if self._offset else v / self.scale
+        return np.minimum(np.maximum(np.rint(q), self.raw_lo), self.raw_hi).astype(np.int64)
+
+    def physical(self, raw: np.ndarray) -> np.ndarray:
+        out = raw * self.scale
+        return out + self.offset if self._offset else out
 
 
 class PostureRows:
@@ -186,6 +199,7 @@ class Twin:
         self._m_eq = np.array([p.screw_equivalent_mass_kg for p in layout.actuators])
         self._jac_rest = np.array([p.linkage.jacobian_m_per_rad(0.0) for p in layout.actuators])
         self._pending: list = []     # frames for the next tick: (kind, args)
+        self._packs: dict = {}       # SignalPack of each frame and field list the Brain side uses
         self._clamped = np.zeros(self.n * m_count, np.int64)
         self.steps = 0
         self.drive.warm_up()
@@ -219,17 +233,23 @@ class Twin:
         ("OFF", "DUTY", "POSITION", "TORQUE") and (n, len(fields)) physical values of signals
         ``fields`` (default: the mode's signals in frame order; others 0), packed as the Brain
         packs them (DBC scaling, limited to [min|max]); it acts at the next tick."""
-        msg = self._codec[f"{self._prefix(mcu)}_Setpoint{pair}"]
-        mode_value = msg.choices(msg.multiplexer)[mode]
-        names = [s for s in msg.signal_names(mode_value) if s != msg.multiplexer]
-        fields = names if fields is None else list(fields)
+        fields = None if fields is None else tuple(fields)
+        key = ("setpoint", mcu, pair, mode, fields)
+        if key not in self._packs:
+            msg = self._codec[f"{self._prefix(mcu)}_Setpoint{pair}"]
+            mode_value = msg.choices(msg.multiplexer)[mode]
+            names = [s for s in msg.signal_names(mode_value) if s != msg.multiplexer]
+            given = names if fields is None else list(fields)
+            if not set(given) <= set(names):
+                raise ValueError(f"setpoints: {msg.name} {mode} carries {', '.join(names)}, not "
+                                 f"{', '.join(sorted(set(given) - set(names)))}")
+            self._packs[key] = (mode_value, len(names), [names.index(f) for f in given], SignalPack(msg, given))
+        mode_value, width, columns, pack = self._packs[key]
         v = np.asarray(values, dtype=float).reshape(self.n, -1)
-        if v.shape[1] != len(fields) or not set(fields) <= set(names):
-            raise ValueError(f"setpoints: {msg.name} {mode} carries {', '.join(names)}; got {v.shape[1]} "
-                             f"values for {', '.join(fields)}")
-        raw = np.zeros((self.n, len(names)), np.int64)
-        for j, name in enumerate(fields):
-            raw[:, names.index(name)] = signal_raw(msg.signal(name), v[:, j], limit=True)
+        if v.shape[1] != len(columns):
+            raise ValueError(f"setpoints: {len(columns)} values per robot, got {v.shape[1]}")
+        raw = np.zeros((self.n, width), np.int64)
+        raw[:, columns] = pack.raw(v, limit=True)
         self._pending.append(("setpoint", (mcu, pair, mode_value, raw)))
 
     def _prefix(self, mcu: int) -> str:
@@ -304,27 +324,25 @@ class Twin:
     def corners_n(self, mcu: int) -> np.ndarray:
         """(n, 4) the MCU's Corners frame of the last tick as the Brain unpacks it (N)."""
         from mcu_emulator.core import FOOT_FORCES
-        msg = self._codec[f"{self.layout.mcus[mcu].spec.foot.capitalize()}Foot_Corners"]
-        forces = self.arrays.FOOT[self.rows_of(mcu), FOOT_FORCES]
-        out = np.empty_like(forces)
-        for c, name in enumerate(msg.signal_names()):
-            layout = msg.signal(name)
-            out[:, c] = signal_physical(layout, signal_raw(layout, forces[:, c]))
-        return out
+        key = ("corners", mcu)
+        if key not in self._packs:
+            msg = self._codec[f"{self.layout.mcus[mcu].spec.foot.capitalize()}Foot_Corners"]
+            self._packs[key] = SignalPack(msg, msg.signal_names())
+        pack = self._packs[key]
+        return pack.physical(pack.raw(self.arrays.FOOT[self.rows_of(mcu), FOOT_FORCES]))
 
     def joint_positions_deg(self, mcu: int, pair: int, fields=None) -> np.ndarray:
         """(n, joints) the JointState frame of ``pair`` of the last tick as the Brain unpacks it:
         ``fields`` (position signal names, default the frame's order) in deg."""
         from mcu_emulator.core import THETA
-        msg = self._codec[f"{self._prefix(mcu)}_JointState{pair}"]
-        names = [s for s in msg.signal_names() if s.endswith("_Position")]
-        fields = names if fields is None else list(fields)
-        theta = self.arrays.F[THETA, self.rows_of(mcu)]
-        out = np.empty((self.n, len(fields)))
-        for j, name in enumerate(fields):
-            layout = msg.signal(name)
-            out[:, j] = signal_physical(layout, signal_raw(layout, theta[:, 2 * pair + names.index(name)]))
-        return out
+        key = ("joints", mcu, pair, None if fields is None else tuple(fields))
+        if key not in self._packs:
+            msg = self._codec[f"{self._prefix(mcu)}_JointState{pair}"]
+            names = [s for s in msg.signal_names() if s.endswith("_Position")]
+            given = names if fields is None else list(fields)
+            self._packs[key] = ([2 * pair + names.index(f) for f in given], SignalPack(msg, given))
+        channels, pack = self._packs[key]
+        return pack.physical(pack.raw(self.arrays.F[THETA, self.rows_of(mcu)][:, channels]))
 
     # --- the batch ---------------------------------------------------------------------------------
     def select(self, index) -> None:
