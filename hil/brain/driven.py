@@ -39,8 +39,9 @@ def run_episodes_driven(controller, perturbations: np.ndarray, params, episode, 
         raise ValueError(f"perturbations: expected shape (n, 8), got {pert.shape}")
     n = pert.shape[0]
     twin = Twin(robot, n, seed, perturbation=pert, sensor_noise=sensor_noise)
-    if abs(twin.plant.params.dt_s - params.dt_s) > 1e-12:
-        raise ValueError(f"params: dt_s {params.dt_s} differs from robot {twin.spec.name}'s plant step")
+    if params != twin.plant.params:
+        raise ValueError(f"params: the driven plant's posture model is robot {twin.spec.name}'s "
+                         f"(PostureParams(dt_s={twin.plant.params.dt_s})), not the one given")
     dt = params.dt_s
     d_ref = np.radians(episode.deviation_ref_deg)
     target = params.target_leg_angles_rad

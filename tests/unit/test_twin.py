@@ -110,3 +110,5 @@ def test_evaluate_driven_lays_out_individuals_by_sets():
     assert res.score[1, 0] == score[0] and res.fall_time_s[1, 0] == fall[0]
     with pytest.raises(ValueError, match="perturbations"):
         evaluate_driven(arch, genomes, np.zeros((2, 7)), episode)
+    with pytest.raises(ValueError, match="params: the driven plant's posture model is robot posture_leg's"):
+        evaluate_driven(arch, genomes, sets, episode, PostureParams(leg_mass_kg=6.0))
