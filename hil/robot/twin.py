@@ -33,7 +33,6 @@ import numpy as np
 
 from hil.robot.spec import RobotSpec, load_robot_spec
 
-TWIN_PLANTS = ("posture",)     # plants the twin batches (sim kernels over rows)
 
 
 class SignalPack:
@@ -125,6 +124,55 @@ class PostureRows:
             setattr(self, name, np.ascontiguousarray(getattr(self, name)[idx]))
 
 
+class BipedRows:
+    """The 15-DOF MuJoCo biped (sim.biped) for n robots: one model and ``MjData`` per row (a
+    ``BipedPlant`` each), the drive's reflected inertia as the models' armature
+    (``use_drive_inertia``, as ``hil.robot.plants.BipedPlantAdapter``)."""
+
+    wants_inertia = False       # the armature carries it
+
+    def __init__(self, options: dict, step_s: float, seed: int, n: int) -> None:
+        from sim.biped import JOINT_NAMES, BipedParams, BipedPlant
+        self.JOINTS = JOINT_NAMES
+        self._step_s, self._seed = step_s, seed
+        self.rows = [BipedPlant(BipedParams(dt_s=step_s), seed=seed) for _ in range(n)]
+
+    def use_drive_inertia(self, joint_inertia_kgm2: np.ndarray) -> None:
+        from sim.biped import BipedParams, BipedPlant
+        armature = tuple(float(v) for v in np.diag(joint_inertia_kgm2))
+        self.rows = [BipedPlant(BipedParams(dt_s=self._step_s, armature_kg_m2=armature), seed=self._seed)
+                     for _ in self.rows]
+
+    def joint_index(self, name: str) -> int:
+        from hil.robot.plants import BipedPlantAdapter
+        return BipedPlantAdapter.joint_index(self, name)
+
+    @property
+    def joint_angles_rad(self) -> np.ndarray:
+        return np.stack([p.joint_angles_rad for p in self.rows])
+
+    @property
+    def joint_velocities_rad_s(self) -> np.ndarray:
+        return np.stack([p.joint_velocities_rad_s for p in self.rows])
+
+    def corner_forces_n(self, foot: str) -> np.ndarray:
+        return np.stack([p.corner_forces_n[0 if foot == "left" else 1] for p in self.rows])
+
+    @property
+    def fallen(self) -> np.ndarray:
+        return np.array([p.fallen for p in self.rows])
+
+    def step(self, torques_nm: np.ndarray, inertia_kgm2) -> None:
+        for p, tau in zip(self.rows, torques_nm):
+            p.step(tau)
+
+    def select(self, idx: np.ndarray) -> None:
+        self.rows = [self.rows[i] for i in idx]
+
+
+TWIN_PLANTS = {"posture": PostureRows, "biped": BipedRows}    # the plants a twin batches
+
+
 class Twin:
     """``n`` robots of one robot file (see the module doc).
 
@@ -152,13 +200,21 @@ class Twin:
         if spec.plant.kind not in TWIN_PLANTS:
             raise ValueError(f"robot {spec.name}: [plant] kind = {spec.plant.kind!r}: the twin batches "
                              f"only {', '.join(TWIN_PLANTS)} plants")
+        backend = spec.plant.options.get("backend", "numba")
+        if backend != "numba":
+            raise ValueError(f"robot {spec.name}: [plant] backend = {backend!r}: the twin batches the "
+                             "numba kernels only")
+        if spec.plant.kind != "posture" and (perturbation is not None or leg_angles_rad is not None):
+            raise ValueError(f"robot {spec.name}: perturbation and leg_angles_rad are the posture plant's")
         db = dbc.load()
         check_robot(spec, db)
         self.spec, self.n, self.seed = spec, int(n), int(seed)
         self._codec = Codec.of(db)
         plant_seed = int(np.random.default_rng([seed, 1]).integers(2**31))   # as build_robot
-        self.plant = PostureRows(spec.plant.options, spec.plant.step_us * 1e-6, plant_seed, self.n,
-                                 perturbation=perturbation, leg_angles_rad=leg_angles_rad)
+        kwargs = {} if spec.plant.kind != "posture" else {"perturbation": perturbation,
+                                                           "leg_angles_rad": leg_angles_rad}
+        self.plant = TWIN_PLANTS[spec.plant.kind](spec.plant.options, spec.plant.step_us * 1e-6, plant_seed,
+                                                  self.n, **kwargs)
         foot_params = LoadCellParams()
         layout = self.layout = robot_layout(spec, db, self.plant, foot_params)
         m_count = self.mcu_count = len(layout.mcus)
@@ -198,6 +254,9 @@ class Twin:
         self._q_map_t = np.ascontiguousarray(self.q_map.T)
         self._m_eq = np.array([p.screw_equivalent_mass_kg for p in layout.actuators])
         self._jac_rest = np.array([p.linkage.jacobian_m_per_rad(0.0) for p in layout.actuators])
+        if hasattr(self.plant, "use_drive_inertia"):   # as build_robot: the drive's inertia at rest
+            j_q = self._m_eq * self._jac_rest * self._jac_rest
+            self.plant.use_drive_inertia((self.q_map.T * j_q) @ self.q_map)
         self._pending: list = []     # frames for the next tick: (kind, args)
         self._packs: dict = {}       # SignalPack of each frame and field list the Brain side uses
         self._clamped = np.zeros(self.n * m_count, np.int64)
@@ -301,7 +360,7 @@ class Twin:
             arrays.FOOT[self.rows_of(mi), FOOT_COUNTS] = cells.counts(plant.corner_forces_n(foot))
         drive.q[:] = np.matmul(self.q_map[None], angles[:, :, None]).ravel()
         drive.qd[:] = np.matmul(self.q_map[None], velocities[:, :, None]).ravel()
-        inertia = self._drive_inertia()
+        inertia = self._drive_inertia() if getattr(plant, "wants_inertia", True) else None
         tau = drive.period(t_ns, self.steps > 0, arrays, pot_noise, self._apply_reports)
         torques = np.matmul(self._q_map_t[None], tau.reshape(self.n, -1, 1))[:, :, 0]
         plant.step(torques, inertia)

@@ -1,8 +1,9 @@
 """Conformance of the batched twin (hil.robot.twin) with the timed-bus robot (hil.robot.wiring
 over the simulated CAN bus with a python-can Brain), posture_leg, through every protection path.
 
-Both are built from the same robot file and seed and step the same kernels; a scripted Brain
-sends, on each Corners frame, a Sync and a TORQUE Setpoint0 (or nothing). The same fault is
+Both are built from the same robot file and seed and step the same kernels. posture_leg: a
+scripted python-can Brain sends, on each Corners frame, a Sync and a TORQUE Setpoint0 (or
+nothing). biped15: a Brain node sends every 5 ms the POSITION Setpoints of all three MCUs. The same fault is
 injected into both drive chains before the same tick (a bridge heated past its thermal flag, a
 pot whose wiper reads mid-travel whatever the angle, a pot turned to its rail). Compared after
 every tick, exactly: the firmware's state, faults, live warnings, theta, duties, derate, setpoints,
@@ -170,3 +171,105 @@ def test_twin_rows_do_not_interact():
     one, _ = run_twin(spec, script, inject, sensor_noise=False)
     three, _ = run_twin(spec, script, inject, n=3, sensor_noise=False)
     assert [rows[0] for rows in one] == [rows[2] for rows in three]
+
+
+# ------------------------------------------------------------------------------------- biped15
+BIPED_TICKS = 700
+
+
+def biped_frames(kind):
+    """POSITION Setpoint frames for the three MCUs holding the standing pose (``kind`` "clamped":
+    every joint asked 100 deg beyond it, so each target is clamped to its soft limit and the
+    drives push into the limit until the overcurrent protection faults them), sent at 200 Hz as
+    the biped's Brain sends them; for "watchdog" not after 200 ms."""
+    from hil.robot import position_setpoint_frames
+    from sim.biped import JOINT_NAMES, standing_pose_rad
+    pose = np.degrees(standing_pose_rad(0.3)) + (100.0 if kind == "clamped" else 0.0)
+    frames = position_setpoint_frames(dbc.load(), load_robot_spec("biped15"), dict(zip(JOINT_NAMES, pose)))
+    return lambda k: frames if k % 5 == 0 and not (kind == "watchdog" and k >= 200) else []
+
+
+def biped_inject(kind):
+    def heat(k, drive):
+        if kind == "thermal" and k >= 100:      # the left ankle pitch bridge past its thermal flag
+            drive.BF[fast.BF_JUNCTION, 0] = 170.0
+    return heat
+
+
+def biped_snapshot(arrays, rows, angles):
+    F, I, RI = arrays.F, arrays.I, arrays.RI
+    return (RI[STATE, rows].tolist(), RI[FAULTS, rows].tolist(), RI[LIVE, rows].tolist(),
+            F[THETA, rows].tolist(), F[DUTY, rows].tolist(), F[SETPOINT, rows].tolist(),
+            I[PWM, rows].tolist(), I[BRAKE, rows].tolist(), np.asarray(angles).tolist())
+
+
+def run_bus_biped(kind):
+    from hil.benchlib.protocol import NMT_START, nmt_frame
+    from hil.bus import Frame
+    from hil.robot import build_robot
+    from hil.world import drop_world, get_world
+    frames, inject = biped_frames(kind), biped_inject(kind)
+    channel = f"twin-biped-{uuid.uuid4().hex[:8]}"
+    world = get_world(channel, 1_000_000, 0)
+    try:
+        robot = build_robot(world, "biped15", seed=0)
+        arrays, drive = robot.stepper.arrays, robot.stepper.drive
+        record = []
+        robot.on_step.append(lambda t_ns: (record.append(biped_snapshot(arrays, slice(0, 3), robot.plant.joint_angles_rad)),
+                                           inject(len(record), drive)))
+        brain = world.bus.attach("brain", queue_size=256)
+        brain.send(Frame(*nmt_frame(dbc.load(), NMT_START)))
+        for k in range(BIPED_TICKS):
+            for f in frames(k):       # sent at k ms: on the bus while tick k's frames go out
+                brain.send(f)
+            world.scheduler.run_for(1_000_000)
+        return record, robot
+    finally:
+        drop_world(channel)
+
+
+def run_twin_biped(kind):
+    db = dbc.load()
+    codec = Codec.of(db)
+    frames, inject = biped_frames(kind), biped_inject(kind)
+    twin = Twin("biped15", 1, 0)
+    twin.start()
+    prefixes = [m.spec.channels[0].joint.partition("_")[0] for m in twin.layout.mcus]
+    record = []
+    for k in range(BIPED_TICKS):
+        if k > 0:
+            inject(k, twin.drive)
+        twin.step()
+        record.append(biped_snapshot(twin.arrays, slice(0, 3), twin.plant.joint_angles_rad[0]))
+        for f in frames(k):           # as the Brain packs them, acting at tick k + 1
+            name = db.get_message_by_frame_id(f.can_id).name
+            prefix, _, kind_ = name.partition("_")
+            msg = codec[name]
+            fields = [s for s in msg.signal_names(msg.choices(msg.multiplexer)["POSITION"]) if s != msg.multiplexer]
+            twin.setpoints(prefixes.index(prefix), int(kind_[len("Setpoint"):]), "POSITION",
+                           [msg.unpacker(fields)(bytes(f.data))], fields=fields)
+    return record, twin
+
+
+BIPED_PATHS = {"hold": (), "clamped": ("EVENT_CLAMPED", "WARN_DERATING", "FAULT_OVERCURRENT"), "watchdog": ("FAULT_WATCHDOG",),
+               "thermal": ("WARN_THERMAL_FLAG", "FAULT_THERMAL")}
+
+
+@pytest.mark.parametrize("kind", list(BIPED_PATHS))
+def test_biped15_twin_matches_the_timed_bus_robot_bit_for_bit(kind):
+    """Three MCUs in POSITION mode on the MuJoCo biped; the Brain's nine frames every 5 ms all
+    arrive within the period they were sent in, so every one acts at the next tick, as in the twin."""
+    bus, robot = run_bus_biped(kind)
+    twin, model = run_twin_biped(kind)
+    first = next((k for k, (a, b) in enumerate(zip(bus, twin)) if a != b), None)
+    assert first is None, f"tick {first}: bus {bus[first]} twin {twin[first]}"
+    assert all(s == 2 for s in twin[20][0])        # all three OPERATIONAL and driving
+    seen = 0
+    for _state, faults, live, *_ in twin:
+        for f, w in zip(faults, live):
+            seen |= f | w
+    for name in BIPED_PATHS[kind]:
+        if name == "EVENT_CLAMPED":
+            assert model.clamped_setpoints.sum() > 100
+        else:
+            assert seen & getattr(fwm, name), name

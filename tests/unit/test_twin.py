@@ -19,11 +19,19 @@ def _drive(twin, ticks, tau_y=-6.81):
 
 
 def test_a_robot_file_the_twin_cannot_batch_is_a_one_line_error_naming_the_field():
-    with pytest.raises(ValueError, match=r"robot biped15: \[plant\] kind = 'biped'") as info:
-        Twin("biped15", 2)
-    assert "\n" not in str(info.value)
+    import dataclasses
+    from hil.robot import load_robot_spec
+    spec = load_robot_spec("posture_leg")
+    for plant, match in ((dataclasses.replace(spec.plant, kind="cartpole"), r"\[plant\] kind = 'cartpole'"),
+                         (dataclasses.replace(spec.plant, options={**spec.plant.options, "backend": "numpy"}),
+                          r"\[plant\] backend = 'numpy'")):
+        with pytest.raises(ValueError, match=r"robot posture_leg: " + match) as info:
+            Twin(dataclasses.replace(spec, plant=plant), 2)
+        assert "\n" not in str(info.value)
     with pytest.raises(ValueError, match="n must be"):
         Twin("posture_leg", 0)
+    with pytest.raises(ValueError, match="perturbation and leg_angles_rad are the posture plant's"):
+        Twin("biped15", 1, perturbation=np.zeros((1, 8)))
 
 
 def test_select_keeps_the_rows_as_they_were():
