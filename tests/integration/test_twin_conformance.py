@@ -3,10 +3,9 @@ over the simulated CAN bus), posture_leg and biped15, through every protection p
 
 Both are built from the same robot file and seed and step the same kernels. posture_leg: a
 scripted python-can Brain sends, on each Corners frame, a Sync and a TORQUE Setpoint0 (or
-nothing). biped15: a Brain node sends every 5 ms the POSITION Setpoints of all three MCUs.
-The same fault is
-injected into both drive chains before the same tick (a bridge heated past its thermal flag, a
-pot whose wiper reads mid-travel whatever the angle, a pot turned to its rail). Compared after
+nothing). biped15: a Brain node sends every 5 ms the POSITION Setpoints of all three MCUs. The
+same fault is injected into both drive chains before the same tick (a bridge heated past its
+thermal flag, a pot whose wiper reads mid-travel whatever the angle, a pot turned to its rail). Compared after
 every tick, exactly: the firmware's state, faults, live warnings, theta, duties, derate, setpoints,
 PWM/DIR/BRAKE registers, and the plant's state. They agree bit for bit: the one-row twin draws
 the same noise as the timed-bus robot, and the bus's timing (a Setpoint arrives some 100 us
