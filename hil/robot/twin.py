@@ -27,7 +27,6 @@ Generator, the load cells' own), so the two agree bit for bit wherever the bus d
 """
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
@@ -228,7 +227,7 @@ class Twin:
             face.begin_control_tick(0)
             face.poll_tx(0)
             self.faces.append(face)
-        arrays = self.arrays = FirmwareArrays(m_count * self.n, channels, TORQUE_TABLE_POINTS)
+        self.arrays = FirmwareArrays(m_count * self.n, channels, TORQUE_TABLE_POINTS)
         self._tile_rows()
         s_count = self.slots_per_robot = len(layout.actuators)
         self._mcu_of_slot = np.zeros(s_count, np.int64)
