@@ -12,8 +12,9 @@ hardware event at ``PRIORITY_HARDWARE`` does, at t = k * period:
 3. ``current_loop_divider`` electrical sub-steps over [t, t + period): the actuator bank (LMD18200,
    motor, gearbox, lead screw, lever; all channels of the robot in one ``ActuatorBank``) with the
    PWM/DIR/BRAKE registers, then the current-sense ADC and every MCU's current ISR, in one
-   compiled call for the period (``hil.robot._fast.drive_period``) unless a sub-step needs the
-   bank's scalar path (that one is done here, and the call resumes after it);
+   compiled call for the period unless a sub-step needs the bank's scalar path (that one is done
+   in Python, and the call resumes after it): ``hil.robot.drive.DriveChain``, which the batched
+   twin (``hil.robot.twin``) runs too;
 4. the plant advances one step over [t, t + period) with the sub-step mean of the joint torques;
 5. each MCU's due frames (``poll_tx(t)``) go into its bus node's transmit queue.
 
