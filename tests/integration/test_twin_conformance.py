@@ -8,10 +8,11 @@ same fault is injected into both drive chains before the same tick (a bridge hea
 thermal flag, a pot whose wiper reads mid-travel whatever the angle, a pot turned to its rail). Compared after
 every tick, exactly: the firmware's state, faults, live warnings, theta, duties, derate, setpoints,
 PWM/DIR/BRAKE registers, and the plant's state. They agree bit for bit: the one-row twin draws
-the same noise as the timed-bus robot, and the bus's timing (a Setpoint arrives some 100 us
-after the Corners frame it answers, an NMT START 50 us into tick 0) never moves an effect to
-another tick (the watchdog counts whole periods: a feed anywhere in (k - 1, k] periods trips at
-the same tick).
+the same noise as the timed-bus robot, and the bus's timing never moves an effect to another
+tick: posture_leg's Setpoint reaches the MCU 264-462 us into the period after the Corners frame
+it answers, the NMT START 65 us into tick 0; biped15's eight Setpoints 159-859 us after they are
+sent (measured on these scenarios, 2026-12-16), all before the next tick; and the watchdog counts
+whole periods (a feed anywhere in (k - 1, k] periods trips at the same tick as one at k).
 """
 import dataclasses
 import uuid
@@ -257,7 +258,7 @@ BIPED_PATHS = {"hold": (), "clamped": ("EVENT_CLAMPED", "WARN_DERATING", "FAULT_
 
 @pytest.mark.parametrize("kind", list(BIPED_PATHS))
 def test_biped15_twin_matches_the_timed_bus_robot_bit_for_bit(kind):
-    """Three MCUs in POSITION mode on the MuJoCo biped; the Brain's nine frames every 5 ms all
+    """Three MCUs in POSITION mode on the MuJoCo biped; the Brain's eight Setpoints every 5 ms all
     arrive within the period they were sent in, so every one acts at the next tick, as in the twin."""
     bus, robot = run_bus_biped(kind)
     twin, model = run_twin_biped(kind)
