@@ -1,9 +1,9 @@
-"""The driven posture plant (hil.brain.driven_plant): cost per robot-step and the reality gap.
+"""The driven posture plant (hil.brain.driven on the twin): cost per robot-step and the reality gap.
 
     python benchmarks/driven_plant.py [--quick] [--sets 20] [--episode-s 20] [--hil-sets 3]
 
 1. Cost, side by side in one run: the ideal batched plant (sim.posture, numba), the driven plant
-   (fused engine, and the bank engine for reference) at n = 1, 100, 400, a CTRNN of 8 neurons at
+   (the batched twin of posture_leg, hil.robot.twin) at n = 1, 100, 400, a CTRNN of 8 neurons at
    n = 400 (the rest of an evaluation), and the full HIL (`hil run` path, n = 1) per simulated ms.
    CPU seconds (time.process_time), best of several repeats: the machine is shared.
 2. The bundled champion (hil/champions/posture_ctrnn.json) on the held-out perturbation sets of
@@ -36,20 +36,24 @@ def _best(fn, repeats: int, inner: int) -> float:
 
 
 def cost(quick: bool) -> dict:
-    from hil.brain.driven_plant import DrivenPosturePlant
     from hil.brain.genome import CtrnnArch
+    from hil.robot.twin import Twin
     from sim.posture import PosturePlant
     rows = {}
     reps, inner = (3, 10) if quick else (7, 30)
     for n in (1, 100, 400):
         tau = np.tile([0.0, -6.81], (n, 1))
         ideal = PosturePlant(n=n, seed=1, backend="numba")
-        fused = DrivenPosturePlant(n=n, seed=1)
+        twin = Twin("posture_leg", n, 1)
+        twin.start()
+
+        def twin_tick(twin=twin, tau=tau):
+            twin.setpoints(0, 0, "TORQUE", tau[:, ::-1], fields=("AnklePitch_Torque", "AnkleRoll_Torque"))
+            twin.step()
+            twin.corners_n(0)
         row = {"ideal_us": _best(lambda: ideal.step(tau), reps, inner) / n * 1e6,
-               "driven_fused_us": _best(lambda: fused.step(tau), reps, inner) / n * 1e6}
+               "driven_us": _best(twin_tick, reps, inner) / n * 1e6}
         if n == 400:
-            bank = DrivenPosturePlant(n=n, seed=1, engine="bank")
-            row["driven_bank_us"] = _best(lambda: bank.step(tau), reps, max(1, inner // 3)) / n * 1e6
             arch = CtrnnArch(n_neurons=8)
             ctl = arch.controller(arch.random(np.random.default_rng(0), n))
             ctl.reset(n)
@@ -74,7 +78,7 @@ def hil_cost(duration_s: float) -> float:
 
 def champion_gap(n_sets: int, episode_s: float, hil_sets: int) -> dict:
     from hil.brain.champion import bundled_champion_path, load_controller
-    from hil.brain.driven_plant import run_episodes_driven
+    from hil.brain.driven import run_episodes_driven
     from hil.brain.evaluate import run_episodes_numpy
     from hil.brain.evolution import HELDOUT_STREAM
     from hil.brain.fitness import EpisodeConfig, draw_perturbations
@@ -119,7 +123,7 @@ def evolve_quick(generations: int, population: int, episode_s: float, n_sets: in
                  hil_sets: int, seed: int, out_path: str | None) -> dict:
     """A GA run (hil.brain.ga, tournament 3, generational) scored on the driven plant
     (``evaluate_driven``), then its champion on the held-out sets: ideal, driven, full HIL."""
-    from hil.brain.driven_plant import evaluate_driven, run_episodes_driven
+    from hil.brain.driven import evaluate_driven, run_episodes_driven
     from hil.brain.evaluate import run_episodes_numpy
     from hil.brain.evolution import HELDOUT_STREAM, TRAIN_STREAM
     from hil.brain.fitness import EpisodeConfig, draw_perturbations
@@ -198,13 +202,13 @@ def main() -> None:
         print("cost per robot-step (CPU us, best of repeats):")
         for n in (1, 100, 400):
             r = c[n]
-            extra = "".join(f"  {k} {v:.3f}" for k, v in r.items() if k not in ("ideal_us", "driven_fused_us"))
-            print(f"  n={n:4d}: ideal {r['ideal_us']:.3f}  driven(fused) {r['driven_fused_us']:.3f}  "
-                  f"ratio {r['driven_fused_us'] / r['ideal_us']:.1f}x{extra}")
+            extra = "".join(f"  {k} {v:.3f}" for k, v in r.items() if k not in ("ideal_us", "driven_us"))
+            print(f"  n={n:4d}: ideal {r['ideal_us']:.3f}  driven(twin) {r['driven_us']:.3f}  "
+                  f"ratio {r['driven_us'] / r['ideal_us']:.1f}x{extra}")
         r = c[400]
         print(f"  full HIL, n=1: {c['hil_us_per_ms']:.1f} us per simulated ms "
-              f"= {c['hil_us_per_ms'] / r['driven_fused_us']:.0f}x the driven plant at n=400")
-        per = r["driven_fused_us"] + r["ctrnn8_us"]
+              f"= {c['hil_us_per_ms'] / r['driven_us']:.0f}x the driven plant at n=400")
+        per = r["driven_us"] + r["ctrnn8_us"]
         worst = 100 * 100 * 4 * 20_000
         print(f"  100 gen x 100 pop x 4 sets x 20 s = {worst:.1e} robot-steps if none falls: "
               f"<= {worst * per * 1e-6 / 60:.0f} CPU min at {per:.2f} us (plant + CTRNN-8)")

@@ -82,6 +82,8 @@ import struct
 from pathlib import Path
 
 from dbc import objects
+import numpy as np
+
 from mcu_emulator import eeprom
 from mcu_emulator.config import (
     CHANNEL_FIELDS, PARAMETERS, FirmwareConfig, validate_value,
@@ -92,7 +94,7 @@ from mcu_emulator.core import (  # noqa: F401  (the Status bits and modes are th
     EVENT_BUS_OFF, EVENT_MALFORMED, EVENT_TX_OVERFLOW, FAULT_ESTOP, FAULT_OVERCURRENT,
     FAULT_POT_RAIL, FAULT_POT_STUCK, FAULT_THERMAL, FAULT_WATCHDOG, FAULTED_CHANNELS, FAULTS,
     HAVE_SAMPLE, INTEGRAL, KT_POINTS, LAST_FEED_NS, LAST_POT, LIVE, MAX_PAIRS, MIX_A, MIX_B, MIX_WA,
-    MIX_WB, MODE0, MODE_DUTY, MODE_OFF, MODE_POSITION, MODE_TORQUE, N_CHANNELS, OC_COUNT,
+    MIX_WB, MODE0, MODE_OFF, MODE_TORQUE, N_CHANNELS, OC_COUNT,
     OC_DERATE, OC_HOLD, OC_RECOVERY_PERIODS, OC_SCALE, OC_SEEN, OC_TICKS, POT_COUNTS, PWM, RAIL_COUNT,
     RAIL_LO, RAIL_TICKS, REPORT, REPORT_FAULT_DETECTED, SETPOINT, SNAP_CHANNELS, SNAP_FAULTS,
     SNAP_LIVE, SNAP_TEMPERATURE, SPLIT_A, SPLIT_B, SPLIT_KA, SPLIT_KB, STATE, STUCK_COUNT,
@@ -101,11 +103,11 @@ from mcu_emulator.core import (  # noqa: F401  (the Status bits and modes are th
     WARN_CAN_ERROR_PASSIVE, WARN_DERATING, WARN_EEPROM_ERROR, WARN_SOFT_LIMIT, WARN_THERMAL_FLAG, WATCHDOG_NS,
     WATCHDOG_TRIPS, WRITTEN, ADC_REFERENCE_V, FOOT_COUNTS, FOOT_FORCES, FOOT_M0, FOOT_OFFSET,
     FOOT_WRENCH, FOOT_X, FOOT_Y, HAS_FOOT, FirmwareArrays, brake_rows, control_isr_rows,
-    current_isr_rows, foot_rows, raise_fault,
+    current_isr_rows, foot_rows, raise_fault, setpoint_rows,
 )
 from mcu_emulator.protocol import (
     CONFIG_RESULTS, EMCY_ERROR_CODES, EMCY_FAULT_FLAGS, NMT_COMMANDS, SDO_CLIENT_COMMANDS,
-    SETPOINT_MODE, SETPOINT_RANGE, SETPOINT_VALUES, STATUS_FLAGS, NodeProtocol, pack_corners, pack_counters,
+    SETPOINT_MODE, SETPOINT_RAW, STATUS_FLAGS, NodeProtocol, pack_corners, pack_counters,
     pack_emcy, pack_heartbeat, pack_joint_state, pack_sdo_abort, pack_sdo_download_ack,
     pack_sdo_upload, pack_status, pack_wrench, unpack_estop, unpack_nmt, unpack_sdo_request,
 )
@@ -258,6 +260,8 @@ class Firmware:
                             ("_stuck_count", STUCK_COUNT), ("_last_pot", LAST_POT)):
             setattr(self, name, I[index, r, :n])
         self._pair_mode = RI[MODE0:MODE0 + MAX_PAIRS, r]
+        self._raw_setpoint = np.zeros((1, 2), np.int64)     # a Setpoint frame's raw values
+        self._clamp_count = np.zeros(1, np.int64)
         foot = config.foot
         self._foot_counts = arrays.FOOT[r, FOOT_COUNTS]    # the load cells' registers
         RI[HAS_FOOT, r] = foot is not None
@@ -537,8 +541,7 @@ class Firmware:
             return
         if self.state != State.OPERATIONAL:
             return
-        self._last_feed_ns = t_ns
-        self._set_pair(pair, mode, SETPOINT_VALUES[joints][mode](data) if mode != MODE_OFF else ())
+        self._set_pair(pair, mode, SETPOINT_RAW[joints][mode](data) if mode != MODE_OFF else (), t_ns)
 
     def _rx_setpoints_fd(self, can_id, data, t_ns) -> None:
         """``<Prefix>_Setpoints`` (CAN FD): every pair's Setpoint in one frame, each pair as its
@@ -553,43 +556,24 @@ class Firmware:
             return
         if self.state != State.OPERATIONAL:
             return
-        self._last_feed_ns = t_ns
         for pair, mode in enumerate(modes):
-            self._set_pair(pair, mode, fd.values[pair][mode](data) if mode != MODE_OFF else ())
+            self._set_pair(pair, mode, fd.raw_values[pair][mode](data) if mode != MODE_OFF else (), t_ns)
 
-    def _set_pair(self, pair: int, mode: int, values) -> None:
-        """One pair's setpoint: ``mode`` and its joints' values (%, deg, Nm by mode), clamped."""
-        if mode != self._pair_mode[pair]:
-            self._pair_mode[pair] = mode
+    def _set_pair(self, pair: int, mode: int, raw_values, t_ns: int) -> None:
+        """One pair's setpoint from its frame's raw values: the core's Setpoint kernel feeds the
+        watchdog, clears the pair on a new mode, scales by the DBC's factor and clamps."""
+        changed = mode != self._pair_mode[pair]
+        raw = self._raw_setpoint
+        for j, value in enumerate(raw_values):
+            raw[0, j] = value
+        clamped = self._clamp_count
+        clamped[0] = 0
+        setpoint_rows(self._row, self._row + 1, pair, mode, raw[:, :len(raw_values)], t_ns, self._F, self._RI,
+                      clamped)
+        if changed:
             self._update_torque_channels()
-            for c in (2 * pair, 2 * pair + 1):
-                if c < self.n:
-                    self._integral[c] = 0.0
-                    self._current_integral[c] = 0.0
-                    self._setpoint[c] = 0.0
-                    self._duty[c] = 0.0
-        if mode == MODE_OFF:
-            return
-        span = SETPOINT_RANGE[mode]
-        for j, value in enumerate(values):
-            c = 2 * pair + j
-            if c >= self.n:
-                continue
-            if mode == MODE_POSITION:
-                lo, hi = max(-span, self._position_min_deg[c]), min(span, self._position_max_deg[c])
-            elif mode == MODE_DUTY:
-                hi = min(span, self._duty_limit_pct[c])
-                lo = -hi
-            else:
-                hi = min(span, self._torque_limit_nm[c])
-                lo = -hi
-            if value < lo:
-                value = lo
-                self._clamped()
-            elif value > hi:
-                value = hi
-                self._clamped()
-            self._setpoint[c] = value
+        for _ in range(int(clamped[0])):
+            self._clamped()
 
     def _rx_sdo(self, can_id, data, t_ns) -> None:
         """Expedited SDO server (CiA 301 7.2.4.3): one request, one answer (upload, download

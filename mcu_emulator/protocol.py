@@ -147,6 +147,11 @@ unpack_estop.__doc__ = "EStop -> (engage,)."
 SETPOINT_MODE = {n: mc.unpacker((mc.multiplexer,), raw=(mc.multiplexer,)) for n, mc in _SETPOINT.items()}
 SETPOINT_VALUES = {n: {mode: mc.unpacker([f for f in mc.signal_names(mode) if f != mc.multiplexer])
                        for mode in mc.mux_values()} for n, mc in _SETPOINT.items()}
+# ... and the raw values (what the firmware core scales and clamps: mcu_emulator.core.setpoint_rows)
+SETPOINT_RAW = {n: {mode: mc.unpacker(fields, raw=fields)
+                    for mode in mc.mux_values()
+                    for fields in [[f for f in mc.signal_names(mode) if f != mc.multiplexer]]}
+                for n, mc in _SETPOINT.items()}
 
 
 def pack_joint_state(angles_deg, velocities_deg_s, currents_a) -> bytes:
@@ -188,11 +193,12 @@ def _pair_joints(db, prefix: str) -> list[tuple[int, list[str]]]:
 class FdSetpoints:
     """A node's ``<Prefix>_Setpoints`` CAN FD frame, compiled: ``unpack_modes(data)`` -> every
     pair's raw Mode; ``values[pair][mode](data)`` -> that pair's joint values in that mode (%, deg,
-    Nm), in slot order."""
+    Nm), in slot order; ``raw_values`` the same unscaled (what the firmware core takes)."""
     frame_id: int
     length: int
     unpack_modes: object
     values: tuple[dict, ...]
+    raw_values: tuple[dict, ...]
 
     @classmethod
     def from_db(cls, db, message) -> "FdSetpoints":
@@ -200,9 +206,11 @@ class FdSetpoints:
         prefix = message.name[:-len("_Setpoints")]
         pairs = _pair_joints(db, prefix)
         modes = tuple(f"Pair{p}_Mode" for p, _ in pairs)
-        values = tuple({mode: mc.unpacker([f"{j}_{field}" for j in joints])
-                        for mode, field in MODE_FIELDS.items()} for _, joints in pairs)
-        return cls(mc.frame_id, mc.length, mc.unpacker(modes, raw=modes), values)
+        fields = [{mode: [f"{j}_{field}" for j in joints] for mode, field in MODE_FIELDS.items()}
+                  for _, joints in pairs]
+        values = tuple({mode: mc.unpacker(f) for mode, f in by_mode.items()} for by_mode in fields)
+        raw_values = tuple({mode: mc.unpacker(f, raw=f) for mode, f in by_mode.items()} for by_mode in fields)
+        return cls(mc.frame_id, mc.length, mc.unpacker(modes, raw=modes), values, raw_values)
 
 
 @dataclass(frozen=True)
