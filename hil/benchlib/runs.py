@@ -403,8 +403,10 @@ def run_status(loop: BenchLoop, db, duration_s: float, start: bool = False) -> d
              for name in sorted(node_ids(db), key=lambda n: node_ids(db)[n])}
     sync = SyncCounter(db)
     first = [True]
+    sent_ns = []                                  # when each Sync went out (the MCUs' watchdog feed)
 
     def tick(t_ns: int) -> list:
+        sent_ns.append(loop.clock.now_ns())
         frames = []
         if first[0]:
             frames.append(nmt_frame(db, NMT_START, NMT_ALL_NODES))
@@ -437,7 +439,11 @@ def run_status(loop: BenchLoop, db, duration_s: float, start: bool = False) -> d
         # Leave the nodes as found-ish: a START without further Sync would trip their watchdog.
         loop.send([nmt_frame(db, NMT_ENTER_PRE_OPERATIONAL, NMT_ALL_NODES)])
         loop.run(DRAIN_S)
-    return {"duration_s": duration_s, "started": start, "nodes": nodes}
+    gaps = [b - a for a, b in zip(sent_ns, sent_ns[1:])]
+    return {"duration_s": duration_s, "started": start, "nodes": nodes,
+            "loop": {"sent": loop.sent, "received": loop.received, "late_ticks": loop.late_ticks,
+                     "send_errors": loop.send_errors,
+                     "max_sync_gap_ms": max(gaps) / 1e6 if gaps else None}}
 
 
 __all__ = ["BenchError", "PairSession", "run_reset", "run_step", "run_sweep", "run_sniff", "run_status",
