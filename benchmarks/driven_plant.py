@@ -1,4 +1,4 @@
-"""The driven posture plant (hil.brain.driven on the twin): cost per robot-step and the reality gap.
+"""The driven posture plant (controllers.driven on the twin): cost per robot-step and the reality gap.
 
     python benchmarks/driven_plant.py [--quick] [--sets 20] [--episode-s 20] [--hil-sets 3]
 
@@ -6,7 +6,7 @@
    (the batched twin of posture_leg, hil.robot.twin) at n = 1, 100, 400, a CTRNN of 8 neurons at
    n = 400 (the rest of an evaluation), and the full HIL (`hil run` path, n = 1) per simulated ms.
    CPU seconds (time.process_time), best of several repeats: the machine is shared.
-2. The bundled champion (hil/champions/posture_ctrnn.json) on the held-out perturbation sets of
+2. The bundled champion (controllers/champions/posture_ctrnn.json) on the held-out perturbation sets of
    its run (seed 2, stream 2): time up (s, capped at the episode) in the ideal plant, the ideal
    plant with the champion's own sensor path (delay, noise, quantization), the driven plant, and
    on ``--hil-sets`` of them the full HIL over the simulated CAN bus.
@@ -36,7 +36,7 @@ def _best(fn, repeats: int, inner: int) -> float:
 
 
 def cost(quick: bool) -> dict:
-    from hil.brain.genome import CtrnnArch
+    from controllers.genome import CtrnnArch
     from hil.robot.twin import Twin
     from sim.posture import PosturePlant
     rows = {}
@@ -77,11 +77,11 @@ def hil_cost(duration_s: float) -> float:
 
 
 def champion_gap(n_sets: int, episode_s: float, hil_sets: int) -> dict:
-    from hil.brain.champion import bundled_champion_path, load_controller
-    from hil.brain.driven import run_episodes_driven
-    from hil.brain.evaluate import run_episodes_numpy
-    from hil.brain.evolution import HELDOUT_STREAM
-    from hil.brain.fitness import EpisodeConfig, draw_perturbations
+    from controllers.champion import bundled_champion_path, load_controller
+    from controllers.driven import run_episodes_driven
+    from controllers.evaluate import run_episodes_numpy
+    from controllers.evolution import HELDOUT_STREAM
+    from controllers.fitness import EpisodeConfig, draw_perturbations
     from sim.posture import PostureParams
     params = PostureParams()
     path = bundled_champion_path()
@@ -121,14 +121,14 @@ def champion_gap(n_sets: int, episode_s: float, hil_sets: int) -> dict:
 
 def evolve_quick(generations: int, population: int, episode_s: float, n_sets: int,
                  hil_sets: int, seed: int, out_path: str | None) -> dict:
-    """A GA run (hil.brain.ga, tournament 3, generational) scored on the driven plant
+    """A GA run (controllers.ga, tournament 3, generational) scored on the driven plant
     (``evaluate_driven``), then its champion on the held-out sets: ideal, driven, full HIL."""
-    from hil.brain.driven import evaluate_driven, run_episodes_driven
-    from hil.brain.evaluate import run_episodes_numpy
-    from hil.brain.evolution import HELDOUT_STREAM, TRAIN_STREAM
-    from hil.brain.fitness import EpisodeConfig, draw_perturbations
-    from hil.brain.ga import GaConfig, next_generation
-    from hil.brain.genome import make_arch
+    from controllers.driven import evaluate_driven, run_episodes_driven
+    from controllers.evaluate import run_episodes_numpy
+    from controllers.evolution import HELDOUT_STREAM, TRAIN_STREAM
+    from controllers.fitness import EpisodeConfig, draw_perturbations
+    from controllers.ga import GaConfig, next_generation
+    from controllers.genome import make_arch
     from sim.posture import PostureParams
     params = PostureParams()
     arch = make_arch("ctrnn", n_neurons=8, inputs="rest")

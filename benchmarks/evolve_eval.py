@@ -20,11 +20,11 @@ import time
 
 import numpy as np
 
-from hil.brain.evaluate import InlineExecutor, evaluate_population, initial_state
-from hil.brain.evolution import RunSettings, run_evolution
-from hil.brain.fitness import EpisodeConfig, draw_perturbations
-from hil.brain.ga import GaConfig
-from hil.brain.genome import make_arch
+from controllers.evaluate import InlineExecutor, evaluate_population, initial_state
+from controllers.evolution import RunSettings, run_evolution
+from controllers.fitness import EpisodeConfig, draw_perturbations
+from controllers.ga import GaConfig
+from controllers.genome import make_arch
 from sim.posture import PostureParams, dynamics
 from sim.posture.kernel import posture_step_inplace
 

@@ -124,7 +124,7 @@ class Parts:
         self._undo.append((owner, name, original))
 
     def wrap_robot(self, robot) -> None:
-        import hil.robot._fast as fast
+        import hil.robot.kernels as fast
         self.wrap("plant step", robot.plant, "step")
         # looked up at each tick: the compiled period (pots, every MCU's control ISR, the bank's
         # sub-steps with the current ISRs), and its sub-steps resumed after a fault or a scalar step
@@ -146,7 +146,7 @@ class Parts:
 def posture_leg(seconds: float, brain: bool) -> float:
     import can
     import dbc
-    from hil.brain.champion import bundled_champion_path, load_controller
+    from controllers.champion import bundled_champion_path, load_controller
     from hil.brain.runtime import PostureBrain
     from hil.robot import build_robot
     from hil.world import drop_world, get_world
@@ -224,7 +224,7 @@ def biped15(seconds: float) -> float:
 def by_package(stats: pstats.Stats) -> dict:
     groups = defaultdict(float)
     for (path, _line, _name), (_cc, _nc, tt, _ct, _callers) in stats.stats.items():
-        for key in ("mcu_emulator", "pdu_model", "sim/", "hil/bus", "hil/robot", "hil/brain", "hil/clock",
+        for key in ("mcu_emulator", "pdu_model", "sim/", "hil/bus", "hil/robot", "hil/brain", "controllers/", "hil/clock",
                     "hil/pycan", "site-packages/can", "mujoco", "numpy"):
             if key in path:
                 groups[key] += tt

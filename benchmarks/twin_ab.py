@@ -69,7 +69,7 @@ def run_case(checkout: Path, n: int, ticks: int) -> tuple[str, float]:
 
 PARTS = r'''
 import time, numpy as np
-from hil.robot import _fast as fast
+from hil.robot import kernels
 from hil.robot.twin import Twin
 from mcu_emulator.core import control_isr_rows, current_isr_rows
 from pdu_model._bank_numba import step_inplace
@@ -95,11 +95,11 @@ div = d.divider
 print("control_isrs", best(lambda: control_isr_rows(0, a.rows, 50_000_000, *a.kernel_args())))
 print("current_isrs", div * best(lambda: current_isr_rows(0, a.rows, a.F, a.I, a.RF, a.RI)))
 print("bank_substeps", div * best(lambda: step_inplace(
-    W[fast.W_DUTY], WB[0], WB[1], W[fast.W_SUPPLY_V], W[fast.W_Q], W[fast.W_QD], K[fast.K_SUB_S],
+    W[kernels.W_DUTY], WB[0], WB[1], W[kernels.W_SUPPLY_V], W[kernels.W_Q], W[kernels.W_QD], K[kernels.K_SUB_S],
     BF[0].copy(), BF[1].copy(), BF[2].copy(), BB[0].copy(), BB[1].copy(), BF[3].copy(), BF[4].copy(),
     P, d.buf.copy(), d.bbuf.copy())))
 noise = np.zeros((div, d.n))
-print("drive_period", best(lambda: fast.drive_period(0, div, K, W.copy(), d.WI.copy(), WB.copy(), BF.copy(),
+print("drive_period", best(lambda: kernels.drive_period(0, div, K, W.copy(), d.WI.copy(), WB.copy(), BF.copy(),
       BB.copy(), P, d.buf.copy(), d.bbuf.copy(), noise, a.F.copy(), a.I.copy(), a.RF, a.RI)))
 '''
 

@@ -1,1 +1,1 @@
-"""The Brain: neural posture controllers, their genomes, the GA that evolves them, evaluation."""
+"""The Brain's python-can runtime: the posture controller (``controllers``) on any CAN bus."""

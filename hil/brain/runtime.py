@@ -94,7 +94,7 @@ class PostureBrain:
         self._fault_names = tuple(n for n in status.signals if n.startswith("Fault_"))
         self._unpack_status = status.unpacker(("State", *self._fault_names),
                                               raw=("State", *self._fault_names))
-        # A controller may read the ankle potentiometers too (hil.brain.champion schema 2: inputs
+        # A controller may read the ankle potentiometers too (controllers.champion schema 2: inputs
         # forces + ankle angles, x = (F_0..F_3, q_x, q_y) with q in rad): those come from the
         # MCU's JointState frame of the ankle pair.
         self.reads_ankle = getattr(controller, "n_inputs", 4) == 6

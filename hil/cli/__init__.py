@@ -3,7 +3,7 @@
 A subcommand module registers its parser and sets ``func`` to a ``_do_<cmd>(args) -> int``.
 Bad input raises ``CliError`` (or ``ValueError``); ``main`` prints it on one line and exits 2.
 Every command builds every subcommand's parser, so a subcommand module imports at its top only
-what its parser needs (numpy-free names such as ``hil.brain.options``); numpy, scipy, matplotlib,
+what its parser needs (numpy-free names such as ``controllers.options``); numpy, scipy, matplotlib,
 numba kernels, python-can, cantools and asyncio are imported inside ``_do_<cmd>``
 (tests/unit/test_cli_startup.py checks ``hil --help`` in a fresh interpreter).
 """

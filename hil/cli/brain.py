@@ -26,7 +26,7 @@ def add_subparser(subparsers) -> None:
                                         "hil brain -i socketcand -c hil0 --bus-kwargs host=127.0.0.1 port=29536",
                                         note="the robot served in one process, the Brain in another"))
     p.add_argument("--controller", metavar="FILE",
-                   help="controller JSON (default: the bundled hil/champions/posture_ctrnn_hil.json)")
+                   help="controller JSON (default: the bundled controllers/champions/posture_ctrnn_hil.json)")
     p.add_argument("--duration", metavar="S", type=float, default=10.0, help="seconds to run (default 10)")
     p.add_argument("--json", action="store_true", help="print the Brain's statistics as JSON")
     p.add_argument("--clear-fault", action="store_true",

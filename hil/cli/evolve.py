@@ -1,13 +1,13 @@
-"""``hil evolve``: evolve a posture controller with the paper's GA (see hil.brain.evolution).
+"""``hil evolve``: evolve a posture controller with the paper's GA (see controllers.evolution).
 
 Writes into ``--out DIR`` (default ``runs/evolve-<arch>-<YYYYmmdd-HHMMSS>`` in the working
 directory, printed at start): ``checkpoint.json`` (after every generation, atomically),
 ``champion.json`` (schema ``hil.controller`` v1, v2 with ``--sensors forces+ankle``; see
-hil.brain.champion) and ``fitness.png``.
+controllers.champion) and ``fitness.png``.
 ``--resume DIR`` continues a run from its checkpoint with the settings stored there.
 ``--inputs`` picks the network input scaling (default ``rest``: deviations from the rest-posture
 corner forces, 1 N per unit); ``--input-delay-steps/--force-noise-n/--force-quantum-n`` evolve
-through the HIL sensor path (hil.brain.sensor). ``--sensors forces+ankle`` (beyond the paper,
+through the HIL sensor path (controllers.sensor). ``--sensors forces+ankle`` (beyond the paper,
 CTRNNs): the controller also reads the two ankle joint angles (``--ankle-scale-deg`` per unit input
 around the rest posture's; ``--angle-quantum-deg 0.05`` / ``--angle-noise-deg`` on their sensor
 path). See docs/reproduction.md.
@@ -20,10 +20,10 @@ import sys
 import time
 from pathlib import Path
 
-from hil.cli import example
+from hil.cli import build_parser, example
 
 # Only the numpy-free names at import: `hil --help` lists them; the run imports the rest.
-from hil.brain.options import (
+from controllers.options import (
     ARCH_NAMES, DEFAULT_EPISODE_S, DEFAULT_HELDOUT_SETS, DEFAULT_TRAIN_SETS, ENGINES, INIT_MODES,
     INPUT_MODES, PLANTS, SENSORS,
 )
@@ -107,12 +107,12 @@ def add_subparser(subparsers) -> None:
                    help="reality gap: ankle-angle quantization step in degrees, e.g. 0.05 (the bus; default 0)")
     p.add_argument("--init", choices=INIT_MODES, default=None,
                    help="initial population: random (default, the paper) or leg-p = the hand-made leg-angle "
-                        "controller (hil.brain.designed; needs --sensors forces+ankle) plus noise")
+                        "controller (controllers.designed; needs --sensors forces+ankle) plus noise")
     p.add_argument("--init-sigma", type=float, default=None, metavar="S",
                    help="--init leg-p: standard deviation of the noise added to every gene (default 0.1)")
     p.add_argument("--plant", choices=PLANTS, default=None,
                    help="score on the ideal plant (default, the paper) or driven: the HIL's firmware "
-                        "torque mode, lead-screw drive, CAN delay and sensors (hil.brain.driven, on the robot file's batched twin)")
+                        "torque mode, lead-screw drive, CAN delay and sensors (controllers.driven, on the robot file's batched twin)")
     p.add_argument("--workers", type=int, default=None, help="evaluate in a pool of N processes")
     p.add_argument("--executor", default=None, metavar="URL", help="evaluate on a Dask cluster: dask://HOST:PORT")
     p.add_argument("--executor-timeout", type=float, default=5.0, metavar="S",
@@ -123,10 +123,10 @@ def add_subparser(subparsers) -> None:
 
 
 def _settings_from_args(args) -> RunSettings:
-    from hil.brain.evolution import RunSettings
-    from hil.brain.fitness import EpisodeConfig
-    from hil.brain.ga import GaConfig
-    from hil.brain.genome import make_arch
+    from controllers.evolution import RunSettings
+    from controllers.fitness import EpisodeConfig
+    from controllers.ga import GaConfig
+    from controllers.genome import make_arch
     values = {dest: (default if getattr(args, dest) is None else getattr(args, dest))
               for dest, _flag, default in RUN_OPTIONS}
     arch = make_arch(values["arch"], n_hidden=values["hidden"], n_neurons=values["neurons"],
@@ -180,7 +180,7 @@ def _settings_from_args(args) -> RunSettings:
                            command=shlex.join(parts), init=values["init"],
                            init_sigma=float(values["init_sigma"]))
     if settings.init == "leg-p":
-        from hil.brain.designed import leg_angle_p_genome
+        from controllers.designed import leg_angle_p_genome
         leg_angle_p_genome(arch)   # a one-line error now rather than after the executor starts
     return settings
 
@@ -190,7 +190,6 @@ def settings_from_command(command: str) -> RunSettings:
     argv = shlex.split(command)
     if argv[:2] != ["hil", "evolve"]:
         raise ValueError(f"command: expected 'hil evolve ...', got {command!r}")
-    from hil.cli import build_parser
     return _settings_from_args(build_parser().parse_args(argv[1:]))
 
 
@@ -244,11 +243,11 @@ class _Progress:
 
 
 def _do_evolve(args) -> int:
-    from hil.brain.champion import dumps_champion
-    from hil.brain.checkpoint import CHECKPOINT_NAME, atomic_write_text, load_checkpoint
-    from hil.brain.evolution import RunSettings, check_resumable, run_evolution
-    from hil.brain.executors import open_executor
-    from hil.brain.plots import plot_fitness_curve
+    from controllers.champion import dumps_champion
+    from controllers.checkpoint import CHECKPOINT_NAME, atomic_write_text, load_checkpoint
+    from controllers.evolution import RunSettings, check_resumable, run_evolution
+    from controllers.executors import open_executor
+    from hil.plots import plot_fitness_curve
     if args.resume is not None:
         _check_resume_flags(args)
         state = load_checkpoint(args.resume, warn=lambda text: print(f"hil evolve: warning: {text}",

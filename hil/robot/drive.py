@@ -1,10 +1,10 @@
 """The drive chain of a control period, for the timed-bus robot and the batched twin alike.
 
-``DriveChain`` holds the period's packed arrays (``hil.robot._fast``: K, W, WI, WB, BF, BB), the
+``DriveChain`` holds the period's packed arrays (``hil.robot.kernels``: K, W, WI, WB, BF, BB), the
 actuator bank's buffers and the ADC noise stream, and ``period`` runs one control period of
 every firmware row it serves: the pots and thermal flags into the registers, the control ISRs,
 then ``current_loop_divider`` electrical sub-steps (bank, current-sense ADC, current ISRs) in one
-compiled call (``hil.robot._fast.hardware_period``); a sub-step that needs the bank's scalar path
+compiled call (``hil.robot.kernels.hardware_period``); a sub-step that needs the bank's scalar path
 (bridge trip, lockout, shutdown) is done here and the compiled call resumes after it.
 
 Bank slot k is channel ``slot_ch[k]`` of firmware row ``slot_row[k]``: the timed-bus robot's
@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hil.robot import _fast as fast
+from hil.robot import kernels
 
 NOISE_BLOCK = 8192             # Gaussian samples drawn per refill (one seeded Generator)
 
@@ -41,16 +41,16 @@ class DriveChain:
                            float(adc.full_scale_code), adc.noise_lsb_rms, sense.lsb_v, sense.reference_v,
                            sense.inl_lsb, float(sense.full_scale_code), sense.noise_lsb_rms,
                            self.sense.sense_resistor_ohm, self.sub_s])
-        assert self.K.shape == (fast.K_ROWS,)
-        self.W = np.zeros((fast.W_ROWS, n))
-        self.WI = np.zeros((fast.WI_ROWS, n), np.int64)
-        self.WB = np.zeros((fast.WB_ROWS, n), bool)
-        self.W[fast.W_SUPPLY_V] = supply_v
-        self.W[fast.W_THERMAL_FLAG_C] = bank.thermal_flag_c
-        self.W[fast.W_POT_FAULT_COUNTS] = -1.0     # no pot fault injected (Robot.inject_pot_counts)
-        self.WB[fast.WB_BRAKE] = True
-        self.WI[fast.WI_SLOT_ROW] = slot_row
-        self.WI[fast.WI_SLOT_CH] = slot_ch
+        assert self.K.shape == (kernels.K_ROWS,)
+        self.W = np.zeros((kernels.W_ROWS, n))
+        self.WI = np.zeros((kernels.WI_ROWS, n), np.int64)
+        self.WB = np.zeros((kernels.WB_ROWS, n), bool)
+        self.W[kernels.W_SUPPLY_V] = supply_v
+        self.W[kernels.W_THERMAL_FLAG_C] = bank.thermal_flag_c
+        self.W[kernels.W_POT_FAULT_COUNTS] = -1.0     # no pot fault injected (Robot.inject_pot_counts)
+        self.WB[kernels.WB_BRAKE] = True
+        self.WI[kernels.WI_SLOT_ROW] = slot_row
+        self.WI[kernels.WI_SLOT_CH] = slot_ch
         self._views()
         self.BF = np.array([bank_state.motor_current_a, bank_state.junction_temperature_c,
                             bank_state.case_temperature_c, bank_state.overcurrent_off_remaining_s,
@@ -63,24 +63,24 @@ class DriveChain:
 
     def _views(self) -> None:
         W, WI, WB = self.W, self.WI, self.WB
-        self.supply_v = W[fast.W_SUPPLY_V]
-        self.pot_fault_counts = W[fast.W_POT_FAULT_COUNTS]
-        self.slot_angles, self.volts = W[fast.W_ANGLE], W[fast.W_VOLTS]
-        self.q, self.qd, self.duty, self.tau_q = W[fast.W_Q], W[fast.W_QD], W[fast.W_DUTY], W[fast.W_TAU]
-        self.dir, self.brake = WB[fast.WB_DIR], WB[fast.WB_BRAKE]
-        self.codes = WI[fast.WI_CODES]              # current-sense ADC register (10 kHz)
-        self.pot_codes = WI[fast.WI_POT_CODES]      # pot ADC register (1 kHz)
-        self.slot_row, self.slot_ch = WI[fast.WI_SLOT_ROW], WI[fast.WI_SLOT_CH]
+        self.supply_v = W[kernels.W_SUPPLY_V]
+        self.pot_fault_counts = W[kernels.W_POT_FAULT_COUNTS]
+        self.slot_angles, self.volts = W[kernels.W_ANGLE], W[kernels.W_VOLTS]
+        self.q, self.qd, self.duty, self.tau_q = W[kernels.W_Q], W[kernels.W_QD], W[kernels.W_DUTY], W[kernels.W_TAU]
+        self.dir, self.brake = WB[kernels.WB_DIR], WB[kernels.WB_BRAKE]
+        self.codes = WI[kernels.WI_CODES]              # current-sense ADC register (10 kHz)
+        self.pot_codes = WI[kernels.WI_POT_CODES]      # pot ADC register (1 kHz)
+        self.slot_row, self.slot_ch = WI[kernels.WI_SLOT_ROW], WI[kernels.WI_SLOT_CH]
 
     def _state_views(self, trip_count):
         """A ``BankState`` whose fields are views of BF and BB (the compiled period's state)."""
         from pdu_model.bank import BankState
         return BankState(
-            motor_current_a=self.BF[fast.BF_CURRENT], junction_temperature_c=self.BF[fast.BF_JUNCTION],
-            case_temperature_c=self.BF[fast.BF_CASE], thermal_shutdown=self.BB[fast.BB_SHUTDOWN],
-            undervoltage_lockout=self.BB[fast.BB_UVLO],
-            overcurrent_off_remaining_s=self.BF[fast.BF_OC_OFF],
-            overcurrent_trip_count=trip_count, stick_anchor_m=self.BF[fast.BF_ANCHOR])
+            motor_current_a=self.BF[kernels.BF_CURRENT], junction_temperature_c=self.BF[kernels.BF_JUNCTION],
+            case_temperature_c=self.BF[kernels.BF_CASE], thermal_shutdown=self.BB[kernels.BB_SHUTDOWN],
+            undervoltage_lockout=self.BB[kernels.BB_UVLO],
+            overcurrent_off_remaining_s=self.BF[kernels.BF_OC_OFF],
+            overcurrent_trip_count=trip_count, stick_anchor_m=self.BF[kernels.BF_ANCHOR])
 
     def select(self, slots: np.ndarray, bank, slot_row: np.ndarray) -> None:
         """Keep bank slots ``slots`` (in that order) on the cut-down ``bank``; they now sit on
@@ -89,7 +89,7 @@ class DriveChain:
         self.n = bank.n
         self.W, self.WI, self.WB, self.BF, self.BB = (np.ascontiguousarray(a[:, slots])
                                                       for a in (self.W, self.WI, self.WB, self.BF, self.BB))
-        self.WI[fast.WI_SLOT_ROW] = slot_row
+        self.WI[kernels.WI_SLOT_ROW] = slot_row
         self._views()
         self.bank_state = self._state_views(np.ascontiguousarray(self.bank_state.overcurrent_trip_count[slots]))
         self.buf, self.bbuf = (np.ascontiguousarray(a[:, slots]) for a in (self.buf, self.bbuf))
@@ -110,7 +110,7 @@ class DriveChain:
         ``t_ns``, the slots' angles, q and q' set; ``pot_noise`` one standard normal per slot.
         ``on_reports(t_ns)`` makes the transitions of rows whose control ISR reported a fault
         (the faces, or ``core.apply_reports``). Returns the sub-step mean actuator torques."""
-        from hil.robot._fast import adc_codes_into, current_isrs, drive_period, hardware_period, read_registers
+        from hil.robot.kernels import adc_codes_into, current_isrs, drive_period, hardware_period, read_registers
         F, I, RF, RI = arrays.F, arrays.I, arrays.RF, arrays.RI
         bank, buf, bbuf, tau = self.bank, self.buf, self.bbuf, self.tau_q
         K, W, WI, WB, BF, BB = self.K, self.W, self.WI, self.WB, self.BF, self.BB
@@ -120,7 +120,7 @@ class DriveChain:
                             buf, bbuf, pot_noise, noise, F, I, RF, RI, arrays.KX, arrays.KY, arrays.FOOT,
                             arrays.FSM)
         if j < self.divider:
-            noise_lsb = noise * K[fast.K_SENSE_NOISE_LSB]
+            noise_lsb = noise * K[kernels.K_SENSE_NOISE_LSB]
         if j < 0:                           # a fault reported: the transitions first
             on_reports(t_ns)
             j = drive_period(0, self.divider, K, W, WI, WB, BF, BB, bank.packed_params, buf, bbuf,
@@ -143,7 +143,7 @@ class DriveChain:
 
     def warm_up(self) -> None:
         """Compile (or load from numba's cache) every kernel of the period on scratch copies."""
-        from hil.robot._fast import adc_codes_into, current_isrs, drive_period, hardware_period, read_registers
+        from hil.robot.kernels import adc_codes_into, current_isrs, drive_period, hardware_period, read_registers
         from mcu_emulator.core import DT_CURRENT_S, DT_S, N_CHANNELS, TEMP_V_PER_C, FirmwareArrays
         n = self.n
         fa = FirmwareArrays(1, n, 2)          # scratch firmware: one row, not operational
@@ -152,8 +152,8 @@ class DriveChain:
         fa.RF[TEMP_V_PER_C] = 0.01
         F, I, RF, RI = fa.F, fa.I, fa.RF, fa.RI
         K, W, WI, WB, BF, BB = (a.copy() for a in (self.K, self.W, self.WI, self.WB, self.BF, self.BB))
-        WI[fast.WI_SLOT_ROW] = 0              # every slot in the scratch row 0
-        WI[fast.WI_SLOT_CH] = np.arange(n)
+        WI[kernels.WI_SLOT_ROW] = 0              # every slot in the scratch row 0
+        WI[kernels.WI_SLOT_CH] = np.arange(n)
         buf, bbuf = self.bank.new_buffers()
         adc_codes_into(W[0], W[0], 1.0, 5.0, 0.0, 4095.0, WI[0])
         read_registers(WI[2], WI[3], I, W[0], WB[0], WB[1])

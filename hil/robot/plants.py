@@ -105,8 +105,8 @@ class PosturePlantAdapter:
 
     def _through_drive_inertia(self, drive_torques_nm: np.ndarray) -> tuple[float, float]:
         """Ankle torques once the drive's reflected inertia has taken its share
-        (``hil.robot._fast.ankle_torques_through_drive_inertia``, solved within the step)."""
-        from hil.robot._fast import ankle_torques_through_drive_inertia
+        (``hil.robot.kernels.ankle_torques_through_drive_inertia``, solved within the step)."""
+        from hil.robot.kernels import ankle_torques_through_drive_inertia
         s = self.plant.state[0]
         f = self.plant.corner_forces_n[0]
         j = self.reflected_inertia_kgm2

@@ -67,7 +67,7 @@ class SignalPack:
 class PostureRows:
     """The posture plant (sim.posture, paper §3.1) for n robots: joints ``ankle_roll``,
     ``ankle_pitch`` as ``hil.robot.plants.PosturePlantAdapter`` has them, the drive's reflected
-    inertia solved into the ankle torques within the step (``_fast.ankle_torques_rows``)."""
+    inertia solved into the ankle torques within the step (``kernels.ankle_torques_rows``)."""
 
     def __init__(self, options: dict, step_s: float, seed: int, n: int, *, perturbation=None,
                  leg_angles_rad=None) -> None:
@@ -109,7 +109,7 @@ class PostureRows:
         return self.forces
 
     def step(self, drive_torques_nm: np.ndarray, inertia_kgm2: np.ndarray) -> None:
-        from hil.robot._fast import ankle_torques_rows
+        from hil.robot.kernels import ankle_torques_rows
         from sim.posture.kernel import posture_step_inplace
         ankle_torques_rows(self.state, self.forces, self.perturbation, self.t_s, self._kp,
                            drive_torques_nm, inertia_kgm2, self.torques)
@@ -242,8 +242,8 @@ class Twin:
                                 np.tile(self._ch_of_slot, self.n), layout.divider, layout.period_ns,
                                 np.random.default_rng([seed, 0x48494C]))
         if not sensor_noise:
-            from hil.robot import _fast as fast
-            self.drive.K[fast.K_POT_NOISE_LSB] = self.drive.K[fast.K_SENSE_NOISE_LSB] = 0.0
+            from hil.robot import kernels
+            self.drive.K[kernels.K_POT_NOISE_LSB] = self.drive.K[kernels.K_SENSE_NOISE_LSB] = 0.0
         self._feet = []          # (mcu index, foot name, LoadCellArray)
         for mi, m in enumerate(layout.mcus):
             if m.spec.foot is not None:

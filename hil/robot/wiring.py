@@ -418,7 +418,7 @@ class _Stepper:
 
     def _sample_feet(self) -> None:
         """The foot load cells into the firmware's registers (the pots and thermal flags are
-        sampled in the compiled period, ``hil.robot._fast.sample_registers``)."""
+        sampled in the compiled period, ``hil.robot.kernels.sample_registers``)."""
         plant = self.robot.plant
         for registers, cells, foot, extra_n in self.feet:
             forces = plant.corner_forces_n(foot)

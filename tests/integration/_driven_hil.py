@@ -1,4 +1,4 @@
-"""The full HIL posture bench driven by a python-can Brain, for comparing the driven plant (hil.brain.driven)
+"""The full HIL posture bench driven by a python-can Brain, for comparing the driven plant (controllers.driven)
 with it: the robot file posture_leg with a fixed perturbation, built as ``hil run`` builds it."""
 from __future__ import annotations
 

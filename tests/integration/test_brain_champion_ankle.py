@@ -4,12 +4,12 @@ import json
 
 import numpy as np
 
-from hil.brain.champion import bundled_champion_path, load_controller
-from hil.brain.evaluate import InlineExecutor, evaluate_population
-from hil.brain.evolution import RunSettings, heldout_perturbations
-from hil.brain.fitness import EpisodeConfig
-from hil.brain.ga import GaConfig
-from hil.brain.genome import arch_from_spec
+from controllers.champion import bundled_champion_path, load_controller
+from controllers.evaluate import InlineExecutor, evaluate_population
+from controllers.evolution import RunSettings, heldout_perturbations
+from controllers.fitness import EpisodeConfig
+from controllers.ga import GaConfig
+from controllers.genome import arch_from_spec
 from sim.posture import PostureParams, PosturePlant
 
 NAME = "posture_ctrnn_ankle.json"

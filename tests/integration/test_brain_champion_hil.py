@@ -2,7 +2,7 @@
 import json
 
 
-from hil.brain.champion import BUNDLED_HIL, bundled_champion_path, load_controller
+from controllers.champion import BUNDLED_HIL, bundled_champion_path, load_controller
 from hil.cli import main
 
 

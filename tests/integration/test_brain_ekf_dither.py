@@ -5,10 +5,10 @@ the bundled file's 2 Nm, 10 Hz dither it holds the sets through the bench's 0.02
 import numpy as np
 import pytest
 
-from hil.brain import ekf
-from hil.brain.champion import bundled_champion_path, load_controller
-from hil.brain.evolution import HELDOUT_STREAM
-from hil.brain.fitness import draw_perturbations
+from controllers import ekf
+from controllers.champion import bundled_champion_path, load_controller
+from controllers.evolution import HELDOUT_STREAM
+from controllers.fitness import draw_perturbations
 from sim.posture import PostureParams
 
 PARAMS = PostureParams()
@@ -19,7 +19,7 @@ def test_the_bundled_file_loads_as_a_force_only_ekf_with_its_dither():
     controller, doc = load_controller(bundled_champion_path(BUNDLED))
     assert isinstance(controller, ekf.EkfLqr) and controller.n_inputs == 4
     assert controller.filter_params.dither_nm == doc["parameters"]["dither_nm"] == 2.0
-    assert doc["fitness"]["heldout"]["success_rate"] == 1.0 and doc["command"].startswith("python -m hil.brain.ekf")
+    assert doc["fitness"]["heldout"]["success_rate"] == 1.0 and doc["command"].startswith("python -m hil.experiments.ekf_champion")
 
 
 @pytest.mark.slow

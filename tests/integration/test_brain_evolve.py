@@ -2,14 +2,14 @@
 import numpy as np
 import pytest
 
-from hil.brain.champion import dumps_champion
-from hil.brain.checkpoint import load_checkpoint
-from hil.brain.evaluate import InlineExecutor, evaluate_population
-from hil.brain.evolution import RunSettings, run_evolution
-from hil.brain.executors import open_executor
-from hil.brain.fitness import EpisodeConfig, draw_perturbations
-from hil.brain.ga import GaConfig
-from hil.brain.genome import CtrnnArch
+from controllers.champion import dumps_champion
+from controllers.checkpoint import load_checkpoint
+from controllers.evaluate import InlineExecutor, evaluate_population
+from controllers.evolution import RunSettings, run_evolution
+from controllers.executors import open_executor
+from controllers.fitness import EpisodeConfig, draw_perturbations
+from controllers.ga import GaConfig
+from controllers.genome import CtrnnArch
 from sim.posture import PostureParams
 
 

@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from hil.brain.champion import load_controller
+from controllers.champion import load_controller
 from hil.cli import main
 
 SMALL = ["--population", "6", "--episode-s", "0.4", "--train-sets", "2", "--heldout-sets", "2", "--seed", "5"]

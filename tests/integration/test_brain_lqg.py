@@ -1,8 +1,8 @@
 """The force-only LQG reference: the corner forces suffice for the pitch, not for the roll."""
 import numpy as np
 
-from hil.brain import ekf, lqg
-from hil.brain.fitness import draw_perturbations
+from controllers import ekf, lqg
+from controllers.fitness import draw_perturbations
 from sim.posture import PostureParams
 
 PARAMS = PostureParams()

@@ -1,21 +1,21 @@
 """Every bundled champion is what its recorded ``hil evolve`` command makes: its first generations
 re-run to the bit (their history rows and digests), and its genome scores its recorded training
-and held-out fitness. The whole regenerations (minutes each) are ``python -m hil.brain.regenerate``
+and held-out fitness. The whole regenerations (minutes each) are ``python -m hil.cli.regenerate``
 (docs/benchmarks.md).
 
 To the bit wherever the C library computes what it computed on the host that made the file (the
 same ``libm_fingerprint``: every x86-64 CPU with AVX2 and FMA, whatever its vector width, since the
-path calls no CPU-dispatched numpy loop, hil.brain.libm). Elsewhere the first generation and the
-champion's fitness are compared within hil.brain.regenerate's stated tolerances."""
+path calls no CPU-dispatched numpy loop, controllers.libm). Elsewhere the first generation and the
+champion's fitness are compared within hil.cli.regenerate's stated tolerances."""
 import numpy as np
 import pytest
 
-from hil.brain.champion import BUNDLED_CHAMPIONS, BUNDLED_HIL, bundled_champion_path, champion_document, dumps_champion
-from hil.brain.evaluate import InlineExecutor, evaluate_population
-from hil.brain.evolution import heldout_test, run_evolution, training_perturbations
-from hil.brain.genome import arch_from_spec
-from hil.brain.libm import libm_fingerprint
-from hil.brain.regenerate import FITNESS_TOLERANCE, bundled_run, close_parting, first_parting
+from controllers.champion import BUNDLED_CHAMPIONS, BUNDLED_HIL, bundled_champion_path, champion_document, dumps_champion
+from controllers.evaluate import InlineExecutor, evaluate_population
+from controllers.evolution import heldout_test, run_evolution, training_perturbations
+from controllers.genome import arch_from_spec
+from controllers.libm import libm_fingerprint
+from hil.cli.regenerate import FITNESS_TOLERANCE, bundled_run, close_parting, first_parting
 from sim.posture import PostureParams
 
 # Two generations: the initial population and the first one the GA bred from it (selection,

@@ -1,13 +1,13 @@
-"""The GA's driven plant (hil.brain.driven on the batched twin) against the full HIL (a
+"""The GA's driven plant (controllers.driven on the batched twin) against the full HIL (a
 python-can Brain, the firmware over the simulated CAN bus, PDUs, actuators, ADCs, load cells,
 posture plant): a controller scores there exactly what its run on the bench scores."""
 import numpy as np
 import pytest
 
-from hil.brain.champion import BUNDLED_CTRNN, BUNDLED_HIL, bundled_champion_path, load_controller
-from hil.brain.driven import run_episodes_driven
-from hil.brain.evaluate import EpisodeConfig
-from hil.brain.fitness import deviation_rad
+from controllers.champion import BUNDLED_CTRNN, BUNDLED_HIL, bundled_champion_path, load_controller
+from controllers.driven import run_episodes_driven
+from controllers.evaluate import EpisodeConfig
+from controllers.fitness import deviation_rad
 from sim.posture import PostureParams
 
 from _driven_hil import _run
@@ -16,7 +16,7 @@ PERT = np.array([0.3, 2.0, -0.2, 3.0, 0.4, 1.5, 0.3, 2.5])
 
 
 def hil_score(legs, fell, episode, params):
-    """The fitness integrand of hil.brain.evaluate over the bench's leg angles, up to the fall."""
+    """The fitness integrand of controllers.evaluate over the bench's leg angles, up to the fall."""
     dt = params.dt_s
     steps = len(legs) if fell is None else int(round(fell / dt)) - 1
     d_ref = np.radians(episode.deviation_ref_deg)

@@ -5,7 +5,7 @@ import json
 
 import pytest
 
-from hil.brain.checkpoint import CHECKSUM_FIELD, content_checksum
+from controllers.checkpoint import CHECKSUM_FIELD, content_checksum
 from hil.cli import main
 
 SMALL = ["--population", "6", "--episode-s", "0.3", "--train-sets", "2", "--heldout-sets", "2", "--seed", "5",

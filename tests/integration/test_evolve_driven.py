@@ -3,7 +3,7 @@ import json
 
 import pytest
 
-from hil.brain.fitness import EpisodeConfig
+from controllers.fitness import EpisodeConfig
 from hil.cli import main
 
 

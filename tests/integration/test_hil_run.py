@@ -70,7 +70,7 @@ def test_hil_run_rejects_a_controller_of_the_wrong_schema(tmp_path, capsys):
 def test_brain_runs_of_odd_lengths_end(tmp_path):
     """Float seconds over an integer-ns clock: remainders below 1 ns must not spin forever."""
     import dbc
-    from hil.brain.champion import bundled_champion_path, load_controller
+    from controllers.champion import bundled_champion_path, load_controller
     from hil.brain.runtime import PostureBrain
     from hil.robot import build_robot
     from hil.world import get_world

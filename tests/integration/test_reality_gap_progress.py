@@ -1,5 +1,5 @@
-"""``python -m hil.brain.reality_gap`` (minutes) says each finished run on stderr; stdout is the table."""
-from hil.brain import reality_gap
+"""``python -m hil.experiments.reality_gap`` (minutes) says each finished run on stderr; stdout is the table."""
+from hil.experiments import reality_gap
 
 
 def test_each_finished_run_is_one_line_on_stderr(capsys):

@@ -1,5 +1,5 @@
 """The robot's compiled control period (every MCU's firmware kernels, mcu_emulator.core, with the
-actuator bank in hil.robot._fast.drive_period, handing sub-steps that need the bank's scalar path
+actuator bank in hil.robot.kernels.drive_period, handing sub-steps that need the bank's scalar path
 back to Python) reproduces, bit for bit, what the firmware in plain Python did before it was
 compiled (commit 049607c): the plant, the drive and the firmware's state, and the frames on the
 wire (kind, time, ID, bytes; re-recorded with the CiA 301 protocol, see RECORDED), through the protection paths — biped15 standing and after its

@@ -5,7 +5,7 @@ import uuid
 import can
 
 import dbc
-from hil.brain.champion import BUNDLED_HIL, bundled_champion_path, load_controller
+from controllers.champion import BUNDLED_HIL, bundled_champion_path, load_controller
 from hil.brain.runtime import PostureBrain
 from hil.cli.serve import format_robot_line
 from hil.robot import build_robot

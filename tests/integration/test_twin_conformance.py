@@ -22,7 +22,7 @@ import pytest
 
 import dbc
 from dbc.codec import Codec
-from hil.robot import _fast as fast
+from hil.robot import kernels
 from hil.robot import load_robot_spec
 from hil.robot.twin import Twin
 from mcu_emulator import firmware as fwm
@@ -66,18 +66,18 @@ def scenario(kind):
     if kind == "thermal":
         def heat(k, drive):
             if k == 20 or k >= 150:    # the pitch actuator's bridge past its 145 degC flag: once, then held
-                drive.BF[fast.BF_JUNCTION, 0] = 152.0 if k == 20 else 170.0
+                drive.BF[kernels.BF_JUNCTION, 0] = 152.0 if k == 20 else 170.0
         return spec, hold, heat
     if kind == "stuck pot":
         def freeze(k, drive):
             if k == 100:          # the wiper reads mid-travel whatever the angle, without noise
-                drive.K[fast.K_POT_TRAVEL_RAD] = 1e9
-                drive.K[fast.K_POT_NOISE_LSB] = 0.0
+                drive.K[kernels.K_POT_TRAVEL_RAD] = 1e9
+                drive.K[kernels.K_POT_NOISE_LSB] = 0.0
         return spec, lambda k, f: (0.0, 15.0), freeze
     if kind == "rail pot":
         def rail(k, drive):
             if k == 100:          # the pot turned to its low rail
-                drive.K[fast.K_POT_MID_RAD] = 4.0
+                drive.K[kernels.K_POT_MID_RAD] = 4.0
         return spec, hold, rail
     if kind == "watchdog":
         return spec, lambda k, f: hold(k, f) if k < 200 else None, nothing
@@ -193,7 +193,7 @@ def biped_frames(kind):
 def biped_inject(kind):
     def heat(k, drive):
         if kind == "thermal" and k >= 100:      # the left ankle pitch bridge past its thermal flag
-            drive.BF[fast.BF_JUNCTION, 0] = 170.0
+            drive.BF[kernels.BF_JUNCTION, 0] = 170.0
     return heat
 
 

@@ -2,9 +2,9 @@
 import numpy as np
 from hypothesis import given, settings, strategies as st
 
-from hil.brain.controllers import MIN_NEURONS
-from hil.brain.ga import GaConfig, next_generation
-from hil.brain.genome import CtrnnArch
+from controllers.networks import MIN_NEURONS
+from controllers.ga import GaConfig, next_generation
+from controllers.genome import CtrnnArch
 
 
 @settings(max_examples=25, deadline=None)

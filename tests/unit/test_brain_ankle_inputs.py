@@ -6,13 +6,13 @@ import math
 import numpy as np
 import pytest
 
-from hil.brain import sensor
-from hil.brain.champion import (
+from controllers import sensor
+from controllers.champion import (
     bundled_champion_path, champion_document, controller_from_document, dumps_champion, load_controller)
-from hil.brain.controllers import FORCE_INPUT_NAMES
-from hil.brain.evaluate import InlineExecutor, evaluate_population
-from hil.brain.fitness import EpisodeConfig, draw_perturbations
-from hil.brain.genome import arch_from_spec, make_arch, rest_ankle_angles_rad, rest_corner_forces_n
+from controllers.networks import FORCE_INPUT_NAMES
+from controllers.evaluate import InlineExecutor, evaluate_population
+from controllers.fitness import EpisodeConfig, draw_perturbations
+from controllers.genome import arch_from_spec, make_arch, rest_ankle_angles_rad, rest_corner_forces_n
 from hil.cli import main
 from sim.posture import PostureParams, PosturePlant
 
@@ -170,9 +170,9 @@ def test_cli_sensors_flags(tmp_path, capsys):
 
 
 def test_leg_p_design_holds_the_posture_and_seeds_the_population():
-    from hil.brain.designed import designed_population, leg_angle_p_genome
-    from hil.brain.evolution import RunSettings, initial_state
-    from hil.brain.ga import GaConfig
+    from controllers.designed import designed_population, leg_angle_p_genome
+    from controllers.evolution import RunSettings, initial_state
+    from controllers.ga import GaConfig
     arch = _ankle_arch()
     genome = leg_angle_p_genome(arch)
     sets = np.vstack([np.zeros((1, 8)), draw_perturbations(np.random.default_rng(1), 3, PARAMS)])

@@ -4,8 +4,8 @@ import json
 import numpy as np
 import pytest
 
-from hil.brain.champion import champion_document, dumps_champion, load_controller
-from hil.brain.genome import CtrnnArch, FfnnArch
+from controllers.champion import champion_document, dumps_champion, load_controller
+from controllers.genome import CtrnnArch, FfnnArch
 
 
 def _doc(arch, seed=0):

@@ -2,9 +2,9 @@
 import numpy as np
 import pytest
 
-from hil.brain.controllers import (
+from controllers.networks import (
     DEFAULT_FORCE_REF_N, DT_OVER_TAU_MAX, Ctrnn, CtrnnParams, FfnnParams)
-from hil.brain.genome import TAU_MIN_S, CtrnnArch, FfnnArch, make_arch
+from controllers.genome import TAU_MIN_S, CtrnnArch, FfnnArch, make_arch
 
 
 def _ctrnn_params(m=2, n=7, tau=0.05, seed=0, active=None):

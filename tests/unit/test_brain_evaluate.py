@@ -4,9 +4,9 @@ import math
 import numpy as np
 import pytest
 
-from hil.brain.evaluate import InlineExecutor, evaluate_population, run_episodes_numpy
-from hil.brain.fitness import EpisodeConfig, draw_perturbations
-from hil.brain.genome import CtrnnArch, FfnnArch
+from controllers.evaluate import InlineExecutor, evaluate_population, run_episodes_numpy
+from controllers.fitness import EpisodeConfig, draw_perturbations
+from controllers.genome import CtrnnArch, FfnnArch
 from sim.posture import PostureParams, PosturePlant
 
 PARAMS = PostureParams()
@@ -108,8 +108,8 @@ def test_bad_perturbation_shape():
 
 
 def test_fused_cache_is_flushed_when_the_plant_source_changes():
-    from hil.brain import fused
-    from hil.numba_cache import flush_if_sources_changed, source_hash, stamp_path
+    from controllers import fused
+    from sim.numba_cache import flush_if_sources_changed, source_hash, stamp_path
     marker = stamp_path(fused._CACHED, fused._STAMP_NAME)
     marker.write_text("stale")
     flushed = []

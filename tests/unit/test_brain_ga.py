@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from hil.brain.ga import GaConfig, gaussian_mutation, next_generation, tournament_select, uniform_crossover
-from hil.brain.genome import CtrnnArch, FfnnArch
+from controllers.ga import GaConfig, gaussian_mutation, next_generation, tournament_select, uniform_crossover
+from controllers.genome import CtrnnArch, FfnnArch
 
 
 def test_tournament_prefers_fitter_individuals():

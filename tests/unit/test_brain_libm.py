@@ -1,5 +1,5 @@
 """The reproducible path's math is the C library's, never numpy's CPU-dispatched SIMD loops: the
-same bits whichever loops numpy picks on this CPU (hil.brain.libm)."""
+same bits whichever loops numpy picks on this CPU (controllers.libm)."""
 import json
 import math
 import os
@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hil.brain import libm
+from controllers import libm
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -31,10 +31,10 @@ def _path_digests() -> dict:
     plant's evolution steps, and a short fused evaluation through the sensor path."""
     import hashlib
 
-    from hil.brain.champion import BUNDLED_ANKLE, BUNDLED_HIL, bundled_champion_path
-    from hil.brain.evaluate import InlineExecutor, evaluate_population
-    from hil.brain.fitness import EpisodeConfig
-    from hil.brain.genome import arch_from_spec
+    from controllers.champion import BUNDLED_ANKLE, BUNDLED_HIL, bundled_champion_path
+    from controllers.evaluate import InlineExecutor, evaluate_population
+    from controllers.fitness import EpisodeConfig
+    from controllers.genome import arch_from_spec
     from sim.posture import PostureParams
 
     def h(*arrays):

@@ -3,8 +3,8 @@ import math
 
 import numpy as np
 
-from hil.brain import lqr
-from hil.brain.fitness import draw_perturbations
+from controllers import lqr
+from controllers.fitness import draw_perturbations
 from sim.posture import PostureParams
 
 PARAMS = PostureParams()

@@ -1,8 +1,8 @@
-"""Generation digests and the regeneration comparisons (hil.brain.regenerate)."""
+"""Generation digests and the regeneration comparisons (hil.cli.regenerate)."""
 import numpy as np
 
-from hil.brain.evolution import generation_digest
-from hil.brain.regenerate import FITNESS_TOLERANCE, close_parting, first_parting
+from controllers.evolution import generation_digest
+from hil.cli.regenerate import FITNESS_TOLERANCE, close_parting, first_parting
 
 
 def test_digest_sees_one_ulp_in_any_gene_or_fitness():
@@ -42,7 +42,7 @@ def test_close_parting_holds_within_the_tolerances_and_breaks_beyond():
 
 
 def test_regenerate_cli_checks_the_first_generation_and_refuses_bad_input(capsys):
-    from hil.brain.regenerate import main
+    from hil.cli.regenerate import main
     assert main(["posture_ctrnn.json", "--generations", "1"]) == 0
     assert capsys.readouterr().out.startswith("posture_ctrnn.json: first 1 generations: as recorded")
     assert main(["nope.json", "--generations", "1"]) == 2

@@ -6,12 +6,12 @@ import math
 import numpy as np
 import pytest
 
-from hil.brain import libm, sensor
-from hil.brain.champion import champion_document, dumps_champion, load_controller
-from hil.brain.controllers import initial_outputs
-from hil.brain.evaluate import InlineExecutor, evaluate_population, run_episodes_numpy
-from hil.brain.fitness import EpisodeConfig, draw_perturbations
-from hil.brain.genome import make_arch, rest_corner_forces_n
+from controllers import libm, sensor
+from controllers.champion import champion_document, dumps_champion, load_controller
+from controllers.networks import initial_outputs
+from controllers.evaluate import InlineExecutor, evaluate_population, run_episodes_numpy
+from controllers.fitness import EpisodeConfig, draw_perturbations
+from controllers.genome import make_arch, rest_corner_forces_n
 from sim.posture import PostureParams
 
 PARAMS = PostureParams()

@@ -3,7 +3,7 @@ checkpoint and champion get the mode the umask gives (they were 0600: mkstemp's)
 import os
 import stat
 
-from hil.brain.checkpoint import atomic_write_text
+from controllers.checkpoint import atomic_write_text
 from hil.cli import main
 
 

@@ -17,7 +17,7 @@ def _run_trace(n=2000):
 def test_hil_run_plot_keeps_legends_off_the_traces_and_pairs_torques_by_colour():
     from matplotlib.colors import to_rgb
 
-    from hil.cli.run import run_figure
+    from hil.experiments.posture_run import run_figure
     plt, fig = run_figure(_run_trace(), (0.0, 10.0), "t")
     try:
         fig.canvas.draw()
@@ -38,7 +38,7 @@ def test_hil_run_plot_keeps_legends_off_the_traces_and_pairs_torques_by_colour()
 
 
 def test_fitness_plot_fits_the_data_and_counts_whole_generations():
-    from hil.brain.plots import fitness_figure, plt
+    from hil.plots import fitness_figure, plt
     history = [{"generation": g, "best": 0.36 + 0.03 * g, "mean": 0.19 + 0.08 * g} for g in range(3)]
     fig = fitness_figure(history, "t")
     try:

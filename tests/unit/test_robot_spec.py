@@ -84,7 +84,7 @@ def test_actuator_overrides_reach_the_model_in_si_units():
 
 
 def test_compiled_adc_matches_pdu_model_sensors():
-    from hil.robot._fast import adc_codes_into, pot_volts_into
+    from hil.robot.kernels import adc_codes_into, pot_volts_into
     from pdu_model import AdcParams, PotentiometerParams, adc_codes
     adc = AdcParams(noise_lsb_rms=0.0)
     volts = np.linspace(-0.5, 5.5, 401)

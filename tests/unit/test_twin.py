@@ -1,10 +1,10 @@
-"""hil.robot.twin (the batched twin of a robot file) and hil.brain.driven (evolution's episodes on it)."""
+"""hil.robot.twin (the batched twin of a robot file) and controllers.driven (evolution's episodes on it)."""
 import numpy as np
 import pytest
 
-from hil.brain.driven import evaluate_driven, run_episodes_driven
-from hil.brain.fitness import EpisodeConfig
-from hil.brain.genome import CtrnnArch
+from controllers.driven import evaluate_driven, run_episodes_driven
+from controllers.fitness import EpisodeConfig
+from controllers.genome import CtrnnArch
 from hil.robot.twin import Twin
 from sim.posture import PostureParams
 

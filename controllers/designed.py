@@ -26,8 +26,8 @@ import math
 
 import numpy as np
 
-from hil.brain import genome as G
-from hil.brain.controllers import DEFAULT_TORQUE_SCALE_NM
+from controllers import genome as G
+from controllers.networks import DEFAULT_TORQUE_SCALE_NM
 from sim.posture import PostureParams
 
 DEFAULT_KP_NM_PER_RAD = 400.0   # leg-angle stiffness, > m g L = 39 Nm/rad (both axes)
@@ -77,7 +77,7 @@ def leg_angle_p_genome(arch: G.CtrnnArch, params: PostureParams | None = None,
 
 
 def _static_torque_nm(params: PostureParams) -> tuple:
-    from hil.brain import lqr
+    from controllers import lqr
     return tuple(float(v) for v in lqr.operating_point(params)[1])
 
 
@@ -90,68 +90,3 @@ def designed_population(arch: G.CtrnnArch, rng: np.random.Generator, size: int, 
     k = arch.n_param_genes
     pop[1:, :k] = np.clip(pop[1:, :k] + rng.normal(0.0, sigma, (size - 1, k)), -1.0, 1.0)
     return pop
-
-
-def _heldout_table(run_dirs: list, with_design: bool) -> list:
-    """Rows per run: seed, train fitness, and on the run's held-out sets (20 s) success and mean
-    time up, plain and through the run's own sensor path; with_design adds the leg-p genome alone."""
-    import json
-    from pathlib import Path
-
-    from hil.brain.evaluate import InlineExecutor, evaluate_population
-    from hil.brain.evolution import RunSettings, heldout_perturbations
-    from hil.brain.fitness import EpisodeConfig
-    from hil.brain.ga import GaConfig
-
-    params = PostureParams()
-    rows = []
-    for run in run_dirs:
-        doc = json.loads((Path(run) / "champion.json").read_text())
-        settings = RunSettings(arch_spec=doc["arch_spec"], ga=GaConfig(**doc["ga"]),
-                               episode=EpisodeConfig(**doc["episode"]), seed=doc["seed"])
-        arch = G.arch_from_spec(doc["arch_spec"])
-        sets = heldout_perturbations(settings, params)
-        path = EpisodeConfig(**doc["episode"])
-        plain = EpisodeConfig(episode_s=path.episode_s)
-        genomes = [("champion", np.array(doc["genome"]))]
-        if with_design:
-            genomes.append(("leg-p design", leg_angle_p_genome(arch, params)))
-        for what, genome in genomes:
-            row = {"run": str(run), "what": what, "seed": doc["seed"],
-                   "train": doc["fitness"]["train"] if what == "champion" else None}
-            for name, ep in (("plain", plain), ("sensor_path", path)):
-                r = evaluate_population(InlineExecutor(), arch, genome[None, :], sets, ep, params)
-                up = np.where(r.survived[0], ep.episode_s, r.fall_time_s[0])
-                row[name] = {"success": float(r.survived[0].mean()), "mean_time_up_s": float(up.mean()),
-                             "mean_score": float(r.score[0].mean())}
-            rows.append(row)
-    return rows
-
-
-def main(argv=None) -> int:
-    """``python -m hil.brain.designed RUN_DIR ... [--design] [--json]``: the held-out table of
-    docs/reproduction.md ("Beyond the paper: forces + ankle potentiometers")."""
-    import argparse
-    import json
-    ap = argparse.ArgumentParser(prog="python -m hil.brain.designed", description=main.__doc__)
-    ap.add_argument("runs", nargs="+")
-    ap.add_argument("--design", action="store_true", help="also the leg-p genome alone on each run's sets")
-    ap.add_argument("--json", action="store_true")
-    args = ap.parse_args(argv)
-    rows = _heldout_table(args.runs, args.design)
-    if args.json:
-        print(json.dumps(rows))
-        return 0
-    print("| run | controller | seed | train fitness | plain: success / mean time up "
-          "| sensor path: success / mean time up |")
-    print("|---|---|---|---|---|---|")
-    for r in rows:
-        p, s = r["plain"], r["sensor_path"]
-        train = "—" if r["train"] is None else f"{r['train']:.4f}"
-        print(f"| {r['run']} | {r['what']} | {r['seed']} | {train} | {p['success'] * 100:.0f} % / "
-              f"{p['mean_time_up_s']:.2f} s | {s['success'] * 100:.0f} % / {s['mean_time_up_s']:.2f} s |")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -1,13 +1,13 @@
 """Re-run a bundled champion's recorded ``hil evolve`` command and say whether, and where, it parts.
 
-    python -m hil.brain.regenerate                                   # every bundled champion, whole runs
-    python -m hil.brain.regenerate posture_ctrnn_hil.json --workers 2
-    python -m hil.brain.regenerate --generations 3                   # only the first 3 generations
-    python -m hil.brain.regenerate posture_ctrnn.json --write        # re-record the bundled file
+    python -m hil.cli.regenerate                                   # every bundled champion, whole runs
+    python -m hil.cli.regenerate posture_ctrnn_hil.json --workers 2
+    python -m hil.cli.regenerate --generations 3                   # only the first 3 generations
+    python -m hil.cli.regenerate posture_ctrnn.json --write        # re-record the bundled file
 
 A whole run must give the bundled file byte for byte. Every bundled champion carries its run's
 history, one row per generation with the ``digest`` of that generation's population and fitness
-(hil.brain.evolution.generation_digest), so a run that parts is reported at the first generation
+(controllers.evolution.generation_digest), so a run that parts is reported at the first generation
 whose row differs, and ``--generations N`` checks the first N generations in seconds (what the
 test suite does; the whole runs take minutes each, timed in docs/benchmarks.md). Exit 0 when
 every champion matched, 1 otherwise; ``--write`` replaces the bundled file with the whole run's
@@ -21,13 +21,14 @@ import sys
 import time
 from pathlib import Path
 
-from hil.brain.champion import BUNDLED_CHAMPIONS, bundled_champion_path, dumps_champion
-from hil.brain.evolution import RunSettings, run_evolution
+from controllers.champion import BUNDLED_CHAMPIONS, bundled_champion_path, dumps_champion
+from controllers.evolution import RunSettings, run_evolution
+from controllers.executors import open_executor
+from hil.cli.evolve import settings_from_command
 
 
 def bundled_run(name: str) -> tuple[dict, RunSettings]:
     """The bundled champion's document and the run settings of the command it records."""
-    from hil.cli.evolve import settings_from_command
     if name not in BUNDLED_CHAMPIONS:
         raise ValueError(f"no bundled champion {name!r}; the bundled ones are {', '.join(BUNDLED_CHAMPIONS)}")
     doc = json.loads(bundled_champion_path(name).read_text(encoding="utf-8"))
@@ -106,7 +107,7 @@ def champion_difference(old: dict, new: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m hil.brain.regenerate", description=__doc__,
+    parser = argparse.ArgumentParser(prog="python -m hil.cli.regenerate", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("names", nargs="*", metavar="NAME", help=f"bundled champions (default: all of "
                         f"{', '.join(BUNDLED_CHAMPIONS)})")
@@ -122,7 +123,6 @@ def main(argv: list[str] | None = None) -> int:
         parser.error(f"--generations: must be >= 1, got {args.generations}")
     if args.write and args.generations is not None:
         parser.error("--write needs a whole run (no --generations)")
-    from hil.brain.executors import open_executor
     failed = 0
     try:
         with open_executor(None, args.workers) as executor:

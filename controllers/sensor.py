@@ -25,7 +25,7 @@ import math
 import numba
 import numpy as np
 
-from hil.brain import libm
+from controllers import libm
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _MIX1 = np.uint64(0xBF58476D1CE4E5B9)

@@ -14,7 +14,7 @@ Each generation's history row carries a ``digest`` of that generation (``generat
 population evaluated and the fitness it got), and the champion document keeps the whole history,
 so a re-run can be checked generation by generation: the first generations in seconds
 (tests/integration/test_champions_regenerate.py), the whole run with ``python -m
-hil.brain.regenerate``, and a run that parts says in which generation.
+hil.cli.regenerate``, and a run that parts says in which generation.
 """
 from __future__ import annotations
 
@@ -26,13 +26,14 @@ from typing import Callable
 
 import numpy as np
 
-from hil.brain.champion import champion_document
-from hil.brain.checkpoint import EvolutionState, save_checkpoint
-from hil.brain.evaluate import InlineExecutor, evaluate_population
-from hil.brain.fitness import EpisodeConfig, draw_perturbations
-from hil.brain.ga import GaConfig, next_generation
-from hil.brain.libm import libm_fingerprint
-from hil.brain.genome import arch_from_spec
+from controllers.champion import champion_document
+from controllers.designed import designed_population
+from controllers.checkpoint import EvolutionState, save_checkpoint
+from controllers.evaluate import InlineExecutor, evaluate_population
+from controllers.fitness import EpisodeConfig, draw_perturbations
+from controllers.ga import GaConfig, next_generation
+from controllers.libm import libm_fingerprint
+from controllers.genome import arch_from_spec
 from sim.posture import PostureParams
 
 TRAIN_STREAM = 1
@@ -48,13 +49,13 @@ class RunSettings:
     episode: EpisodeConfig
     seed: int
     command: str | None = None
-    # Initial population (hil.brain.designed): "random" (the paper's GA), or "leg-p" = the
+    # Initial population (controllers.designed): "random" (the paper's GA), or "leg-p" = the
     # hand-made leg-angle controller plus N(0, init_sigma) on every gene (forces + ankle CTRNNs).
     init: str = "random"
     init_sigma: float = 0.1
 
     def __post_init__(self) -> None:
-        from hil.brain.options import INIT_MODES
+        from controllers.options import INIT_MODES
         if self.init not in INIT_MODES:
             raise ValueError(f"init: expected one of {', '.join(INIT_MODES)}, got {self.init!r}")
         if not (np.isfinite(self.init_sigma) and self.init_sigma >= 0):
@@ -109,7 +110,6 @@ def initial_state(settings: RunSettings) -> EvolutionState:
     arch = arch_from_spec(settings.arch_spec)
     rng = np.random.default_rng(settings.seed)
     if settings.init == "leg-p":
-        from hil.brain.designed import designed_population
         population = designed_population(arch, rng, settings.ga.population, settings.init_sigma)
     else:
         population = arch.random(rng, settings.ga.population)

@@ -18,7 +18,7 @@ Schema ``hil.controller`` version 1 (every key always present)::
                     network input u_k = (F_k - force_offset_n[k]) / force_ref_n (4 offsets, N;
                     a file without force_offset_n means force_offset_n = force_ref_n on all four;
                     settle_s (default 0): reset() starts the neurons where settle_s of running
-                    with u = 0 from 0 leaves them, hil.brain.controllers.initial_outputs)
+                    with u = 0 from 0 leaves them, controllers.networks.initial_outputs)
     genome          the GA genome (floats), with ``arch_spec`` to decode it again
     arch_spec       {"arch": ..., "n_hidden" | "n_neurons": ...}
     seed            the GA seed
@@ -26,11 +26,11 @@ Schema ``hil.controller`` version 1 (every key always present)::
     ga, episode     the GA and episode settings
     command         the exact command that made it (null when made through the Python API)
     history         (optional, in either version; files made before it have none) one row per
-                    generation of the run that made it, as in its checkpoint (hil.brain.evolution):
+                    generation of the run that made it, as in its checkpoint (controllers.evolution):
                     {"generation", "best", "mean", "median", "survived_all", "robot_steps",
                     "digest"}; the loader ignores it, the regeneration check reads it
     libm_fingerprint (optional, with history) the C library's fingerprint on the host that ran it
-                    (hil.brain.libm): hosts with the same fingerprint re-run the history to the bit
+                    (controllers.libm): hosts with the same fingerprint re-run the history to the bit
 
 Version 2 (beyond the paper) is version 1 plus ``inputs``, the sensor groups the controller reads,
 in the order of its input vector: ``["corner_forces_n"]`` or ``["corner_forces_n",
@@ -39,14 +39,14 @@ in the order of its input vector: ``["corner_forces_n"]`` or ``["corner_forces_n
 neuron's external input), ``parameters.ankle_offset_rad`` (2,) and ``parameters.ankle_ref_rad``:
 ``step`` takes ``(F_0..F_3 in N, ankle angle about x, about y in rad)``, scales the angles as
 ``v_j = (q_j - ankle_offset_rad[j]) / ankle_ref_rad`` and adds ``ankle_in[i] . v`` to neuron i's
-input (hil.brain.controllers). Files are written
+input (controllers.networks). Files are written
 as version 1 when the controller reads only the forces (exactly as before version 2 existed) and
 as version 2 otherwise; a version 1 file loads as forces-only.
 
 Arch ``ekf-lqr`` (version 2, ``inputs`` ``["corner_forces_n"]``): not a network but the
-extended Kalman filter + LQR of ``hil.brain.ekf`` on the paper's posture model; ``parameters`` are
+extended Kalman filter + LQR of ``controllers.ekf`` on the paper's posture model; ``parameters`` are
 the ``EkfLqrParams`` fields (assumed force noise, random walks, the roll-torque dither), with no
-``weights``, ``genome`` or ``ga``; ``python -m hil.brain.ekf ... --out FILE`` writes it.
+``weights``, ``genome`` or ``ga``; ``python -m controllers.ekf ... --out FILE`` writes it.
 
 Loading reads ``weights`` and ``parameters`` (not the genome), so a hand-edited file is honoured.
 The loaded controller says what it reads: ``controller.input_names``, ``controller.n_inputs``.
@@ -58,10 +58,10 @@ from pathlib import Path
 
 import numpy as np
 
-from hil.brain.controllers import (
+from controllers.networks import (
     DT_OVER_TAU_MAX, INPUT_GROUPS, INPUT_NEURONS, N_INPUTS, N_OUTPUTS,
     OUTPUT_NEURONS, Ctrnn, CtrnnParams, Ffnn, FfnnParams)
-from hil.brain.genome import FfnnArch
+from controllers.genome import FfnnArch
 
 CONTROLLER_SCHEMA = "hil.controller"
 CONTROLLER_VERSION = 2          # the newest version this program writes (and reads)
@@ -164,7 +164,7 @@ def controller_from_document(doc: dict):
     """A one-network controller (``reset(1)`` for one robot) from a checked document."""
     arch = doc.get("arch")
     if arch == "ekf-lqr":
-        from hil.brain import ekf   # scipy's Riccati solver: loaded only for this controller
+        from controllers import ekf   # scipy's Riccati solver: loaded only for this controller
         parameters = doc.get("parameters")
         if not isinstance(parameters, dict):
             raise ValueError("controller: malformed ekf-lqr controller file: missing or bad field 'parameters'")
@@ -223,7 +223,7 @@ BUNDLED_CHAMPIONS = (BUNDLED_CTRNN, BUNDLED_ANKLE, BUNDLED_HIL)
 
 
 def bundled_champion_path(name: str = BUNDLED_CTRNN) -> Path:
-    """Path of a champion shipped as package data in ``hil/champions/`` (made by ``hil evolve``;
+    """Path of a champion shipped as package data in ``controllers/champions/`` (made by ``hil evolve``;
     the command and seed that made it are in the file)."""
     from importlib.resources import files
-    return Path(str(files("hil") / "champions" / name))
+    return Path(str(files("controllers") / "champions" / name))

@@ -1,6 +1,6 @@
 """A nonlinear force-only controller: extended Kalman filter on the plant's own equations + LQR.
 
-``hil.brain.lqg`` shows that the leg roll is unobservable from the corner forces to *first*
+``controllers.lqg`` shows that the leg roll is unobservable from the corner forces to *first*
 order at the unperturbed rest posture. Under roll torque it is not: the vertical reaction carries
 a * tau'_x / L, linear in the roll a whenever tau'_x is not zero. This filter runs the exact
 nonlinear step of ``sim.posture.dynamics`` (semi-implicit Euler, the perturbation torques as two
@@ -11,16 +11,15 @@ Measured in docs/reproduction.md.
 
 ``EkfLqr`` is a controller (``reset``/``step`` on the corner forces, what ``hil run`` drives);
 ``run_ekf`` runs it on the ideal plant for a batch of perturbation sets; ``python -m
-hil.brain.ekf`` measures it on held-out sets and writes it as a controller file.
+hil.experiments.ekf_champion`` measures it on held-out sets and writes it as a controller file.
 """
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields
-from pathlib import Path
 
 import numpy as np
 
-from hil.brain import lqr
+from controllers import lqr
 from sim.posture import PostureParams, PosturePlant, dynamics
 
 N_X = 12          # 10 plant states + 2 perturbation torques
@@ -59,7 +58,7 @@ class EkfLqrParams:
 class EkfLqr:
     """The EKF + LQR as a controller: ``reset(n)``, ``step(forces (n, 4) N, dt_s) -> (n, 2) Nm``.
 
-    The interface of ``hil.brain.controllers`` (what ``hil run`` and the Brain runtime drive): it
+    The interface of ``controllers.networks`` (what ``hil run`` and the Brain runtime drive): it
     reads only the four corner forces, one call per plant step of ``params.dt_s``."""
     n_inputs = 4
     input_names = ("corner_forces_n",)
@@ -178,7 +177,7 @@ ARCH = "ekf-lqr"
 
 def controller_document(filter_params: EkfLqrParams, *, heldout: dict | None, command: str | None) -> dict:
     """The controller file of an ``EkfLqr`` (schema ``hil.controller`` version 2, arch
-    ``ekf-lqr``; see ``hil.brain.champion``): its filter parameters, no weights or genome."""
+    ``ekf-lqr``; see ``controllers.champion``): its filter parameters, no weights or genome."""
     return {"schema": "hil.controller", "schema_version": 2, "inputs": ["corner_forces_n"],
             "arch": ARCH, "parameters": asdict(filter_params),
             "model": "sim.posture.PostureParams() (the paper's posture model, exact)",
@@ -196,71 +195,3 @@ def controller_from_parameters(parameters: dict) -> EkfLqr:
     except (TypeError, ValueError):
         raise ValueError("ekf-lqr parameters must be numbers") from None
     return EkfLqr(PostureParams(), EkfLqrParams(**values))
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Measure the EKF + LQR on the held-out sets of several seeds; optionally write its file."""
-    import argparse
-    import json
-    import shlex
-    import sys
-
-    from hil.brain.champion import dumps_champion
-    from hil.brain.evolution import HELDOUT_STREAM
-    from hil.brain.fitness import draw_perturbations
-
-    ap = argparse.ArgumentParser(prog="python -m hil.brain.ekf", description=main.__doc__)
-    ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3, 4, 5],
-                    help="held-out sets of these GA seeds (20 each, as hil evolve draws them)")
-    ap.add_argument("--sets", type=int, default=20, help="held-out sets per seed (default 20)")
-    ap.add_argument("--episode-s", type=float, default=20.0)
-    ap.add_argument("--quantum-n", type=float, default=0.0,
-                    help="round the forces the filter reads to this step (0.02 = the bench's DBC scaling)")
-    ap.add_argument("--delay-steps", type=int, default=0, help="the forces reach the filter this many ms late")
-    ap.add_argument("--noise-n", type=float, default=0.0, help="Gaussian noise (std, N) on the forces it reads")
-    defaults = EkfLqrParams()
-    for f in fields(EkfLqrParams):
-        ap.add_argument("--" + f.name.replace("_", "-"), type=float, default=getattr(defaults, f.name))
-    ap.add_argument("--out", metavar="FILE", help="write the controller file here")
-    ap.add_argument("--json", action="store_true")
-    args = ap.parse_args(argv)
-    try:
-        fp = EkfLqrParams(**{f.name: getattr(args, f.name) for f in fields(EkfLqrParams)})
-        if args.sets < 1 or args.episode_s <= 0 or args.quantum_n < 0 or args.delay_steps < 0 or args.noise_n < 0:
-            raise ValueError("--sets must be >= 1, --episode-s > 0, --quantum-n, --delay-steps and --noise-n >= 0")
-    except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    params = PostureParams()
-    per_seed = []
-    for seed in args.seeds:
-        sets = draw_perturbations(np.random.default_rng([seed, HELDOUT_STREAM]), args.sets, params)
-        r = run_ekf(sets, params, args.episode_s, quantum_n=args.quantum_n, delay_steps=args.delay_steps,
-                    noise_n=args.noise_n, seed=seed, **asdict(fp))
-        up = [args.episode_s if t is None else t for t in r["fall_times_s"]]
-        per_seed.append({"seed": seed, "success_rate": r["success_rate"], "mean_time_up_s": r["mean_time_up_s"],
-                         "best_time_up_s": float(max(up))})
-        if not args.json:
-            print(f"seed {seed}: {r['success_rate'] * 100:.0f} % held {args.episode_s:g} s, "
-                  f"mean time up {r['mean_time_up_s']:.2f} s", file=sys.stderr, flush=True)
-    heldout = {"seeds": args.seeds, "sets_per_seed": args.sets, "episode_s": args.episode_s,
-               "quantum_n": args.quantum_n, "delay_steps": args.delay_steps, "noise_n": args.noise_n,
-               "per_seed": per_seed,
-               "success_rate": float(np.mean([r["success_rate"] for r in per_seed])),
-               "mean_time_up_s": float(np.mean([r["mean_time_up_s"] for r in per_seed])),
-               "best_time_up_s": float(max(r["best_time_up_s"] for r in per_seed))}
-    if args.out:
-        command = "python -m hil.brain.ekf " + " ".join(shlex.quote(a) for a in (sys.argv[1:] if argv is None else argv))
-        Path(args.out).write_text(dumps_champion(controller_document(fp, heldout=heldout, command=command)),
-                                  encoding="utf-8")
-    if args.json:
-        print(json.dumps(heldout, indent=1))
-    else:
-        print(f"{heldout['success_rate'] * 100:.0f} % of {len(args.seeds) * args.sets} held-out sets held "
-              f"{args.episode_s:g} s, mean time up {heldout['mean_time_up_s']:.2f} s, "
-              f"best {heldout['best_time_up_s']:.2f} s")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

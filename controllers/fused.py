@@ -1,11 +1,11 @@
 """Fused numba episodes: controller step + the plant's njit step in one compiled loop.
 
-The same computation as ``hil.brain.evaluate.run_episodes_numpy`` (controller equations of
-``hil.brain.controllers``, plant ``sim.posture.kernel.posture_step_inplace``, fitness integrand of
-``hil.brain.fitness``), written as loops so numba compiles it whole. Robots that fall are
+The same computation as ``controllers.evaluate.run_episodes_numpy`` (controller equations of
+``controllers.networks``, plant ``sim.posture.kernel.posture_step_inplace``, fitness integrand of
+``controllers.fitness``), written as loops so numba compiles it whole. Robots that fall are
 compacted out of the working arrays at the end of the step in which they fall. The kernels
-hard-code the neuron roles of ``hil.brain.controllers`` (inputs 0-3, outputs 4-5). The sensor path
-(delay line, noise, quantization: ``hil.brain.sensor``) runs in the same loop. A CTRNN that
+hard-code the neuron roles of ``controllers.networks`` (inputs 0-3, outputs 4-5). The sensor path
+(delay line, noise, quantization: ``controllers.sensor``) runs in the same loop. A CTRNN that
 reads the ankle angles (``sensors="forces+ankle"``) gets them from the plant state (leg minus
 foot angles) as weighted inputs to every neuron, through the same delay line (``hist`` (n, D, 6)
 then).
@@ -17,14 +17,13 @@ import math
 import numba
 import numpy as np
 
-from hil.brain import libm
-from hil.brain.evaluate import initial_state
-from hil.brain.fitness import EpisodeConfig
-from hil.brain.controllers import initial_outputs
-from hil.brain.genome import CtrnnArch, FfnnArch
-from hil.brain.sensor import measure, measure_angle, measure_angles_numpy, measure_numpy, noise_keys
-from hil.numba_cache import flush_if_sources_changed
-import hil.brain.sensor as _sensor
+from controllers import libm
+from controllers.fitness import EpisodeConfig, initial_state
+from controllers.networks import initial_outputs
+from controllers.genome import CtrnnArch, FfnnArch
+from controllers.sensor import measure, measure_angle, measure_angles_numpy, measure_numpy, noise_keys
+from sim.numba_cache import flush_if_sources_changed
+import controllers.sensor as _sensor
 import sim.posture.kernel as _plant_kernel
 import sim.posture.params as _plant_params
 from sim.posture import PostureParams, dynamics
@@ -76,7 +75,7 @@ def _score_and_compact(m, s, dt, ids, state, pert, forces, fallen, x, hist, keys
 
 @numba.njit(cache=True, inline="always")
 def _read_inputs(r, s, forces, hist, keys, noise_n, quantum_n, force_off, force_ref, u):
-    """Network inputs ``u`` (4,) of robot r at step s through the sensor path (hil.brain.sensor):
+    """Network inputs ``u`` (4,) of robot r at step s through the sensor path (controllers.sensor):
     measured now, then (with a delay line ``hist`` (n, D, 4)) the reading of D steps ago."""
     delay = hist.shape[1]
     slot = s % delay if delay > 0 else 0
@@ -265,14 +264,14 @@ def run_episodes(arch: FfnnArch | CtrnnArch, genomes: np.ndarray, robots_per_net
 
 
 def _check_bound(tau_min_s: float, dt_s: float) -> None:
-    from hil.brain.controllers import DT_OVER_TAU_MAX
+    from controllers.networks import DT_OVER_TAU_MAX
     if dt_s > DT_OVER_TAU_MAX * tau_min_s * (1.0 + 1e-12):
         raise ValueError(f"dt_s: {dt_s} s exceeds the exponential-Euler bound {DT_OVER_TAU_MAX} * "
                          f"tau_min = {DT_OVER_TAU_MAX * tau_min_s} s")
 
 
 # numba's cache is keyed on this file only; the plant kernel and the sensor functions compiled in
-# come from other files (hil.numba_cache).
+# come from other files (sim.numba_cache).
 _CACHED = (ctrnn_episodes, ffnn_episodes)
 _CACHE_SOURCES = (_plant_kernel, _plant_params, _sensor)
 _STAMP_NAME = "hil_brain_fused.plant-sha256"

@@ -6,7 +6,7 @@ float64 ``tanh`` has AVX2/FMA3 and AVX-512 loops, ``power`` and ``expm1`` AVX-51
 bit-identical to one another, so an evolution run that uses them parts between an AVX-512 host and
 an AVX2 host (one ULP in a time constant, a changed fall a few hundred steps later, another GA
 lineage). The functions here are numba ufuncs whose every element is one call of the C library's
-function, the same ``math.*`` the compiled kernels (``hil.brain.fused``, the plants) call, so the
+function, the same ``math.*`` the compiled kernels (``controllers.fused``, the plants) call, so the
 numbers depend on the C library only, not on which SIMD unit the CPU has. Elementwise ``+ - * /``,
 ``sqrt``, ``floor`` and numpy's float64 ``sin``/``cos`` (which numpy hands to the C library on
 x86) are the same on every IEEE host already.

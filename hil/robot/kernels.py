@@ -17,7 +17,7 @@ import numba
 import mcu_emulator.config
 import mcu_emulator.core
 import pdu_model._bank_numba
-from hil.numba_cache import compiled_in, flush_if_sources_changed
+from sim.numba_cache import compiled_in, flush_if_sources_changed
 from mcu_emulator.config import PWM_MAX_COUNTS
 from mcu_emulator.core import (BRAKE, CURRENT_COUNTS, DIR, POT_COUNTS, PWM, THERMAL_FLAG, control_isr_rows,
                                current_isr_rows)
@@ -246,7 +246,7 @@ def ankle_torques_rows(state, forces, pert, t_s, kp, drive, inertia, out):
             inertia[i, 0, 0], inertia[i, 0, 1], inertia[i, 1, 0], inertia[i, 1, 1])
 
 
-# compiled in from other files: the actuator bank's step, the firmware's ISRs (hil.numba_cache)
+# compiled in from other files: the actuator bank's step, the firmware's ISRs (sim.numba_cache)
 CACHE_SOURCES = (pdu_model._bank_numba, mcu_emulator.core, mcu_emulator.config)
 flush_if_sources_changed(compiled_in(globals()), CACHE_SOURCES, "hil_robot_fast.sources-sha256")
 # the firmware core's own cache takes a constant from config.py (PWM_MAX_COUNTS)

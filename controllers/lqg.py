@@ -2,7 +2,7 @@
 
 The question it answers: is the information in the four corner forces (the paper's only input,
 §3.1) enough to balance the posture plant? It is the standard optimal (LQG) linear output-feedback
-design for the linearised plant (``hil.brain.lqr.linearise``): if the forces leave a mode
+design for the linearised plant (``controllers.lqr.linearise``): if the forces leave a mode
 unobservable, no linear controller of the forces can stabilise it, and a CTRNN near its linear
 range will not either.
 
@@ -28,7 +28,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg
 
-from hil.brain import lqr
+from controllers import lqr
 from sim.posture import PostureParams, PosturePlant, dynamics
 
 ROLL = (3, 8)                      # a, da: not seen by the forces (first order)

@@ -1,5 +1,6 @@
 """Evolution on the driven plant: controllers scored on the batched twin of a posture robot file
-(``hil.robot.twin.Twin``), the same firmware, drive and sensor kernels the HIL runs.
+(the bench's ``hil.robot.twin.Twin``, registered in ``controllers.batched_robots``), the same
+firmware, drive and sensor kernels the HIL runs.
 
 Each episode steps a twin of ``n`` robots as ``hil run`` steps its robot and Brain
 (hil.brain.runtime): the MCU boots at tick 0 and the Brain's NMT START arrives in its period;
@@ -8,7 +9,7 @@ tau_y) go out in a TORQUE ``Setpoint0`` (ankle pitch = tau_y, ankle roll = tau_x
 DBC's 0.002 Nm and limited to its span) that acts at tick k + 1. A controller that also reads the
 ankle pots gets them from the JointState0 frame, which follows the Corners frame it steps on, so
 one tick older; it skips the boot Corners frame (no JointState yet) and its first setpoint acts at
-tick 2. The fitness integrand is ``hil.brain.evaluate``'s.
+tick 2. The fitness integrand is ``controllers.evaluate``'s.
 
 Robots that fall stay in the twin (frozen by the plant) until a quarter of the batch has fallen;
 then the batch is cut down to those still up. The noise a robot meets depends on its place in the
@@ -18,19 +19,23 @@ from __future__ import annotations
 
 import numpy as np
 
+from controllers import batched_robots
+from controllers.fitness import EpisodeResult, deviation_rad
+from sim.posture import PostureParams
+
 ANKLE_FIELDS = ("AnkleRoll_Position", "AnklePitch_Position")     # (about x, about y), JointState0
 TORQUE_FIELDS = ("AnklePitch_Torque", "AnkleRoll_Torque")        # Setpoint0 TORQUE: (tau_y, tau_x)
 COMPACT_FRACTION = 0.25      # cut the batch down once this share of it has fallen
 
 
 def run_episodes_driven(controller, perturbations: np.ndarray, params, episode, seed: int = 0,
-                        robot="posture_leg", sensor_noise: bool = True) -> tuple[np.ndarray, np.ndarray, int]:
-    """``hil.brain.evaluate.run_episodes_numpy`` on the twin of ``robot``: one network per robot
+                        robot="posture_leg", sensor_noise: bool = True,
+                        robot_factory=None) -> tuple[np.ndarray, np.ndarray, int]:
+    """``controllers.evaluate.run_episodes_numpy`` on the twin of ``robot``: one network per robot
     (``n = len(perturbations)``), the same fitness integrand; ``seed`` and ``sensor_noise`` as
     the twin's. Returns ``(score (n,), fall_time_s (n,), robot_steps)`` (robot steps: steps of
-    robots still up)."""
-    from hil.brain.fitness import deviation_rad
-    from hil.robot.twin import Twin
+    robots still up). ``robot_factory`` builds the batch (default: the registered one,
+    ``controllers.batched_robots``)."""
     if episode.sensor_model:
         raise ValueError("episode: the driven plant has its own sensor path; input_delay_steps, "
                          "force_noise_n and force_quantum_n must be 0")
@@ -38,7 +43,8 @@ def run_episodes_driven(controller, perturbations: np.ndarray, params, episode, 
     if pert.ndim != 2 or pert.shape[1] != 8:
         raise ValueError(f"perturbations: expected shape (n, 8), got {pert.shape}")
     n = pert.shape[0]
-    twin = Twin(robot, n, seed, perturbation=pert, sensor_noise=sensor_noise)
+    factory = batched_robots.registered() if robot_factory is None else robot_factory
+    twin = factory(robot, n, seed, perturbation=pert, sensor_noise=sensor_noise)
     if params != twin.plant.params:
         raise ValueError(f"params: the driven plant's posture model is robot {twin.spec.name}'s "
                          f"(PostureParams(dt_s={twin.plant.params.dt_s})), not the one given")
@@ -90,12 +96,10 @@ def run_episodes_driven(controller, perturbations: np.ndarray, params, episode, 
 
 
 def evaluate_driven(arch, genomes: np.ndarray, perturbations: np.ndarray, episode, params=None,
-                    seed: int = 0, sensor_noise: bool = True):
+                    seed: int = 0, sensor_noise: bool = True, robot_factory=None):
     """Score genomes (P, L) on perturbation sets (K, 8) on the driven plant, robot ``i * K + k``
-    = individual i on set k (as ``hil.brain.evaluate.evaluate_chunk``). Returns an
+    = individual i on set k (as ``controllers.evaluate.evaluate_chunk``). Returns an
     ``EpisodeResult``."""
-    from hil.brain.evaluate import EpisodeResult
-    from sim.posture import PostureParams
     params = PostureParams() if params is None else params
     genomes = arch.validate(genomes)
     perturbations = np.asarray(perturbations, dtype=float)
@@ -104,5 +108,6 @@ def evaluate_driven(arch, genomes: np.ndarray, perturbations: np.ndarray, episod
     p, k = genomes.shape[0], perturbations.shape[0]
     controller = arch.controller(np.repeat(genomes, k, axis=0))
     score, fall, steps = run_episodes_driven(controller, np.tile(perturbations, (p, 1)), params,
-                                             episode, seed, sensor_noise=sensor_noise)
+                                             episode, seed, sensor_noise=sensor_noise,
+                                             robot_factory=robot_factory)
     return EpisodeResult(score.reshape(p, k), fall.reshape(p, k), steps)

@@ -1,15 +1,15 @@
 """Tables and leg-angle plots for docs/reproduction.md from finished ``hil evolve`` runs.
 
-    python -m hil.brain.reproduction RUN_DIR [RUN_DIR ...] --png docs/reproduction_leg_angles.png [--json]
+    python -m hil.experiments.reproduction RUN_DIR [RUN_DIR ...] --png docs/reproduction_leg_angles.png [--json]
 
 For every run directory (``champion.json`` from ``hil evolve``) it prints the champion's size,
 training fitness and held-out results; then it simulates the best champion of each architecture
 and the reference controllers on the same held-out perturbation set through the public
 ``PosturePlant`` and plots their leg angles (about x and y) against time. References: the
-full-state LQR, the force-only LQG (``hil.brain.lqg``: Kalman filter on the four corner forces +
+full-state LQR, the force-only LQG (``controllers.lqg``: Kalman filter on the four corner forces +
 the LQR gain; the leg roll predicted open loop), the same LQG handed the true roll (a diagnostic),
 both also through the HIL sensor path (2 ms late, 0.02 N quantization), an extended Kalman
-filter on the exact nonlinear model (``hil.brain.ekf``), the constant static torque and
+filter on the exact nonlinear model (``controllers.ekf``), the constant static torque and
 perturbation oracles.
 """
 from __future__ import annotations
@@ -22,13 +22,13 @@ from pathlib import Path
 
 import numpy as np
 
-from hil.brain import ekf, lqg, lqr
-from hil.brain.champion import load_controller
-from hil.brain.evaluate import run_episodes_numpy
-from hil.brain.evolution import RunSettings, heldout_perturbations
-from hil.brain.fitness import EpisodeConfig
-from hil.brain.ga import GaConfig
-from hil.brain.genome import arch_from_spec
+from controllers import ekf, lqg, lqr
+from controllers.champion import load_controller
+from controllers.evaluate import run_episodes_numpy
+from controllers.evolution import RunSettings, heldout_perturbations
+from controllers.fitness import EpisodeConfig
+from controllers.ga import GaConfig
+from controllers.genome import arch_from_spec
 from sim.posture import PostureParams, PosturePlant
 
 
@@ -153,8 +153,8 @@ SENSOR_PATHS = (
 
 def sensor_path_times(doc: dict, params: PostureParams) -> dict:
     """Mean time up (s) of a champion on its run's held-out sets through each of SENSOR_PATHS
-    (``hil.brain.sensor``), whatever sensor path it was evolved with."""
-    from hil.brain.evaluate import InlineExecutor, evaluate_population
+    (``controllers.sensor``), whatever sensor path it was evolved with."""
+    from controllers.evaluate import InlineExecutor, evaluate_population
     sets = heldout_perturbations(_settings(doc), params)
     arch = arch_from_spec(doc["arch_spec"])
     genome = np.array(doc["genome"], dtype=float)[None, :]

@@ -11,12 +11,12 @@ Decoding (the same for every architecture that has the quantity):
 TAU_MIN_S = 5 ms keeps dt/tau <= 0.2 (``controllers.DT_OVER_TAU_MAX``) at the plant's 1 ms step.
 
 Input scaling is part of the architecture (``force_ref_n``, ``force_offset_n`` of
-``hil.brain.controllers``; both ``None`` = the controllers' default ``F / 14.71 N - 1``).
+``controllers.networks``; both ``None`` = the controllers' default ``F / 14.71 N - 1``).
 ``inputs="rest"`` (what ``hil evolve`` uses, ``input_scaling("rest")``): offsets = the corner forces of the
 rest posture of ``sim.posture.PostureParams()`` and a 1 N scale, stored as numbers in the spec.
 
 Sensors (beyond the paper, CTRNNs only): ``sensors="forces+ankle"`` adds the two ankle joint
-angles as weighted external inputs to every neuron (``hil.brain.controllers``), scaled around the
+angles as weighted external inputs to every neuron (``controllers.networks``), scaled around the
 rest posture's ankle angles (``rest_ankle_angles_rad``) by ``ankle_ref_rad`` (1 degree unless
 given). The genome then has ``2 N`` more parameter genes after the gain, the ankle input weights
 ``WEIGHT_MAX * g`` (neuron-major: v_0x, v_0y, v_1x, ...); the spec holds ``sensors``,
@@ -29,12 +29,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hil.brain import libm
+from controllers import libm
 
-from hil.brain.controllers import (
+from controllers.networks import (
     DEFAULT_ANKLE_REF_RAD, MIN_NEURONS, N_INPUTS, N_OUTPUTS, SENSORS, Ctrnn,
     CtrnnParams, Ffnn, FfnnParams)
-from hil.brain.options import ARCH_NAMES, INPUT_MODES  # noqa: F401  (numpy-free, for the CLI)
+from controllers.options import ARCH_NAMES, INPUT_MODES  # noqa: F401  (numpy-free, for the CLI)
 
 WEIGHT_MAX = 8.0
 TAU_MIN_S = 0.005

@@ -13,7 +13,7 @@ Input scaling (both nets): ``u_k = (F_k - force_offset_n[k]) / force_ref_n``. Th
 - 1`` with ``force_ref_n`` the static load of one corner, (1 kg foot + 5 kg leg) * g / 4 = 14.71 N
 (paper §3.1 masses): ``u = 0`` when the weight is spread evenly, ``u = -1`` for an unloaded corner.
 ``hil evolve`` uses ``force_offset_n`` = the corner forces of the rest posture (26.07, 3.36, 3.36,
-26.07 N at 10 degrees) and ``force_ref_n`` = 1 N (``hil.brain.genome.input_scaling``): the signals a
+26.07 N at 10 degrees) and ``force_ref_n`` = 1 N (``controllers.genome.input_scaling``): the signals a
 balancing controller needs are small deviations from that rest load (about 0.04 N per corner per
 degree of leg pitch, seen through the vertical reaction), which the default scaling buries under a
 +-0.77 offset that the input neurons' biases would have to cancel exactly (docs/reproduction.md).
@@ -28,7 +28,7 @@ neurons 4-5 the output neurons. ``theta_i`` is a bias (the paper's eq. 7 has non
 ``x <- x + (1 - exp(-dt/tau)) (tanh(b z) - x)`` with ``z`` frozen over the step (the scheme of
 neat-python's CTRNN; exact for the leak term, stable for any dt/tau). Its accuracy needs
 ``dt <= DT_OVER_TAU_MAX * tau_min``; ``Ctrnn.step`` enforces that bound with a ``ValueError`` and
-the genome decoding (``hil.brain.genome``) keeps every tau in ``[TAU_MIN_S, TAU_MAX_S]`` so an
+the genome decoding (``controllers.genome``) keeps every tau in ``[TAU_MIN_S, TAU_MAX_S]`` so an
 evolved network always meets it at the 1 ms plant step.
 
 Initial neuron outputs: 0 (``settle_s = 0``, the default), or those after ``settle_s`` of running
@@ -56,8 +56,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hil.brain import libm
-from hil.brain.options import SENSORS  # noqa: F401  (defined there, numpy-free, for the CLI)
+from controllers import libm
+from controllers.options import SENSORS  # noqa: F401  (defined there, numpy-free, for the CLI)
 
 # Static load of one corner: (1 kg foot + 5 kg leg) * 9.81 m/s^2 / 4 (paper §3.1 masses).
 DEFAULT_FORCE_REF_N = 6.0 * 9.81 / 4.0

@@ -16,7 +16,7 @@ from contextlib import contextmanager
 from typing import Iterator
 from urllib.parse import urlsplit
 
-from hil.brain.evaluate import InlineExecutor
+from controllers.evaluate import InlineExecutor
 
 DASK_CONNECT_TIMEOUT_S = 5.0
 

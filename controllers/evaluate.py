@@ -3,16 +3,16 @@
 Robot ``r = i * K + k`` is individual ``i`` on perturbation set ``k`` (K sets per individual), all
 starting at rest in the 10 degree posture. Each simulated step: the controller reads the corner
 forces, the plant (``sim.posture``, 1 ms semi-implicit Euler) advances with the controller's
-torques plus the perturbation, and the fitness integrand (``hil.brain.fitness``) is added for
+torques plus the perturbation, and the fitness integrand (``controllers.fitness``) is added for
 every robot still up. A robot that falls leaves the batch; the episode ends when all have fallen.
 With ``EpisodeConfig.input_delay_steps / force_noise_n / force_quantum_n`` the controller reads
-the forces through the HIL sensor path of ``hil.brain.sensor`` (late, noisy, quantized). A
+the forces through the HIL sensor path of ``controllers.sensor`` (late, noisy, quantized). A
 controller that reads the ankle angles too (``n_inputs == 6``, ``sensors="forces+ankle"``) gets
 ``(forces (4), ankle angles (2))`` per robot, the angles through the same delay line and their own
 noise and quantization (``EpisodeConfig.angle_noise_deg / angle_quantum_deg``).
 
 Two engines compute the same thing (agreement ~1e-12, tested):
-- ``numpy``: the controller objects of ``hil.brain.controllers`` and ``sim.posture.dynamics.step_numpy``
+- ``numpy``: the controller objects of ``controllers.networks`` and ``sim.posture.dynamics.step_numpy``
   on arrays of the robots still up (compacted whenever some fall);
 - ``fused``: one numba-compiled loop per architecture that steps the controller and calls the
   plant's ``sim.posture.kernel.posture_step_inplace`` in the same compiled code.
@@ -26,39 +26,16 @@ so every executor gives the same numbers bit for bit.
 from __future__ import annotations
 
 from concurrent.futures import Executor, Future
-from dataclasses import dataclass
 
 import numpy as np
 
-from hil.brain.fitness import EpisodeConfig, deviation_rad
-from hil.brain.genome import CtrnnArch, FfnnArch, arch_from_spec
-from hil.brain.sensor import measure_angles_numpy, measure_numpy, noise_keys
+from controllers import batched_robots
+from controllers.driven import run_episodes_driven
+from controllers.fitness import EpisodeConfig, EpisodeResult, deviation_rad, initial_state
+from controllers.genome import CtrnnArch, FfnnArch, arch_from_spec
+from controllers.sensor import measure_angles_numpy, measure_numpy, noise_keys
 from sim.posture import PostureParams
 from sim.posture import dynamics
-
-
-@dataclass
-class EpisodeResult:
-    """Per individual and perturbation set: ``score`` (P, K) in [0, 1], ``fall_time_s`` (P, K)
-    (``inf`` if it never fell), and ``robot_steps`` simulated."""
-
-    score: np.ndarray
-    fall_time_s: np.ndarray
-    robot_steps: int
-
-    @property
-    def fitness(self) -> np.ndarray:
-        """Mean score over the perturbation sets, (P,)."""
-        return self.score.mean(axis=1)
-
-    @property
-    def survived(self) -> np.ndarray:
-        return np.isinf(self.fall_time_s)
-
-
-def initial_state(n: int, params: PostureParams) -> np.ndarray:
-    target = np.broadcast_to(np.asarray(params.target_leg_angles_rad, dtype=float), (n, 2))
-    return np.ascontiguousarray(dynamics.static_state(target, params))
 
 
 def run_episodes_numpy(controller, perturbations: np.ndarray, params: PostureParams,
@@ -80,7 +57,7 @@ def run_episodes_numpy(controller, perturbations: np.ndarray, params: PosturePar
     score = np.zeros(n)
     fall_time = np.full(n, np.inf)
     robot_steps = 0
-    # the sensor path (hil.brain.sensor): delay line of readings, noise keys per perturbation set
+    # the sensor path (controllers.sensor): delay line of readings, noise keys per perturbation set
     keys = noise_keys(pert)
     delay = episode.input_delay_steps
     ankle = getattr(controller, "n_inputs", 4) > 4
@@ -121,22 +98,22 @@ def run_episodes_numpy(controller, perturbations: np.ndarray, params: PosturePar
 
 def evaluate_chunk(task: tuple) -> EpisodeResult:
     """Score one chunk: ``task = (arch_spec, genomes (p, L), perturbations (K, 8), episode dict,
-    PostureParams)``. A module-level function so process pools and Dask can ship it."""
-    arch_spec, genomes, perturbations, episode_dict, params = task
+    PostureParams, the driven plant's robot factory or None)``. A module-level function so process
+    pools and Dask can ship it."""
+    arch_spec, genomes, perturbations, episode_dict, params, robot_factory = task
     arch = arch_from_spec(arch_spec)
     episode = EpisodeConfig(**episode_dict)
     genomes = np.asarray(genomes, dtype=float)
     p, k = genomes.shape[0], perturbations.shape[0]
     pert = np.tile(perturbations, (p, 1))  # robot i*K + k gets set k
     if episode.plant == "driven":
-        from hil.brain.driven import run_episodes_driven
         controller = arch.controller(np.repeat(genomes, k, axis=0))
-        score, fall, steps = run_episodes_driven(controller, pert, params, episode)
+        score, fall, steps = run_episodes_driven(controller, pert, params, episode, robot_factory=robot_factory)
     elif episode.engine == "numpy":
         controller = arch.controller(np.repeat(genomes, k, axis=0))
         score, fall, steps = run_episodes_numpy(controller, pert, params, episode)
     else:
-        from hil.brain import fused
+        from controllers import fused
         score, fall, steps = fused.run_episodes(arch, genomes, k, pert, params, episode)
     return EpisodeResult(score.reshape(p, k), fall.reshape(p, k), steps)
 
@@ -163,7 +140,10 @@ def evaluate_population(executor: Executor, arch: FfnnArch | CtrnnArch, genomes:
     if perturbations.ndim != 2 or perturbations.shape[1] != dynamics.PERTURBATION_SIZE:
         raise ValueError(f"perturbations: expected shape (K, 8), got {perturbations.shape}")
     size = episode.chunk_size
-    tasks = [(arch.spec(), pop[i:i + size], perturbations, episode.to_dict(), params)
+    # the driven plant's robots: the registered factory travels with each task, so a worker
+    # process builds the same batch without importing the bench itself
+    robot_factory = batched_robots.registered() if episode.plant == "driven" else None
+    tasks = [(arch.spec(), pop[i:i + size], perturbations, episode.to_dict(), params, robot_factory)
              for i in range(0, pop.shape[0], size)]
     futures = [executor.submit(evaluate_chunk, task) for task in tasks]
     parts = [f.result() for f in futures]

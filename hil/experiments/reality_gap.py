@@ -1,6 +1,6 @@
 """The reality gap: a controller on the paper's ideal plant against the full HIL, seed by seed.
 
-    python -m hil.brain.reality_gap [--controller FILE ...] [--seeds 0 1 2 3 4] [--duration 20] [--json]
+    python -m hil.experiments.reality_gap [--controller FILE ...] [--seeds 0 1 2 3 4] [--duration 20] [--json]
 
 For every controller and seed it runs ``hil run``'s experiment (Brain over the simulated CAN bus,
 MCU firmware in TORQUE mode, LMD18200s, the differential lead-screw ankle, ADCs, load cells, the
@@ -10,26 +10,23 @@ applied exactly, forces read exactly, no delay), and reports time up and the pap
 from __future__ import annotations
 
 import argparse
-import contextlib
-import io
 import json
 import sys
 import time
 
 import numpy as np
 
+from controllers.champion import BUNDLED_HIL, bundled_champion_path, load_controller
+from hil.experiments.posture_run import run_posture_experiment
+from hil.robot import load_robot_spec
+
 
 def run_one(controller: str | None, seed: int, duration_s: float) -> dict:
-    from hil.cli import main
-    argv = ["run", "--duration", str(duration_s), "--seed", str(seed), "--json"]
-    if controller:
-        argv += ["--controller", controller]
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main(argv)
-    if code != 0:
-        raise RuntimeError(f"hil run {' '.join(argv)} failed with {code}: {err.getvalue().strip()[-500:]}")
-    s = json.loads(out.getvalue())
+    """One seed of ``controller`` (a file, or ``hil run``'s bundled one): time up and fitness on the
+    full HIL (``hil run``'s experiment on posture_leg) and on the ideal plant."""
+    path = controller or str(bundled_champion_path(BUNDLED_HIL))
+    loaded, doc = load_controller(path)
+    s = run_posture_experiment(loaded, doc, path, load_robot_spec("posture_leg"), duration_s, seed)
     ideal = s["ideal_plant"]
     return {"seed": seed, "hil_time_up_s": duration_s if s["balanced"] else s["fell_at_s"],
             "hil_fitness": s["fitness"], "ideal_time_up_s": duration_s if ideal["balanced"] else ideal["fell_at_s"],

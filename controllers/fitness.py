@@ -21,9 +21,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from sim.posture import PostureParams
+from sim.posture import PostureParams, dynamics
 
-from hil.brain.options import (  # noqa: F401  (defined there, numpy-free, for the CLI)
+from controllers.options import (  # noqa: F401  (defined there, numpy-free, for the CLI)
     DEFAULT_EPISODE_S, DEFAULT_HELDOUT_SETS, DEFAULT_TRAIN_SETS, ENGINES, PLANTS,
 )
 
@@ -40,7 +40,7 @@ class EpisodeConfig:
     deviation_ref_deg: float = DEFAULT_DEVIATION_REF_DEG
     engine: str = "fused"
     chunk_size: int = 25   # individuals per executor task (fixed, so results never depend on workers)
-    # The sensor path (hil.brain.sensor; all 0 = the plain model): the controller reads the corner
+    # The sensor path (controllers.sensor; all 0 = the plain model): the controller reads the corner
     # forces input_delay_steps plant steps late, with Gaussian noise (std, N) and quantization (N).
     input_delay_steps: int = 0
     force_noise_n: float = 0.0
@@ -119,3 +119,28 @@ def draw_perturbations(rng: np.random.Generator, count: int, params: PosturePara
 def deviation_rad(leg_angles_rad: np.ndarray, target_rad: tuple[float, float]) -> np.ndarray:
     """Angular distance (n,) of the leg from the target posture."""
     return np.hypot(leg_angles_rad[:, 0] - target_rad[0], leg_angles_rad[:, 1] - target_rad[1])
+
+
+@dataclass
+class EpisodeResult:
+    """Per individual and perturbation set: ``score`` (P, K) in [0, 1], ``fall_time_s`` (P, K)
+    (``inf`` if it never fell), and ``robot_steps`` simulated."""
+
+    score: np.ndarray
+    fall_time_s: np.ndarray
+    robot_steps: int
+
+    @property
+    def fitness(self) -> np.ndarray:
+        """Mean score over the perturbation sets, (P,)."""
+        return self.score.mean(axis=1)
+
+    @property
+    def survived(self) -> np.ndarray:
+        return np.isinf(self.fall_time_s)
+
+
+def initial_state(n: int, params: PostureParams) -> np.ndarray:
+    """The plant's state (n, 10) at rest on the target posture, where every episode starts."""
+    target = np.broadcast_to(np.asarray(params.target_leg_angles_rad, dtype=float), (n, 2))
+    return np.ascontiguousarray(dynamics.static_state(target, params))
