@@ -436,6 +436,12 @@ class Firmware:
         return self._faults
 
     @property
+    def foot_registers(self) -> np.ndarray:
+        """The load cells' four ADC registers (a view of this MCU's row), which the wiring writes
+        each control tick and the control ISR reads."""
+        return self._foot_counts
+
+    @property
     def eeprom_error(self) -> bool:
         """Status.Warn_EepromError: defaults in effect after a bad EEPROM, or a failed SAVE."""
         return self._eeprom_error

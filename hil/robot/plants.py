@@ -71,7 +71,7 @@ class PosturePlantAdapter:
 
     def warm_up(self) -> None:
         """Compile the plant's numba step on a scratch copy (the real state is untouched)."""
-        if self.plant._backend == "numba":
+        if self.plant.backend == "numba":
             from sim.posture.kernel import posture_step_inplace
             p = self.plant
             posture_step_inplace(p.state.copy(), np.zeros((1, 2)), p.perturbation.copy(),

@@ -373,7 +373,7 @@ class _Stepper:
         self.arrays = self.firmwares[0].arrays       # every MCU of the robot: one row each
         self.rows = self.arrays.rows
         self.foot_extra_n = {u.name: np.zeros(4) for u in robot.mcus if u.foot_cells is not None}
-        self.feet = [(u.firmware._foot_counts, u.foot_cells, u.spec.foot, self.foot_extra_n[u.name])
+        self.feet = [(u.firmware.foot_registers, u.foot_cells, u.spec.foot, self.foot_extra_n[u.name])
                      for u in robot.mcus if u.foot_cells is not None]
         self.joint_of_slot = joint_of_slot
         n_joints = len(robot.plant.torques_nm)

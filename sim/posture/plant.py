@@ -137,6 +137,11 @@ class PosturePlant:
 
     # --- read-only outputs ------------------------------------------------------------------
     @property
+    def backend(self) -> str:
+        """Which step the plant runs: ``"numpy"`` or ``"numba"`` (BACKENDS)."""
+        return self._backend
+
+    @property
     def params(self) -> PostureParams:
         return self._params
 
