@@ -20,9 +20,9 @@ import time
 
 import numpy as np
 
-from controllers.evaluate import InlineExecutor, evaluate_population, initial_state
+from controllers.evaluate import InlineExecutor, evaluate_population
 from controllers.evolution import RunSettings, run_evolution
-from controllers.fitness import EpisodeConfig, draw_perturbations
+from controllers.fitness import EpisodeConfig, draw_perturbations, initial_state
 from controllers.ga import GaConfig
 from controllers.genome import make_arch
 from sim.posture import PostureParams, dynamics
