@@ -224,8 +224,8 @@ def biped15(seconds: float) -> float:
 def by_package(stats: pstats.Stats) -> dict:
     groups = defaultdict(float)
     for (path, _line, _name), (_cc, _nc, tt, _ct, _callers) in stats.stats.items():
-        for key in ("mcu_emulator", "pdu_model", "sim/", "hil/bus", "hil/robot", "hil/brain", "controllers/", "hil/clock",
-                    "hil/pycan", "site-packages/can", "mujoco", "numpy"):
+        for key in ("mcu_emulator", "pdu_model", "sim/", "hil/bus", "hil/robot", "hil/brain", "controllers/",
+                    "hil/clock", "hil/pycan", "site-packages/can", "mujoco", "numpy"):
             if key in path:
                 groups[key] += tt
                 break

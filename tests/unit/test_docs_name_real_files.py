@@ -4,7 +4,7 @@ import re
 from pathlib import Path
 
 ROOT = Path(__file__).parents[2]
-PATH_RE = re.compile(r"(?<![\w/])((?:tests|benchmarks|hil|docs|sim|examples|mcu_emulator|pdu_model|dbc)"
+PATH_RE = re.compile(r"(?<![\w/])((?:tests|benchmarks|hil|controllers|docs|sim|examples|mcu_emulator|pdu_model|dbc)"
                      r"/[A-Za-z0-9_/.-]+\.(?:py|md|json|png|toml|dbc|xml))")
 
 
