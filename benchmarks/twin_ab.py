@@ -14,8 +14,12 @@ posture_leg (``Twin.setpoints`` / ``step`` / ``corners_n``); one without it runs
 
     python benchmarks/twin_ab.py --parts . [--n 1000]
 
-prints, for the twin alone, the compiled parts of its control period per robot-step: the control
-ISRs, the ten current ISRs, the ten sub-steps of the actuator bank, and the whole drive period.
+prints, for the twin alone, a whole tick and the compiled parts of its control period per
+robot-step: the control ISRs, the ten current ISRs, the actuator bank's ten sub-steps (and, on a
+bank that does them apart, its kinematics once), the whole drive period (bank, current-sense ADC,
+current ISRs), and the rest of the tick (sensors, packing, the inertia solve, the plant: the tick
+less the control ISRs and the drive period). The parts run on copies of a warmed-up twin's arrays,
+made before timing; the script runs on a checkout of either bank.
 """
 from __future__ import annotations
 
@@ -69,17 +73,21 @@ def run_case(checkout: Path, n: int, ticks: int) -> tuple[str, float]:
 
 PARTS = r'''
 import time, numpy as np
+import pdu_model._bank_numba as kb
 from hil.robot import _fast as fast
 from hil.robot.twin import Twin
 from mcu_emulator.core import control_isr_rows, current_isr_rows
-from pdu_model._bank_numba import step_inplace
 n = {n}
 twin = Twin("posture_leg", n, 1)
 twin.start()
 tau = np.tile([-6.81, 0.0], (n, 1))
-for _ in range(50):
-    twin.setpoints(0, 0, "TORQUE", tau, fields=("AnklePitch_Torque", "AnkleRoll_Torque"))
+fields = ("AnklePitch_Torque", "AnkleRoll_Torque")
+def tick():
+    twin.setpoints(0, 0, "TORQUE", tau, fields=fields)
     twin.step()
+    twin.corners_n(0)
+for _ in range(50):
+    tick()
 d, a = twin.drive, twin.arrays
 def best(f, r=30):
     f()
@@ -90,17 +98,34 @@ def best(f, r=30):
             f()
         b = min(b, (time.process_time() - t) / r)
     return b / n * 1e6
-W, WB, BF, BB, K, P = d.W, d.WB, d.BF, d.BB, d.K, d.bank.packed_params
-div = d.divider
-print("control_isrs", best(lambda: control_isr_rows(0, a.rows, 50_000_000, *a.kernel_args())))
-print("current_isrs", div * best(lambda: current_isr_rows(0, a.rows, a.F, a.I, a.RF, a.RI)))
-print("bank_substeps", div * best(lambda: step_inplace(
-    W[fast.W_DUTY], WB[0], WB[1], W[fast.W_SUPPLY_V], W[fast.W_Q], W[fast.W_QD], K[fast.K_SUB_S],
-    BF[0].copy(), BF[1].copy(), BF[2].copy(), BB[0].copy(), BB[1].copy(), BF[3].copy(), BF[4].copy(),
-    P, d.buf.copy(), d.bbuf.copy())))
+# the parts run on copies of the twin's arrays, made once (the copies are not timed)
+W, WI, WB, BF, BB, K, P = d.W.copy(), d.WI.copy(), d.WB.copy(), d.BF.copy(), d.BB.copy(), d.K, d.bank.packed_params
+buf, bbuf, F, I = d.buf.copy(), d.bbuf.copy(), a.F.copy(), a.I.copy()
+S = getattr(d.bank, "substep_constants", None)      # None: a bank without hoisted constants
+PI = getattr(d.bank, "param_columns", None)
+PS = (P,) if S is None else (P, S)
+div, dt = d.divider, K[fast.K_SUB_S]
+bank_in = (W[fast.W_DUTY], WB[0], WB[1], W[fast.W_SUPPLY_V])
+bank_state = (BF[0], BF[1], BF[2], BB[0], BB[1], BF[3], BF[4])
+if S is None:
+    def bank_period():
+        for _ in range(div):
+            kb.step_inplace(*bank_in, W[fast.W_Q], W[fast.W_QD], dt, *bank_state, P, buf, bbuf)
+else:
+    def bank_period():
+        kb.kinematics(W[fast.W_Q], W[fast.W_QD], P, PI, buf)
+        for _ in range(div):
+            kb.substep_inplace(*bank_in, dt, *bank_state, P, PI, S, buf, bbuf)
 noise = np.zeros((div, d.n))
-print("drive_period", best(lambda: fast.drive_period(0, div, K, W.copy(), d.WI.copy(), WB.copy(), BF.copy(),
-      BB.copy(), P, d.buf.copy(), d.bbuf.copy(), noise, a.F.copy(), a.I.copy(), a.RF, a.RI)))
+parts = {{"tick": best(tick, 10),
+         "control_isrs": best(lambda: control_isr_rows(0, a.rows, 50_000_000, *a.kernel_args())),
+         "current_isrs": div * best(lambda: current_isr_rows(0, a.rows, F, I, a.RF, a.RI)),
+         "bank_substeps": best(bank_period),
+         "drive_period": best(lambda: fast.drive_period(0, div, K, W, WI, WB, BF, BB, *PS, buf, bbuf, noise,
+                                                         F, I, a.RF, a.RI))}}
+parts["rest_of_tick"] = parts["tick"] - parts["control_isrs"] - parts["drive_period"]
+for name, us in parts.items():
+    print(name, us)
 '''
 
 

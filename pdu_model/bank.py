@@ -124,9 +124,15 @@ class ActuatorBank:
         self._lap_b = self._lap.astype(bool)
         if self._kernels is not None:
             names = {"vstr": "_vs", "k_st": "_k", "c_st": "_c"}
-            self._P = np.ascontiguousarray(np.stack(
-                [getattr(self, names.get(row, "_" + row)).astype(float)
-                 for row in self._kernels.PARAM_ROWS]))
+            full = np.stack([getattr(self, names.get(row, "_" + row)).astype(float)
+                             for row in self._kernels.PARAM_ROWS])
+            # one column per distinct parameter set, matched bit for bit (0.0 is not -0.0)
+            columns: dict[bytes, int] = {}
+            self._PI = np.array([columns.setdefault(full[:, k].tobytes(), len(columns))
+                                 for k in range(self.n)], np.int64)
+            first = np.unique(self._PI, return_index=True)[1]
+            self._P = np.ascontiguousarray(full[:, first])
+            self._S = self._kernels.new_substep_constants(self._P.shape[1])
 
     def initial_state(self) -> BankState:
         n = self.n
@@ -267,8 +273,20 @@ class ActuatorBank:
 
     @property
     def packed_params(self) -> np.ndarray | None:
-        """The (len(PARAM_ROWS), n) parameter matrix of the numba kernels (None for numpy)."""
+        """The (len(PARAM_ROWS), m) parameter matrix of the numba kernels, one column per distinct
+        parameter set (None for numpy); ``param_columns`` maps the actuators onto it."""
         return self._P if self._kernels is not None else None
+
+    @property
+    def param_columns(self) -> np.ndarray | None:
+        """(n,) the column of ``packed_params`` (and ``substep_constants``) of each actuator."""
+        return self._PI if self._kernels is not None else None
+
+    @property
+    def substep_constants(self) -> np.ndarray | None:
+        """The (S_ROWS, m) dt-dependent constants of the numba kernels (refreshed by the kernels
+        for the dt they are given; None for numpy)."""
+        return self._S if self._kernels is not None else None
 
     @property
     def thermal_flag_c(self) -> np.ndarray:
@@ -292,7 +310,7 @@ class ActuatorBank:
                              state.motor_current_a, state.junction_temperature_c,
                              state.case_temperature_c, state.thermal_shutdown,
                              state.undervoltage_lockout, state.overcurrent_off_remaining_s,
-                             state.stick_anchor_m, self._P, buf, bbuf):
+                             state.stick_anchor_m, self._P, self._PI, self._S, buf, bbuf):
             return
         # the rare path: finish through the scalar reference, then commit (as _step_numba)
         emf, i_end, i_mean, sense, supply_e, t_j, t_c = buf[4], buf[5], buf[6], buf[7], buf[8], buf[9], buf[10]
@@ -303,7 +321,7 @@ class ActuatorBank:
         self._scalar_fallback(np.flatnonzero(~fast), state, state.motor_current_a, duty, dir_high,
                               brake_high, supply_v, emf, dt_s, i_end, i_mean, sense, supply_e, t_j,
                               t_c, shutdown, uvlo, oc_off, trips, tripped)
-        kern.mechanics(state.stick_anchor_m, self._P, buf, bbuf)
+        kern.mechanics(state.stick_anchor_m, self._P, self._PI, buf, bbuf)
         state.motor_current_a[:] = i_end
         state.junction_temperature_c[:] = t_j
         state.case_temperature_c[:] = t_c
@@ -347,7 +365,7 @@ class ActuatorBank:
         kern.electrical(duty, dir_b, brake, vs, theta, omega, dt_s, i0,
                         state.junction_temperature_c, state.case_temperature_c,
                         state.thermal_shutdown, state.undervoltage_lockout,
-                        state.overcurrent_off_remaining_s, self._P, buf, bbuf)
+                        state.overcurrent_off_remaining_s, self._P, self._PI, self._S, buf, bbuf)
         x, jac, v, ms, emf, i_end, i_mean, sense, supply_e, t_j, t_c, torque, force, fm, dry, \
             anchor = buf
         shutdown, uvlo, fast, holding = bbuf
@@ -359,7 +377,7 @@ class ActuatorBank:
             self._scalar_fallback(slow, state, i0, duty, dir_b, brake, vs, emf, dt_s, i_end,
                                   i_mean, sense, supply_e, t_j, t_c, shutdown, uvlo, oc_off,
                                   trips, tripped)
-        kern.mechanics(state.stick_anchor_m, self._P, buf, bbuf)
+        kern.mechanics(state.stick_anchor_m, self._P, self._PI, buf, bbuf)
         new_state = BankState(
             motor_current_a=i_end, junction_temperature_c=t_j, case_temperature_c=t_c,
             thermal_shutdown=shutdown, undervoltage_lockout=uvlo,

@@ -22,7 +22,8 @@ from mcu_emulator.config import PWM_MAX_COUNTS
 from mcu_emulator.core import (BRAKE, CURRENT_COUNTS, DIR, POT_COUNTS, PWM, THERMAL_FLAG, control_isr_rows,
                                current_isr_rows)
 from pdu_model._bank_numba import SENSE, TJ, TORQUE   # rows of the bank's work array
-from pdu_model._bank_numba import step_inplace as _bank_step_inplace   # the bank's compiled step
+from pdu_model._bank_numba import kinematics as _bank_kinematics       # the bank's compiled step:
+from pdu_model._bank_numba import substep_inplace as _bank_substep      # joints, then sub-steps
 
 
 @numba.njit(cache=True, inline="always")
@@ -58,17 +59,17 @@ def pot_volts_into(angles_rad, angle_at_mid_rad, travel_rad, linearity, referenc
 
 
 @numba.njit(cache=True)
-def drive_substep(duty, dir_b, brake, vs, q, qd, dt, i0, tj, tc, tsd, uvlo, ocoff, anchor, P, buf,
-                  bbuf, tau_acc, r_sense_ohm, noise_lsb, lsb_v, reference_v, inl_lsb, full_scale,
-                  codes):
-    """One electrical sub-step of the whole actuator bank (pdu_model's compiled step, state
-    updated in place), the joint torques accumulated into ``tau_acc`` and the current-sense
-    voltages (sense current x R_sense) converted by the ADC into ``codes``.
+def drive_substep(duty, dir_b, brake, vs, dt, i0, tj, tc, tsd, uvlo, ocoff, anchor, P, PI, S, buf,
+                  bbuf, tau_acc, r_sense_ohm, noise_lsb, lsb_v, reference_v, inl_lsb, full_scale, codes):
+    """One electrical sub-step of the whole actuator bank (pdu_model's compiled sub-step on the
+    joints its ``kinematics`` last put in ``buf``, state updated in place), the joint torques
+    accumulated into ``tau_acc`` and the current-sense voltages (sense current x R_sense)
+    converted by the ADC into ``codes``.
 
     Returns False, with nothing committed, when an actuator needs pdu_model's scalar reference
     path; the caller then does this sub-step the long way (ActuatorBank.step_inplace)."""
-    if not _bank_step_inplace(duty, dir_b, brake, vs, q, qd, dt, i0, tj, tc, tsd, uvlo, ocoff,
-                              anchor, P, buf, bbuf):
+    if not _bank_substep(duty, dir_b, brake, vs, dt, i0, tj, tc, tsd, uvlo, ocoff, anchor, P, PI, S,
+                         buf, bbuf):
         return False
     for k in range(tau_acc.shape[0]):
         tau_acc[k] += buf[TORQUE, k]
@@ -125,8 +126,8 @@ K_ROWS = 16
 # W: per bank slot reals; WI: integers; WB: booleans
 W_ANGLE, W_VOLTS, W_SUPPLY_V, W_Q, W_QD, W_DUTY, W_TAU, W_THERMAL_FLAG_C, W_POT_FAULT_COUNTS = range(9)
 W_ROWS = 9
-WI_POT_CODES, WI_CODES, WI_SLOT_ROW, WI_SLOT_CH = range(4)
-WI_ROWS = 4
+WI_POT_CODES, WI_CODES, WI_SLOT_ROW, WI_SLOT_CH, WI_PARAM_COL = range(5)   # PARAM_COL: bank.param_columns
+WI_ROWS = 5
 WB_DIR, WB_BRAKE = range(2)
 WB_ROWS = 2
 # the actuator bank's state (pdu_model.bank.BankState's float and bool fields as views of these)
@@ -137,27 +138,30 @@ BB_ROWS = 2
 
 
 @numba.njit(cache=True)
-def drive_period(j0, n_sub, K, W, WI, WB, BF, BB, P, buf, bbuf, sense_noise_lsb, F, I, RF, RI):
+def drive_period(j0, n_sub, K, W, WI, WB, BF, BB, P, S, buf, bbuf, sense_noise_lsb, F, I, RF, RI):
     """Sub-steps ``j0 .. n_sub - 1`` of a control period: the firmware's registers into the bank,
     ``drive_substep`` (noise row j, in LSB), the current-sense codes into the firmware and its
-    current ISR. Returns the first sub-step that needs the bank's scalar path (``n_sub`` when
-    none did); that one is left for the caller."""
+    current ISR. The joints hold still over the period (their angles and rates ``W_Q``, ``W_QD``
+    are the period's), so the bank's kinematics are done once. Returns the first sub-step that
+    needs the bank's scalar path (``n_sub`` when none did); that one is left for the caller."""
     slot_row, slot_ch = WI[WI_SLOT_ROW], WI[WI_SLOT_CH]
     duty, dir_b, brake, codes = W[W_DUTY], WB[WB_DIR], WB[WB_BRAKE], WI[WI_CODES]
+    PI = WI[WI_PARAM_COL]
+    _bank_kinematics(W[W_Q], W[W_QD], P, PI, buf)
     for j in range(j0, n_sub):
         read_registers(slot_row, slot_ch, I, duty, dir_b, brake)
-        if not drive_substep(duty, dir_b, brake, W[W_SUPPLY_V], W[W_Q], W[W_QD], K[K_SUB_S],
-                             BF[BF_CURRENT], BF[BF_JUNCTION], BF[BF_CASE], BB[BB_SHUTDOWN],
-                             BB[BB_UVLO], BF[BF_OC_OFF], BF[BF_ANCHOR], P, buf, bbuf, W[W_TAU],
-                             K[K_R_SENSE_OHM], sense_noise_lsb[j], K[K_SENSE_LSB_V], K[K_SENSE_REF_V],
-                             K[K_SENSE_INL_LSB], K[K_SENSE_FULL_SCALE], codes):
+        if not drive_substep(duty, dir_b, brake, W[W_SUPPLY_V], K[K_SUB_S], BF[BF_CURRENT],
+                             BF[BF_JUNCTION], BF[BF_CASE], BB[BB_SHUTDOWN], BB[BB_UVLO], BF[BF_OC_OFF],
+                             BF[BF_ANCHOR], P, PI, S, buf, bbuf, W[W_TAU], K[K_R_SENSE_OHM],
+                             sense_noise_lsb[j], K[K_SENSE_LSB_V], K[K_SENSE_REF_V], K[K_SENSE_INL_LSB],
+                             K[K_SENSE_FULL_SCALE], codes):
             return j
         current_isrs(codes, slot_row, slot_ch, F, I, RF, RI)
     return n_sub
 
 
 @numba.njit(cache=True)
-def hardware_period(t_ns, thermal_on, n_sub, K, W, WI, WB, BF, BB, P, buf, bbuf, pot_noise,
+def hardware_period(t_ns, thermal_on, n_sub, K, W, WI, WB, BF, BB, P, S, buf, bbuf, pot_noise,
                     sense_noise, F, I, RF, RI, KX, KY, FOOT, FSM):
     """A control period in one call: ``sample_registers`` (``pot_noise`` standard normal, one per
     slot), the control ISR of every firmware row, then ``drive_period`` from sub-step 0
@@ -171,7 +175,7 @@ def hardware_period(t_ns, thermal_on, n_sub, K, W, WI, WB, BF, BB, P, buf, bbuf,
                      W[W_POT_FAULT_COUNTS])
     if control_isr_rows(0, RI.shape[1], t_ns, F, I, RF, RI, KX, KY, FOOT, FSM):
         return -1
-    return drive_period(0, n_sub, K, W, WI, WB, BF, BB, P, buf, bbuf,
+    return drive_period(0, n_sub, K, W, WI, WB, BF, BB, P, S, buf, bbuf,
                         sense_noise * K[K_SENSE_NOISE_LSB], F, I, RF, RI)
 
 

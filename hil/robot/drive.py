@@ -51,6 +51,7 @@ class DriveChain:
         self.WB[fast.WB_BRAKE] = True
         self.WI[fast.WI_SLOT_ROW] = slot_row
         self.WI[fast.WI_SLOT_CH] = slot_ch
+        self.WI[fast.WI_PARAM_COL] = bank.param_columns
         self._views()
         self.BF = np.array([bank_state.motor_current_a, bank_state.junction_temperature_c,
                             bank_state.case_temperature_c, bank_state.overcurrent_off_remaining_s,
@@ -90,6 +91,7 @@ class DriveChain:
         self.W, self.WI, self.WB, self.BF, self.BB = (np.ascontiguousarray(a[:, slots])
                                                       for a in (self.W, self.WI, self.WB, self.BF, self.BB))
         self.WI[fast.WI_SLOT_ROW] = slot_row
+        self.WI[fast.WI_PARAM_COL] = bank.param_columns
         self._views()
         self.bank_state = self._state_views(np.ascontiguousarray(self.bank_state.overcurrent_trip_count[slots]))
         self.buf, self.bbuf = (np.ascontiguousarray(a[:, slots]) for a in (self.buf, self.bbuf))
@@ -116,15 +118,15 @@ class DriveChain:
         K, W, WI, WB, BF, BB = self.K, self.W, self.WI, self.WB, self.BF, self.BB
         tau[:] = 0.0
         noise = self.noise_rows(self.divider)
-        j = hardware_period(t_ns, thermal_on, self.divider, K, W, WI, WB, BF, BB, bank.packed_params,
-                            buf, bbuf, pot_noise, noise, F, I, RF, RI, arrays.KX, arrays.KY, arrays.FOOT,
-                            arrays.FSM)
+        P, S = bank.packed_params, bank.substep_constants
+        j = hardware_period(t_ns, thermal_on, self.divider, K, W, WI, WB, BF, BB, P, S, buf, bbuf,
+                            pot_noise, noise, F, I, RF, RI, arrays.KX, arrays.KY, arrays.FOOT, arrays.FSM)
         if j < self.divider:
             noise_lsb = noise * K[fast.K_SENSE_NOISE_LSB]
         if j < 0:                           # a fault reported: the transitions first
             on_reports(t_ns)
-            j = drive_period(0, self.divider, K, W, WI, WB, BF, BB, bank.packed_params, buf, bbuf,
-                             noise_lsb, F, I, RF, RI)
+            j = drive_period(0, self.divider, K, W, WI, WB, BF, BB, P, S, buf, bbuf, noise_lsb, F, I, RF,
+                             RI)
         while j < self.divider:             # sub-step j needs the bank's scalar path (trip, lockout, shutdown)
             slot_row, slot_ch = self.slot_row, self.slot_ch
             read_registers(slot_row, slot_ch, I, self.duty, self.dir, self.brake)
@@ -136,8 +138,8 @@ class DriveChain:
             adc_codes_into(self.volts, noise_lsb[j], adc.lsb_v, adc.reference_v, adc.inl_lsb,
                            float(adc.full_scale_code), self.codes)
             current_isrs(self.codes, slot_row, slot_ch, F, I, RF, RI)
-            j = drive_period(j + 1, self.divider, K, W, WI, WB, BF, BB, bank.packed_params, buf, bbuf,
-                             noise_lsb, F, I, RF, RI)
+            j = drive_period(j + 1, self.divider, K, W, WI, WB, BF, BB, P, S, buf, bbuf, noise_lsb, F, I,
+                             RF, RI)
         tau *= 1.0 / self.divider
         return tau
 
@@ -161,6 +163,7 @@ class DriveChain:
         state = self.bank.initial_state()
         self.bank.step_inplace(state, W[5], WB[0], WB[1], W[2], W[3], W[4], self.sub_s, buf, bbuf)
         noise = np.zeros((1, n))
-        drive_period(0, 1, K, W, WI, WB, BF, BB, self.bank.packed_params, buf, bbuf, noise, F, I, RF, RI)
-        hardware_period(0, True, 1, K, W, WI, WB, BF, BB, self.bank.packed_params, buf, bbuf,
-                        noise[0], noise, F, I, RF, RI, fa.KX, fa.KY, fa.FOOT, fa.FSM)
+        P, S = self.bank.packed_params, self.bank.substep_constants
+        drive_period(0, 1, K, W, WI, WB, BF, BB, P, S, buf, bbuf, noise, F, I, RF, RI)
+        hardware_period(0, True, 1, K, W, WI, WB, BF, BB, P, S, buf, bbuf, noise[0], noise, F, I, RF, RI,
+                        fa.KX, fa.KY, fa.FOOT, fa.FSM)
