@@ -24,7 +24,7 @@ import numpy as np
 
 # rows of the packed parameter matrix P (shape (len(PARAM_ROWS), m)), built by bank.py: one column
 # per distinct parameter set (a batch of identical robots has a few), PI[k] the column of actuator k
-# (the kernels' working set then fits the cache however many actuators there are)
+# (the parameters' share of the kernels' working set does not grow with the batch)
 PARAM_ROWS = ('phi0', 'd', 'r', 'pol', 'g', 'kt', 'r_m', 'l', 'r_b', 'i_lim', 'k_sense', 'f_pwm', 'lap', 'uv_lo', 'uv_rel', 't_sd', 't_rel', 'i_q', 't_amb', 'c_j', 'c_c', 'r_jc', 'r_ca', 'eta_f', 'eta_b', 'fc', 'fs', 'vstr', 'k_st', 'c_st', 'visc')
 (PHI0, D, R, POL, G, KT, R_M, L, R_B, I_LIM, K_SENSE, F_PWM, LAP, UV_LO, UV_REL, T_SD, T_REL, I_Q, T_AMB,
  C_J, C_C, R_JC, R_CA, ETA_F, ETA_B, FC, FS, VSTR, K_ST, C_ST, VISC) = range(len(PARAM_ROWS))
