@@ -12,6 +12,7 @@ import hashlib
 import os
 import tempfile
 from pathlib import Path
+from types import SimpleNamespace
 
 
 def compiled_in(namespace: dict) -> tuple:
@@ -19,6 +20,12 @@ def compiled_in(namespace: dict) -> tuple:
     name = namespace["__name__"]
     return tuple(v for v in namespace.values()
                  if hasattr(v, "_cache") and getattr(getattr(v, "py_func", None), "__module__", None) == name)
+
+
+def data_file(path) -> SimpleNamespace:
+    """A data file that compiled code takes constants from (e.g. the DBC's bit values), in the
+    form ``source_hash`` reads: anything with a ``__file__``."""
+    return SimpleNamespace(__file__=str(path))
 
 
 def source_hash(modules) -> str:

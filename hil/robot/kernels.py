@@ -14,10 +14,11 @@ import math
 
 import numba
 
+import dbc
 import mcu_emulator.config
 import mcu_emulator.core
 import pdu_model._bank_numba
-from sim.numba_cache import compiled_in, flush_if_sources_changed
+from sim.numba_cache import compiled_in, data_file, flush_if_sources_changed
 from mcu_emulator.config import PWM_MAX_COUNTS
 from mcu_emulator.core import (BRAKE, CURRENT_COUNTS, DIR, POT_COUNTS, PWM, THERMAL_FLAG, control_isr_rows,
                                current_isr_rows)
@@ -251,8 +252,10 @@ def ankle_torques_rows(state, forces, pert, t_s, kp, drive, inertia, out):
 
 
 # compiled in from other files: the actuator bank's step, the firmware's ISRs (sim.numba_cache)
-CACHE_SOURCES = (pdu_model._bank_numba, mcu_emulator.core, mcu_emulator.config)
+# and the DBC, whose Status bits, modes and setpoint scales the firmware core compiles in as constants
+_DBC = data_file(dbc.DEFAULT_DBC_PATH)
+CACHE_SOURCES = (pdu_model._bank_numba, mcu_emulator.core, mcu_emulator.config, _DBC)
 flush_if_sources_changed(compiled_in(globals()), CACHE_SOURCES, "hil_robot_fast.sources-sha256")
-# the firmware core's own cache takes a constant from config.py (PWM_MAX_COUNTS)
-flush_if_sources_changed(compiled_in(vars(mcu_emulator.core)), (mcu_emulator.config,),
+# the firmware core's own cache takes a constant from config.py (PWM_MAX_COUNTS) and the DBC's
+flush_if_sources_changed(compiled_in(vars(mcu_emulator.core)), (mcu_emulator.config, _DBC),
                          "mcu_emulator_core.sources-sha256")

@@ -126,3 +126,17 @@ def test_fused_cache_is_flushed_when_the_plant_source_changes():
     # the stamp matches now: nothing flushed again
     assert not flush_if_sources_changed(fused._CACHED, fused._CACHE_SOURCES, fused._STAMP_NAME)
     assert len(flushed) == 2
+
+
+def test_the_robot_kernels_cache_stamp_covers_the_dbc(tmp_path):
+    # the firmware core compiles the DBC's bits and scales in as constants: an edited robot.dbc
+    # must flush the cached kernels, as an edited source does
+    import dbc
+    from hil.robot import kernels
+    from sim.numba_cache import data_file, source_hash
+    assert str(dbc.DEFAULT_DBC_PATH) in [m.__file__ for m in kernels.CACHE_SOURCES]
+    copy = tmp_path / "robot.dbc"
+    copy.write_bytes(dbc.DEFAULT_DBC_PATH.read_bytes())
+    before = source_hash([data_file(copy)])
+    copy.write_bytes(copy.read_bytes().replace(b"OPERATIONAL", b"OPERATING__", 1))
+    assert source_hash([data_file(copy)]) != before
