@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field, fields
 
+import numba
 import numpy as np
 
 from dbc.objects import PARAMETER_BY_NAME
@@ -115,6 +116,27 @@ class DifferentialPair:
     roll_ratio: float = 1.0
 
 
+# The torque-per-amp table's interpolation, compiled: the firmware core's torque law calls it per tick.
+@numba.njit(cache=True)
+def interp_clamped(xs, ys, n, x):
+    """Linear interpolation in the first ``n`` points of (xs, ys), xs strictly increasing; the end
+    values outside [xs[0], xs[n-1]]. The segment is found as ``bisect.bisect_right`` finds it."""
+    if x <= xs[0]:
+        return ys[0]
+    if x >= xs[n - 1]:
+        return ys[n - 1]
+    lo, hi = 0, n
+    while lo < hi:                   # bisect_right: first index with xs[i] > x
+        mid = (lo + hi) // 2
+        if x < xs[mid]:
+            hi = mid
+        else:
+            lo = mid + 1
+    i = 1 if lo < 1 else (n - 1 if lo > n - 1 else lo)
+    x0, x1 = xs[i - 1], xs[i]
+    return ys[i - 1] + (ys[i] - ys[i - 1]) * (x - x0) / (x1 - x0)
+
+
 @dataclass(frozen=True)
 class TorquePerAmp:
     """Generalised torque on the actuator coordinate q per motor ampere, vs q (deg).
@@ -135,8 +157,7 @@ class TorquePerAmp:
             raise ValueError("TorquePerAmp: nm_per_a must be finite and > 0")
 
     def at(self, q_deg: float) -> float:
-        """The table at ``q_deg`` (the firmware's compiled interpolation, mcu_emulator.core)."""
-        from mcu_emulator.core import interp_clamped
+        """The table at ``q_deg`` (the compiled interpolation the firmware's torque law uses)."""
         return interp_clamped(np.array(self.q_deg, float), np.array(self.nm_per_a, float),
                               len(self.q_deg), float(q_deg))
 

@@ -35,7 +35,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from mcu_emulator.config import CHANNEL_FIELDS, PWM_MAX_COUNTS
+from mcu_emulator.config import CHANNEL_FIELDS, PWM_MAX_COUNTS, interp_clamped
 from mcu_emulator.protocol import MODES, SETPOINT_RANGE, SETPOINT_SCALE, STATUS_FLAGS
 from mcu_emulator.state_machine import TRANSITIONS, Event, State
 
@@ -162,26 +162,6 @@ def pi_step(error: float, integral: float, kp: float, ki: float, dt_s: float,
             output_limit: float) -> tuple[float, float]:
     """The current loop's PI: ``pid_step`` without derivative, integral bounded by the output limit."""
     return pid_step(error, 0.0, integral, kp, ki, 0.0, dt_s, output_limit, output_limit)
-
-
-@numba.njit(cache=True)
-def interp_clamped(xs, ys, n, x):
-    """Linear interpolation in the first ``n`` points of (xs, ys), xs strictly increasing; the end
-    values outside [xs[0], xs[n-1]]. The segment is found as ``bisect.bisect_right`` finds it."""
-    if x <= xs[0]:
-        return ys[0]
-    if x >= xs[n - 1]:
-        return ys[n - 1]
-    lo, hi = 0, n
-    while lo < hi:                   # bisect_right: first index with xs[i] > x
-        mid = (lo + hi) // 2
-        if x < xs[mid]:
-            hi = mid
-        else:
-            lo = mid + 1
-    i = 1 if lo < 1 else (n - 1 if lo > n - 1 else lo)
-    x0, x1 = xs[i - 1], xs[i]
-    return ys[i - 1] + (ys[i] - ys[i - 1]) * (x - x0) / (x1 - x0)
 
 
 # ----------------------------------------------------------------------------- the kernels

@@ -117,7 +117,7 @@ def test_no_library_module_imports_the_cli():
     assert not crossings, "\n".join(crossings)
 
 
-@pytest.mark.parametrize("package", ["controllers", "hil"])
+@pytest.mark.parametrize("package", ["controllers", "hil", "mcu_emulator"])
 def test_no_import_cycles_even_through_function_level_imports(package):
     cycles = [c for c in _cycles(_import_graph()) if c[0].split(".")[0] == package]
     graph = _import_graph()
