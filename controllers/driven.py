@@ -95,19 +95,53 @@ def run_episodes_driven(controller, perturbations: np.ndarray, params, episode, 
     return score / episode.episode_s, fall_time, robot_steps
 
 
+def driven_task(robot: str, robot_factory=None, arch=None) -> str:
+    """The task the GA evolves ``robot`` on: the plant kind of its robot file ("posture": this
+    module's, "biped": ``controllers.driven_biped``), read through the factory's ``spec`` (a factory
+    without one batches posture robots only); a one-line error naming the robot when there is
+    none, or when ``arch`` reads what that task does not give."""
+    from controllers import driven_biped
+    factory = batched_robots.registered() if robot_factory is None else robot_factory
+    describe = getattr(factory, "spec", None)
+    if describe is None:
+        return "posture"
+    spec = describe(robot)
+    kind = spec.plant.kind
+    if kind == "posture":
+        return kind
+    if kind != driven_biped.PLANT_KIND:
+        raise ValueError(f"robot {spec.name}: the GA has no task for a {kind!r} plant (it has posture "
+                         f"and {driven_biped.PLANT_KIND})")
+    fd = sorted(name for name in spec.traffic_ms if name.endswith("_Setpoints"))
+    if fd:
+        raise ValueError(f"robot {spec.name}: the GA has no task for it: its traffic sends the CAN FD "
+                         f"{fd[0]}, the biped task the per-pair Setpoint frames")
+    if arch is not None and getattr(arch, "reads_ankle", False):
+        raise ValueError(f"sensors: the biped task on robot {spec.name} reads the corner forces only "
+                         "(--sensors forces)")
+    return kind
+
+
 def evaluate_driven(arch, genomes: np.ndarray, perturbations: np.ndarray, episode, params=None,
                     seed: int = 0, sensor_noise: bool = True, robot_factory=None):
     """Score genomes (P, L) on perturbation sets (K, 8) on the driven plant, robot ``i * K + k``
-    = individual i on set k (as ``controllers.evaluate.evaluate_chunk``). Returns an
-    ``EpisodeResult``."""
+    = individual i on set k (as ``controllers.evaluate.evaluate_chunk``), on the task of
+    ``episode.robot`` (``driven_task``). Returns an ``EpisodeResult``."""
     params = PostureParams() if params is None else params
     genomes = arch.validate(genomes)
     perturbations = np.asarray(perturbations, dtype=float)
     if perturbations.ndim != 2 or perturbations.shape[1] != 8:
         raise ValueError(f"perturbations: expected shape (K, 8), got {perturbations.shape}")
     p, k = genomes.shape[0], perturbations.shape[0]
-    controller = arch.controller(np.repeat(genomes, k, axis=0))
-    score, fall, steps = run_episodes_driven(controller, np.tile(perturbations, (p, 1)), params,
-                                             episode, seed, sensor_noise=sensor_noise,
-                                             robot_factory=robot_factory)
+    factory = batched_robots.registered() if robot_factory is None else robot_factory
+    if driven_task(episode.robot, factory, arch) == "posture":
+        controller = arch.controller(np.repeat(genomes, k, axis=0))
+        score, fall, steps = run_episodes_driven(controller, np.tile(perturbations, (p, 1)), params,
+                                                 episode, seed, robot=episode.robot,
+                                                 sensor_noise=sensor_noise, robot_factory=factory)
+    else:
+        from controllers.driven_biped import run_episodes_biped
+        score, fall, steps = run_episodes_biped(arch, np.repeat(genomes, k, axis=0),
+                                                np.tile(perturbations, (p, 1)), episode, factory,
+                                                seed, sensor_noise=sensor_noise)
     return EpisodeResult(score.reshape(p, k), fall.reshape(p, k), steps)

@@ -30,7 +30,7 @@ from concurrent.futures import Executor, Future
 import numpy as np
 
 from controllers import batched_robots
-from controllers.driven import run_episodes_driven
+from controllers.driven import evaluate_driven
 from controllers.fitness import EpisodeConfig, EpisodeResult, deviation_rad, initial_state
 from controllers.genome import CtrnnArch, FfnnArch, arch_from_spec
 from controllers.sensor import measure_angles_numpy, measure_numpy, noise_keys
@@ -107,9 +107,8 @@ def evaluate_chunk(task: tuple) -> EpisodeResult:
     p, k = genomes.shape[0], perturbations.shape[0]
     pert = np.tile(perturbations, (p, 1))  # robot i*K + k gets set k
     if episode.plant == "driven":
-        controller = arch.controller(np.repeat(genomes, k, axis=0))
-        score, fall, steps = run_episodes_driven(controller, pert, params, episode, robot_factory=robot_factory)
-    elif episode.engine == "numpy":
+        return evaluate_driven(arch, genomes, perturbations, episode, params, robot_factory=robot_factory)
+    if episode.engine == "numpy":
         controller = arch.controller(np.repeat(genomes, k, axis=0))
         score, fall, steps = run_episodes_numpy(controller, pert, params, episode)
     else:

@@ -24,7 +24,7 @@ import numpy as np
 from sim.posture import PostureParams, dynamics
 
 from controllers.options import (  # noqa: F401  (defined there, numpy-free, for the CLI)
-    DEFAULT_EPISODE_S, DEFAULT_HELDOUT_SETS, DEFAULT_TRAIN_SETS, ENGINES, PLANTS,
+    DEFAULT_EPISODE_S, DEFAULT_HELDOUT_SETS, DEFAULT_ROBOT, DEFAULT_TRAIN_SETS, ENGINES, PLANTS,
 )
 
 DEFAULT_DEVIATION_REF_DEG = 1.0
@@ -50,6 +50,9 @@ class EpisodeConfig:
     angle_noise_deg: float = 0.0
     angle_quantum_deg: float = 0.0
     plant: str = "ideal"   # left out of to_dict() when "ideal"
+    # The driven plant's robot file (a name under hil/robots or a path); left out of to_dict()
+    # when it is the default.
+    robot: str = DEFAULT_ROBOT
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.episode_s) and self.episode_s > 0):
@@ -74,6 +77,11 @@ class EpisodeConfig:
             raise ValueError(f"engine: expected one of {', '.join(ENGINES)}, got {self.engine!r}")
         if self.plant not in PLANTS:
             raise ValueError(f"plant: expected one of {', '.join(PLANTS)}, got {self.plant!r}")
+        if not isinstance(self.robot, str) or not self.robot:
+            raise ValueError(f"robot: expected a robot name or file, got {self.robot!r}")
+        if self.plant != "driven" and self.robot != DEFAULT_ROBOT:
+            raise ValueError(f"robot: {self.robot} needs the driven plant (--plant driven); the ideal "
+                             "plant is the paper's posture leg")
         if self.plant == "driven" and self.sensor_model:
             raise ValueError("plant: the driven plant has its own sensor path (the HIL's); leave the "
                              "delay, noise and quantum options at 0")
@@ -90,6 +98,8 @@ class EpisodeConfig:
                 del out[name]
         if out["plant"] == "ideal":
             del out["plant"]
+        if out["robot"] == DEFAULT_ROBOT:
+            del out["robot"]
         return out
 
     @property
@@ -119,6 +129,12 @@ def draw_perturbations(rng: np.random.Generator, count: int, params: PosturePara
 def deviation_rad(leg_angles_rad: np.ndarray, target_rad: tuple[float, float]) -> np.ndarray:
     """Angular distance (n,) of the leg from the target posture."""
     return np.hypot(leg_angles_rad[:, 0] - target_rad[0], leg_angles_rad[:, 1] - target_rad[1])
+
+
+def upright_increment(deviation_rad: np.ndarray, d_ref_rad: float, dt_s: float) -> np.ndarray:
+    """One step's share of the score of robots still up: ``dt d_ref / (d_ref + d)``, the module
+    doc's integrand for a deviation ``d`` (the driven biped's: its trunk tilt)."""
+    return dt_s * d_ref_rad / (d_ref_rad + deviation_rad)
 
 
 @dataclass

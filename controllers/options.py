@@ -12,3 +12,5 @@ ENGINES = ("fused", "numpy")                          # evaluation engines (cont
 # What an individual is scored on: the paper's ideal plant, or the driven plant (controllers.
 # driven: the batched twin of the robot file, the HIL's own firmware, drive, CAN timing and sensors).
 PLANTS = ("ideal", "driven")
+DEFAULT_ROBOT = "posture_leg"                         # the driven plant's robot file (hil/robots)
+DEFAULT_BIPED_EPISODE_S = 2.0                         # the driven biped's episodes (controllers.driven_biped)

@@ -14,4 +14,12 @@ def batched_twin(robot, n: int, seed: int, **kwargs):
     return Twin(robot, n, seed, **kwargs)
 
 
+def _robot_spec(robot):
+    """The robot file ``robot`` (a name or path) as ``hil.robot.spec.load_robot_spec`` reads it: what
+    the driven plant's task choice (``controllers.driven.driven_task``) looks at."""
+    from hil.robot.spec import load_robot_spec
+    return load_robot_spec(robot)
+
+
+batched_twin.spec = _robot_spec
 _batched_robots.register(batched_twin)

@@ -24,8 +24,8 @@ from hil.cli import build_parser, example
 
 # Only the numpy-free names at import: `hil --help` lists them; the run imports the rest.
 from controllers.options import (
-    ARCH_NAMES, DEFAULT_EPISODE_S, DEFAULT_HELDOUT_SETS, DEFAULT_TRAIN_SETS, ENGINES, INIT_MODES,
-    INPUT_MODES, PLANTS, SENSORS,
+    ARCH_NAMES, DEFAULT_BIPED_EPISODE_S, DEFAULT_EPISODE_S, DEFAULT_HELDOUT_SETS, DEFAULT_ROBOT,
+    DEFAULT_TRAIN_SETS, ENGINES, INIT_MODES, INPUT_MODES, PLANTS, SENSORS,
 )
 
 DEFAULT_OUT_ROOT = "runs"
@@ -56,6 +56,7 @@ RUN_OPTIONS = (
     ("init", "--init", "random"),
     ("init_sigma", "--init-sigma", 0.1),
     ("plant", "--plant", "ideal"),
+    ("robot", "--robot", DEFAULT_ROBOT),
 )
 
 
@@ -113,6 +114,10 @@ def add_subparser(subparsers) -> None:
     p.add_argument("--plant", choices=PLANTS, default=None,
                    help="score on the ideal plant (default, the paper) or driven: the HIL's firmware "
                         "torque mode, lead-screw drive, CAN delay and sensors (controllers.driven, on the robot file's batched twin)")
+    p.add_argument("--robot", default=None, metavar="NAME|PATH",
+                   help=f"--plant driven: the robot file to evolve on (default {DEFAULT_ROBOT}); a biped "
+                        "(biped15) holds its standing pose and the network moves both ankles "
+                        f"(controllers.driven_biped; episodes default to {DEFAULT_BIPED_EPISODE_S:g} s)")
     p.add_argument("--workers", type=int, default=None, help="evaluate in a pool of N processes")
     p.add_argument("--executor", default=None, metavar="URL", help="evaluate on a Dask cluster: dask://HOST:PORT")
     p.add_argument("--executor-timeout", type=float, default=5.0, metavar="S",
@@ -129,9 +134,26 @@ def _settings_from_args(args) -> RunSettings:
     from controllers.genome import make_arch
     values = {dest: (default if getattr(args, dest) is None else getattr(args, dest))
               for dest, _flag, default in RUN_OPTIONS}
+    if values["robot"] != DEFAULT_ROBOT and values["plant"] != "driven":
+        raise ValueError(f"robot: --robot {values['robot']} needs --plant driven (the ideal plant is the "
+                         "paper's posture leg)")
+    task = "posture"
+    if values["plant"] == "driven":
+        from controllers.driven import driven_task
+        task = driven_task(values["robot"])
+    if task != "posture" and args.episode_s is None:
+        values["episode_s"] = DEFAULT_BIPED_EPISODE_S
     arch = make_arch(values["arch"], n_hidden=values["hidden"], n_neurons=values["neurons"],
                      inputs=values["inputs"], force_scale_n=values["force_scale_n"],
                      sensors=values["sensors"], ankle_scale_deg=values["ankle_scale_deg"])
+    if task != "posture":
+        from dataclasses import replace
+        from controllers.driven import driven_task
+        from controllers.driven_biped import rest_corner_forces_n
+        driven_task(values["robot"], arch=arch)
+        if values["inputs"] == "rest":     # the biped's own rest load, not the posture leg's
+            arch = replace(arch, force_offset_n=rest_corner_forces_n(values["robot"],
+                                                                      batched_robots_factory()))
     if values["sensors"] == "forces" and (values["angle_noise_deg"] or values["angle_quantum_deg"]):
         raise ValueError("sensors: --angle-noise-deg/--angle-quantum-deg need --sensors forces+ankle")
     ga = GaConfig(population=values["population"], generations=values["generations"],
@@ -143,7 +165,7 @@ def _settings_from_args(args) -> RunSettings:
                             force_quantum_n=float(values["force_quantum_n"]),
                             angle_noise_deg=float(values["angle_noise_deg"]),
                             angle_quantum_deg=float(values["angle_quantum_deg"]),
-                            plant=values["plant"])
+                            plant=values["plant"], robot=values["robot"])
     if args.out is None:
         raise ValueError("out: --out DIR is required here (or --resume DIR)")
     parts = ["hil", "evolve", "--arch", arch.name]
@@ -171,6 +193,8 @@ def _settings_from_args(args) -> RunSettings:
                       "--angle-quantum-deg", repr(episode.angle_quantum_deg)]
     if episode.plant != "ideal":
         parts += ["--plant", episode.plant]
+    if episode.robot != DEFAULT_ROBOT:
+        parts += ["--robot", episode.robot]
     if values["init"] != "random":
         parts += ["--init", values["init"], "--init-sigma", repr(float(values["init_sigma"]))]
     elif args.init_sigma is not None:
@@ -183,6 +207,12 @@ def _settings_from_args(args) -> RunSettings:
         from controllers.designed import leg_angle_p_genome
         leg_angle_p_genome(arch)   # a one-line error now rather than after the executor starts
     return settings
+
+
+def batched_robots_factory():
+    """The registered batched robot (the twin ``import hil`` registers)."""
+    from controllers import batched_robots
+    return batched_robots.registered()
 
 
 def settings_from_command(command: str) -> RunSettings:

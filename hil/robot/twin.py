@@ -168,6 +168,22 @@ class BipedRows:
     def select(self, idx: np.ndarray) -> None:
         self.rows = [self.rows[i] for i in idx]
 
+    @property
+    def stand_pose_rad(self) -> np.ndarray:
+        """(J,) the standing pose the models start in (``sim.biped.standing_pose_rad``)."""
+        from sim.biped import standing_pose_rad
+        return standing_pose_rad(self.rows[0].params.stance_knee_rad)
+
+    @property
+    def trunk_tilt_rad(self) -> np.ndarray:
+        """(n,) angle of each trunk's z axis from the vertical."""
+        return np.array([p.trunk_tilt_rad for p in self.rows])
+
+    def set_trunk_force_n(self, force_n: np.ndarray) -> None:
+        """(n, 3) world force on each trunk, held until set again (``BipedPlant.set_trunk_force_n``)."""
+        for p, f in zip(self.rows, np.asarray(force_n, dtype=float)):
+            p.set_trunk_force_n(f)
+
 
 TWIN_PLANTS = {"posture": PostureRows, "biped": BipedRows}    # the plants a twin batches
 
@@ -310,6 +326,36 @@ class Twin:
         raw[:, columns] = pack.raw(v, limit=True)
         self._pending.append(("setpoint", (mcu, pair, mode_value, raw)))
 
+    def position_pairs(self) -> list[tuple[int, int, tuple, tuple, str]]:
+        """``(mcu, pair, fields, plant joints, message name)`` of every per-pair Setpoint frame a Brain sends to
+        hold a pose in POSITION (as ``hil.robot.wiring.position_setpoint_frames``: a frame whose
+        position signals are not all the MCU's channels is left out): ``fields`` its POSITION
+        signals in frame order, ``plant joints`` the plant joint each one drives."""
+        out = []
+        for mi, m in enumerate(self.layout.mcus):
+            prefix = self._prefix(mi)
+            plant_joint = {c.joint: c.plant_joint for c in m.spec.channels}
+            for pair in range((len(m.spec.channels) + 1) // 2):
+                msg = self._codec[f"{prefix}_Setpoint{pair}"]
+                fields = tuple(s for s in msg.signal_names(msg.choices(msg.multiplexer)["POSITION"])
+                               if s != msg.multiplexer)
+                joints = tuple(plant_joint.get(f"{prefix}_{f[:-len('_Position')]}") for f in fields)
+                if None not in joints:
+                    out.append((mi, pair, fields, joints, msg.name))
+        return out
+
+    def feet(self) -> list[tuple[int, str, tuple]]:
+        """``(mcu, foot, corner signal names)`` of every MCU with a foot, the names in the order
+        ``corners_n`` gives the forces (its Corners frame's)."""
+        out = []
+        for mi, m in enumerate(self.layout.mcus):
+            if m.spec.foot is not None:
+                out.append((mi, m.spec.foot, tuple(self._codec[self._corners_name(mi)].signal_names())))
+        return out
+
+    def _corners_name(self, mcu: int) -> str:
+        return f"{self.layout.mcus[mcu].spec.foot.capitalize()}Foot_Corners"
+
     def _prefix(self, mcu: int) -> str:
         return self.layout.mcus[mcu].spec.channels[0].joint.partition("_")[0]
 
@@ -384,7 +430,7 @@ class Twin:
         from mcu_emulator.core import FOOT_FORCES
         key = ("corners", mcu)
         if key not in self._packs:
-            msg = self._codec[f"{self.layout.mcus[mcu].spec.foot.capitalize()}Foot_Corners"]
+            msg = self._codec[self._corners_name(mcu)]
             self._packs[key] = SignalPack(msg, msg.signal_names())
         pack = self._packs[key]
         return pack.physical(pack.raw(self.arrays.FOOT[self.rows_of(mcu), FOOT_FORCES]))
