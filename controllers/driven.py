@@ -20,12 +20,12 @@ from __future__ import annotations
 import numpy as np
 
 from controllers import batched_robots
-from controllers.fitness import EpisodeResult, deviation_rad
+from controllers.driven_biped import PLANT_KIND as BIPED_KIND, run_episodes_biped
+from controllers.fitness import EpisodeResult, deviation_rad, record_falls
 from sim.posture import PostureParams
 
 ANKLE_FIELDS = ("AnkleRoll_Position", "AnklePitch_Position")     # (about x, about y), JointState0
 TORQUE_FIELDS = ("AnklePitch_Torque", "AnkleRoll_Torque")        # Setpoint0 TORQUE: (tau_y, tau_x)
-COMPACT_FRACTION = 0.25      # cut the batch down once this share of it has fallen
 
 
 def run_episodes_driven(controller, perturbations: np.ndarray, params, episode, seed: int = 0,
@@ -79,19 +79,15 @@ def run_episodes_driven(controller, perturbations: np.ndarray, params, episode, 
         fallen = twin.plant.fallen
         live = up & ~fallen
         score[ids[live]] += dt * d_ref / (d_ref + deviation_rad(twin.plant.state[live, 3:5], target))
-        new = up & fallen
-        if new.any():
-            fall_time[ids[new]] = (s + 1) * dt
-            up = live
-            if not up.any():
-                break
-            if (~up).sum() >= COMPACT_FRACTION * up.size:
-                keep = np.flatnonzero(up)
-                twin.select(keep)
-                controller = controller.select(keep)
-                ids, up = ids[keep], up[keep]
-                if ankle_prev is not None:
-                    ankle_prev = ankle_prev[keep]
+        up, keep, done = record_falls(up, fallen, ids, fall_time, (s + 1) * dt)
+        if done:
+            break
+        if keep is not None:
+            twin.select(keep)
+            controller = controller.select(keep)
+            ids, up = ids[keep], up[keep]
+            if ankle_prev is not None:
+                ankle_prev = ankle_prev[keep]
     return score / episode.episode_s, fall_time, robot_steps
 
 
@@ -100,7 +96,6 @@ def driven_task(robot: str, robot_factory=None, arch=None) -> str:
     module's, "biped": ``controllers.driven_biped``), read through the factory's ``spec`` (a factory
     without one batches posture robots only); a one-line error naming the robot when there is
     none, or when ``arch`` reads what that task does not give."""
-    from controllers import driven_biped
     factory = batched_robots.registered() if robot_factory is None else robot_factory
     describe = getattr(factory, "spec", None)
     if describe is None:
@@ -109,9 +104,9 @@ def driven_task(robot: str, robot_factory=None, arch=None) -> str:
     kind = spec.plant.kind
     if kind == "posture":
         return kind
-    if kind != driven_biped.PLANT_KIND:
+    if kind != BIPED_KIND:
         raise ValueError(f"robot {spec.name}: the GA has no task for a {kind!r} plant (it has posture "
-                         f"and {driven_biped.PLANT_KIND})")
+                         f"and {BIPED_KIND})")
     fd = sorted(name for name in spec.traffic_ms if name.endswith("_Setpoints"))
     if fd:
         raise ValueError(f"robot {spec.name}: the GA has no task for it: its traffic sends the CAN FD "
@@ -140,7 +135,6 @@ def evaluate_driven(arch, genomes: np.ndarray, perturbations: np.ndarray, episod
                                                  episode, seed, robot=episode.robot,
                                                  sensor_noise=sensor_noise, robot_factory=factory)
     else:
-        from controllers.driven_biped import run_episodes_biped
         score, fall, steps = run_episodes_biped(arch, np.repeat(genomes, k, axis=0),
                                                 np.tile(perturbations, (p, 1)), episode, factory,
                                                 seed, sensor_noise=sensor_noise)

@@ -31,13 +31,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from controllers.fitness import upright_increment
+from controllers.fitness import record_falls, upright_increment
 from sim.posture.dynamics import perturbation_torques
 
 ANKLE_OFFSET_DEG_PER_OUTPUT = 0.5
 TRUNK_PUSH_N_PER_NM = 10.0
 REST_SETTLE_S = 0.5          # the standing hold before the rest corner forces are read
-COMPACT_FRACTION = 0.25      # cut the batch down once this share of it has fallen
 PLANT_KIND = "biped"
 
 
@@ -134,19 +133,15 @@ def run_episodes_biped(arch, genomes_per_robot: np.ndarray, perturbations: np.nd
         fallen = twin.plant.fallen
         live = up & ~fallen
         score[ids[live]] += upright_increment(twin.plant.trunk_tilt_rad[live], d_ref, dt)
-        new = up & fallen
-        if new.any():
-            fall_time[ids[new]] = (s + 1) * dt
-            up = live
-            if not up.any():
-                break
-            if (~up).sum() >= COMPACT_FRACTION * up.size:
-                keep = np.flatnonzero(up)
-                feet = np.stack([2 * keep, 2 * keep + 1], axis=1).ravel()
-                twin.select(keep)
-                controller = controller.select(feet)
-                reading = reading[feet]
-                ids, up, pert, push = ids[keep], up[keep], pert[keep], push[keep]
+        up, keep, done = record_falls(up, fallen, ids, fall_time, (s + 1) * dt)
+        if done:
+            break
+        if keep is not None:
+            feet = np.stack([2 * keep, 2 * keep + 1], axis=1).ravel()
+            twin.select(keep)
+            controller = controller.select(feet)
+            reading = reading[feet]
+            ids, up, pert, push = ids[keep], up[keep], pert[keep], push[keep]
     return score / episode.episode_s, fall_time, robot_steps
 
 

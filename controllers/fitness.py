@@ -137,6 +137,26 @@ def upright_increment(deviation_rad: np.ndarray, d_ref_rad: float, dt_s: float) 
     return dt_s * d_ref_rad / (d_ref_rad + deviation_rad)
 
 
+COMPACT_FRACTION = 0.25      # the driven plant cuts its batch down once this share of it has fallen
+
+
+def record_falls(up: np.ndarray, fallen: np.ndarray, ids: np.ndarray, fall_time_s: np.ndarray,
+                 t_s: float) -> tuple[np.ndarray, np.ndarray | None, bool]:
+    """After a step of a driven batch: rows ``up`` that have ``fallen`` get their robot's (``ids``)
+    fall time ``t_s``. Returns ``(rows still up, rows to keep when the batch is to be cut down to
+    them (COMPACT_FRACTION of it fallen) else None, whether every robot is down)``."""
+    new = up & fallen
+    if not new.any():
+        return up, None, False
+    fall_time_s[ids[new]] = t_s
+    up = up & ~fallen
+    if not up.any():
+        return up, None, True
+    if (~up).sum() >= COMPACT_FRACTION * up.size:
+        return up, np.flatnonzero(up), False
+    return up, None, False
+
+
 @dataclass
 class EpisodeResult:
     """Per individual and perturbation set: ``score`` (P, K) in [0, 1], ``fall_time_s`` (P, K)
