@@ -35,7 +35,7 @@ from controllers.fitness import record_falls, upright_increment
 from sim.posture.dynamics import perturbation_torques
 
 ANKLE_OFFSET_DEG_PER_OUTPUT = 0.5
-TRUNK_PUSH_N_PER_NM = 10.0
+TRUNK_PUSH_N_PER_NM = 25.0     # the hold alone falls in 2 of the 4 training sets of seed 0 (docs/reproduction.md)
 REST_SETTLE_S = 0.5          # the standing hold before the rest corner forces are read
 PLANT_KIND = "biped"
 
