@@ -51,3 +51,23 @@ def test_biped15_evolves_on_its_twin_and_the_same_seed_repeats_it(tmp_path, caps
     assert doc_b["genome"] == doc["genome"] and doc_b["fitness"] == doc["fitness"]
     assert [r["digest"] for r in doc_b["history"]] == [r["digest"] for r in doc["history"]]
     assert second["robot_steps"] == first["robot_steps"]
+
+
+def test_robots_that_fall_leave_the_batch_without_changing_anyone_s_score(monkeypatch):
+    """Without sensor noise a robot's episode does not depend on the batch: cutting the fallen out
+    (controllers.fitness.record_falls) scores every robot as keeping them all does."""
+    import hil  # noqa: F401  (registers the twin)
+    from controllers import fitness
+    from controllers.fitness import EpisodeConfig, draw_perturbations
+    from controllers.genome import make_arch
+    arch = make_arch("ctrnn", inputs="share", force_scale_n=30.0)
+    genomes = arch.random(np.random.default_rng(5), 3)
+    sets = draw_perturbations(np.random.default_rng(6), 2, PostureParams())
+    episode = EpisodeConfig(episode_s=1.5, plant="driven", robot="biped15")
+    cut = evaluate_driven(arch, genomes, sets, episode, sensor_noise=False)
+    assert 2 <= (~cut.survived).sum() < cut.survived.size    # enough fell to cut the batch (a quarter), some stayed up
+    monkeypatch.setattr(fitness, "COMPACT_FRACTION", 2.0)    # never cut the batch down
+    kept = evaluate_driven(arch, genomes, sets, episode, sensor_noise=False)
+    assert kept.score.tolist() == cut.score.tolist()
+    assert kept.fall_time_s.tolist() == cut.fall_time_s.tolist()
+    assert kept.robot_steps == cut.robot_steps
