@@ -11,6 +11,13 @@ and returns an object with the twin's face: ``start()``, ``step()``, ``select(ro
 ``corners_n(mcu)``, ``joint_positions_deg(mcu, channel, fields)``, ``setpoints(mcu, channel,
 mode, values, fields=...)``, ``spec.name`` and ``plant`` (``params``, ``state``, ``fallen``).
 A factory must be picklable (a module-level function or class) for the workers.
+
+A factory may also carry ``factory.spec(robot)``: the robot file as read (``name``,
+``plant.kind``, ``traffic_ms``), from which ``controllers.driven.driven_task`` picks the task (a
+factory without it batches posture robots only). The biped task (``controllers.driven_biped``)
+reads further: ``position_pairs()``, ``feet()``, ``layout.period_ns``, ``spec.plant.step_us``,
+``spec.traffic_ms`` and on ``plant`` ``JOINTS``, ``joint_index``, ``stand_pose_rad``,
+``trunk_tilt_rad``, ``set_trunk_force_n``.
 """
 from __future__ import annotations
 

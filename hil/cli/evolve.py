@@ -10,7 +10,8 @@ corner forces, 1 N per unit); ``--input-delay-steps/--force-noise-n/--force-quan
 through the HIL sensor path (controllers.sensor). ``--sensors forces+ankle`` (beyond the paper,
 CTRNNs): the controller also reads the two ankle joint angles (``--ankle-scale-deg`` per unit input
 around the rest posture's; ``--angle-quantum-deg 0.05`` / ``--angle-noise-deg`` on their sensor
-path). See docs/reproduction.md.
+path). ``--plant driven --robot NAME|PATH`` evolves on that robot file's batched twin (default
+posture_leg; a biped such as biped15: controllers.driven_biped). See docs/reproduction.md.
 """
 from __future__ import annotations
 
