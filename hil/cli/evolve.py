@@ -311,8 +311,10 @@ def _do_evolve(args) -> int:
     champion = result.champion
     champion_path = out / "champion.json"
     atomic_write_text(champion_path, dumps_champion(champion))
+    robot = settings.episode.robot
+    title = f"hil evolve --arch {champion['arch']} --seed {settings.seed}"
     plot_path = plot_fitness_curve(result.state.history, out / "fitness.png",
-                                   f"hil evolve --arch {champion['arch']} --seed {settings.seed}")
+                                   title if robot == DEFAULT_ROBOT else f"{title} --robot {robot}")
     heldout = champion["fitness"]["heldout"]
     summary = {
         "arch": champion["arch"], "sizes": champion["sizes"], "seed": settings.seed,
