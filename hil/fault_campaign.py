@@ -103,13 +103,14 @@ class Rig:
         self.robot.stand.hold()
         self.db = dbc.load()
         self.statuses = status_message_names(self.db, [m.name for m in self.robot.mcus])
+        self.prefixes = [status[:-len("_Status")] for status in self.statuses]   # per MCU, e.g. LeftLeg
         self.bus = can.Bus(interface="hilsim", channel=self.channel, node_name="brain")
         self.hil = HilTester(self.bus, self.db, robot=self.robot, world=self.world,
                              status_messages=self.statuses, description=f"fault campaign on {self.robot.spec.name}")
         units = [u for u in self.robot.mcus if u.foot_cells is not None] if with_foot else self.robot.mcus
         self.target = units[0]
         self.status = self.statuses[self.robot.mcus.index(self.target)]
-        self.prefix = self.status[:-len("_Status")]
+        self.prefix = self.prefixes[self.robot.mcus.index(self.target)]
         fw = self.target.firmware
         self.control_ms = self.target.spec.control_period_us / 1000.0
         self.status_cycle_ms = next(tx.cycle_ms for tx in fw.protocol.periodic if tx.kind == "Status")
@@ -151,8 +152,7 @@ class Rig:
         """The Setpoint messages the Brain sends this robot: its MCUs' pairs that have channels
         (and that its traffic profile sends)."""
         out = []
-        for unit, status in zip(self.robot.mcus, self.statuses):
-            prefix = status[:-len("_Status")]
+        for unit, prefix in zip(self.robot.mcus, self.prefixes):
             for pair in range((len(unit.spec.channels) + 1) // 2):
                 name = f"{prefix}_Setpoint{pair}"
                 if not self.robot.spec.traffic_ms or name in self.robot.spec.traffic_ms:
@@ -284,8 +284,8 @@ def brain_restart(rig: Rig) -> Outcome:
         return Outcome(False, "START left FAULT", None, None, "", str(exc))
     still = rig.hil.last(rig.status)
     t_clear = rig.hil.now_ms()
-    for status in rig.statuses:                        # CLEAR_FAULT: an SDO write to 2100h, per node
-        rig.hil.clear_fault(status[:-len("_Status")], within_ms=rig.status_cycle_ms)
+    for prefix in rig.prefixes:                        # CLEAR_FAULT: an SDO write to 2100h, per node
+        rig.hil.clear_fault(prefix, within_ms=rig.status_cycle_ms)
     rig.hil.expect(rig.status, within_ms=rig.hil.now_ms() - t_clear + rig.report_ms, since_ms=t_clear,
                    State="PRE_OPERATIONAL")
     t_start = rig.hil.now_ms()

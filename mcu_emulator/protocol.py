@@ -143,11 +143,9 @@ unpack_nmt = _CODEC["Nmt"].unpacker(raw=_CODEC["Nmt"].signal_names())
 unpack_nmt.__doc__ = "Nmt -> (command, node id)."
 unpack_estop = _CODEC["EStop"].unpacker(raw=_CODEC["EStop"].signal_names())
 unpack_estop.__doc__ = "EStop -> (engage,)."
-# joints in the frame -> Setpoint frame -> (mode,); joints -> mode -> frame -> values (%, deg, Nm)
+# joints in the frame -> Setpoint frame -> (mode,); joints -> mode -> frame -> the raw values (the
+# firmware core scales and clamps them: mcu_emulator.core.setpoint_rows)
 SETPOINT_MODE = {n: mc.unpacker((mc.multiplexer,), raw=(mc.multiplexer,)) for n, mc in _SETPOINT.items()}
-SETPOINT_VALUES = {n: {mode: mc.unpacker([f for f in mc.signal_names(mode) if f != mc.multiplexer])
-                       for mode in mc.mux_values()} for n, mc in _SETPOINT.items()}
-# ... and the raw values (what the firmware core scales and clamps: mcu_emulator.core.setpoint_rows)
 SETPOINT_RAW = {n: {mode: mc.unpacker(fields, raw=fields)
                     for mode in mc.mux_values()
                     for fields in [[f for f in mc.signal_names(mode) if f != mc.multiplexer]]}
@@ -192,12 +190,12 @@ def _pair_joints(db, prefix: str) -> list[tuple[int, list[str]]]:
 @dataclass(frozen=True)
 class FdSetpoints:
     """A node's ``<Prefix>_Setpoints`` CAN FD frame, compiled: ``unpack_modes(data)`` -> every
-    pair's raw Mode; ``values[pair][mode](data)`` -> that pair's joint values in that mode (%, deg,
-    Nm), in slot order; ``raw_values`` the same unscaled (what the firmware core takes)."""
+    pair's raw Mode; ``raw_values[pair][mode](data)`` -> that pair's joint values in that mode,
+    unscaled (the firmware core scales and clamps them: ``mcu_emulator.core.setpoint_rows``), in
+    slot order."""
     frame_id: int
     length: int
     unpack_modes: object
-    values: tuple[dict, ...]
     raw_values: tuple[dict, ...]
 
     @classmethod
@@ -208,9 +206,8 @@ class FdSetpoints:
         modes = tuple(f"Pair{p}_Mode" for p, _ in pairs)
         fields = [{mode: [f"{j}_{field}" for j in joints] for mode, field in MODE_FIELDS.items()}
                   for _, joints in pairs]
-        values = tuple({mode: mc.unpacker(f) for mode, f in by_mode.items()} for by_mode in fields)
         raw_values = tuple({mode: mc.unpacker(f, raw=f) for mode, f in by_mode.items()} for by_mode in fields)
-        return cls(mc.frame_id, mc.length, mc.unpacker(modes, raw=modes), values, raw_values)
+        return cls(mc.frame_id, mc.length, mc.unpacker(modes, raw=modes), raw_values)
 
 
 @dataclass(frozen=True)

@@ -403,10 +403,14 @@ def run_status(loop: BenchLoop, db, duration_s: float, start: bool = False) -> d
              for name in sorted(node_ids(db), key=lambda n: node_ids(db)[n])}
     sync = SyncCounter(db)
     first = [True]
-    sent_ns = []                                  # when each Sync went out (the MCUs' watchdog feed)
+    last_sync_ns = gap_ns = None                  # the largest gap between Syncs (the MCUs' watchdog feed)
 
     def tick(t_ns: int) -> list:
-        sent_ns.append(loop.clock.now_ns())
+        nonlocal last_sync_ns, gap_ns
+        now = loop.clock.now_ns()
+        if last_sync_ns is not None:
+            gap_ns = max(gap_ns or 0, now - last_sync_ns)
+        last_sync_ns = now
         frames = []
         if first[0]:
             frames.append(nmt_frame(db, NMT_START, NMT_ALL_NODES))
@@ -439,11 +443,10 @@ def run_status(loop: BenchLoop, db, duration_s: float, start: bool = False) -> d
         # Leave the nodes as found-ish: a START without further Sync would trip their watchdog.
         loop.send([nmt_frame(db, NMT_ENTER_PRE_OPERATIONAL, NMT_ALL_NODES)])
         loop.run(DRAIN_S)
-    gaps = [b - a for a, b in zip(sent_ns, sent_ns[1:])]
     return {"duration_s": duration_s, "started": start, "nodes": nodes,
             "loop": {"sent": loop.sent, "received": loop.received, "late_ticks": loop.late_ticks,
                      "send_errors": loop.send_errors,
-                     "max_sync_gap_ms": max(gaps) / 1e6 if gaps else None}}
+                     "max_sync_gap_ms": None if gap_ns is None else gap_ns / 1e6}}
 
 
 __all__ = ["BenchError", "PairSession", "run_reset", "run_step", "run_sweep", "run_sniff", "run_status",

@@ -141,7 +141,7 @@ def test_receive_side_unpackers_match_cantools(data, mode, ccs):
     assert got[6] == request.get("Data", request.get("AbortCode", int.from_bytes(sdo[4:], "little")))
     for joints, name in ((2, "LeftLeg_Setpoint0"), (1, "Spine_Setpoint1")):
         frame = bytes([mode | (data[0] & 0xF0)]) + data[1:1 + 2 * joints]
-        decoded = msg(name).decode(frame, decode_choices=False)
+        decoded = msg(name).decode(frame, decode_choices=False, scaling=False)
         assert p.SETPOINT_MODE[joints](frame) == (mode,)
-        values = p.SETPOINT_VALUES[joints].get(mode)
+        values = p.SETPOINT_RAW[joints].get(mode)
         assert (values(frame) if values else ()) == tuple(v for k, v in decoded.items() if k != "Mode")
